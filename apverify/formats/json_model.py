@@ -1,0 +1,137 @@
+"""The apverify JSON model format, ``"format": "apverify/model@1"``.
+
+It holds everything a :class:`~apverify.model.POMDP` or an
+:class:`~apverify.model.ActivePerceptionPOMDP` holds: full matrices, sensors (or the joint
+observation table of correlated sensors), budget and budget mode, movements, discount, initial
+belief, names and the belief reward. Floats are written with Python's shortest round-trip
+``repr``, so write → read is exact; ``Fraction`` entries are strings ``"p/q"``. The schema ships
+in the package (``apverify/schemas/model-v1.json``) and every file is validated against it.
+"""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+
+from apverify.errors import FormatError
+from apverify.model import ActivePerceptionPOMDP, POMDP, is_exact
+from apverify.rewards import reward_from_json
+
+__all__ = ["FORMAT", "model_to_json", "model_from_json", "read_json_model", "write_json_model",
+           "schema"]
+
+FORMAT = "apverify/model@1"
+
+
+@lru_cache(maxsize=None)
+def schema() -> dict:
+    """The JSON Schema of ``apverify/model@1``."""
+    text = resources.files("apverify").joinpath("schemas/model-v1.json").read_text()
+    return json.loads(text)
+
+
+def _enc(arr):
+    arr = np.asarray(arr)
+    if is_exact(arr):
+        return np.vectorize(lambda v: str(Fraction(v)), otypes=[object])(arr).tolist()
+    return arr.tolist()
+
+
+def _enc_scalar(x):
+    return str(x) if isinstance(x, Fraction) else float(x)
+
+
+def _dec(value, exact: bool):
+    if exact:
+        return np.vectorize(Fraction, otypes=[object])(np.array(value, dtype=object))
+    return np.array(value, dtype=float)
+
+
+def model_to_json(model) -> dict:
+    """A JSON-ready dict of ``model``."""
+    out = {"format": FORMAT, "name": model.name, "discount": _enc_scalar(model.discount),
+           "initial_belief": _enc(model.initial_belief), "states": list(model.states),
+           "belief_reward": None if model.belief_reward is None else model.belief_reward.to_json()}
+    if isinstance(model, ActivePerceptionPOMDP):
+        out.update({
+            "kind": "active-perception",
+            "transition": _enc(model.T if model.has_movements else model.T[0]),
+            "sensors": [{"name": n, "O": _enc(o)} for n, o in zip(model.sensor_names, model.sensors)],
+            "joint_observation": None if model.joint_observation is None else _enc(model.joint_observation),
+            "budget": model.budget, "budget_mode": model.budget_mode,
+        })
+        if model.has_movements:
+            out["movements"] = list(model.movement_names)
+            out["default_movement"] = model.default_movement
+    elif isinstance(model, POMDP):
+        out.update({"kind": "pomdp", "actions": list(model.actions),
+                    "observations": list(model.observations),
+                    "T": _enc(model.T), "O": _enc(model.O), "R": _enc(model.R)})
+    else:
+        raise TypeError(f"cannot write {type(model).__name__} as {FORMAT}")
+    return out
+
+
+def model_from_json(data: dict, source: str = "<json>"):
+    """Validate ``data`` against the schema and build the model."""
+    if not isinstance(data, dict):
+        raise FormatError(source, None, f"expected a JSON object, found {type(data).__name__}")
+    if data.get("format") != FORMAT:
+        raise FormatError(source, None, f"expected \"format\": \"{FORMAT}\", found {data.get('format')!r}")
+    try:
+        jsonschema.validate(data, schema())
+    except jsonschema.ValidationError as exc:
+        where = "/".join(str(p) for p in exc.absolute_path) or "(top level)"
+        raise FormatError(source, None, f"schema violation at {where}: {exc.message}") from None
+    exact = any(isinstance(v, str) for v in _leaves(data.get("T", data.get("transition"))))
+    disc = Fraction(data["discount"]) if isinstance(data["discount"], str) else data["discount"]
+    common = dict(discount=disc, name=data.get("name"), states=data.get("states"))
+    if "initial_belief" in data:
+        common["initial_belief"] = _dec(data["initial_belief"], exact)
+    try:
+        reward = None if data.get("belief_reward") is None else reward_from_json(data["belief_reward"])
+    except (ValueError, KeyError) as exc:
+        raise FormatError(source, None, f"belief_reward: {exc}") from None
+    if data["kind"] == "pomdp":
+        return POMDP(_dec(data["T"], exact), _dec(data["O"], exact),
+                     None if data.get("R") is None else _dec(data["R"], exact),
+                     belief_reward=reward, actions=data.get("actions"),
+                     observations=data.get("observations"), **common)
+    joint = data.get("joint_observation")
+    return ActivePerceptionPOMDP(
+        _dec(data["transition"], exact),
+        [_dec(s["O"], exact) for s in data["sensors"]],
+        budget=data["budget"], budget_mode=data.get("budget_mode", "at_most"),
+        belief_reward=reward, joint_observation=None if joint is None else _dec(joint, exact),
+        sensor_names=[s.get("name", str(i)) for i, s in enumerate(data["sensors"])],
+        movement_names=data.get("movements"), default_movement=data.get("default_movement", 0),
+        **common)
+
+
+def _leaves(x):
+    if isinstance(x, list):
+        for y in x:
+            yield from _leaves(y)
+    elif x is not None:
+        yield x
+
+
+def read_json_model(path):
+    """Read an ``apverify/model@1`` file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise FormatError(path, exc.lineno, f"invalid JSON: {exc.msg}") from None
+    return model_from_json(data, source=str(path))
+
+
+def write_json_model(model, path) -> None:
+    """Write ``model`` as an ``apverify/model@1`` file."""
+    Path(path).write_text(json.dumps(model_to_json(model), indent=1) + "\n")

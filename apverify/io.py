@@ -1,0 +1,68 @@
+"""Load and save models by name: a generator spec, a ``.pomdp`` file or an apverify JSON file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from apverify.errors import FormatError, UsageError
+from apverify.model import ActivePerceptionPOMDP
+
+__all__ = ["load_model", "save_model", "MODEL_SUFFIXES"]
+
+#: File suffixes (lower case) and their formats.
+MODEL_SUFFIXES = {".pomdp": "cassandra", ".json": "json"}
+
+
+def _format_of(path: Path) -> str:
+    fmt = MODEL_SUFFIXES.get(path.suffix.lower())
+    if fmt is None:
+        raise UsageError(f"{path}: unknown model file type {path.suffix!r}; "
+                         f"expected one of {', '.join(MODEL_SUFFIXES)} or a generator spec like ring:cells=5")
+    return fmt
+
+
+def load_model(source):
+    """The model named by ``source``.
+
+    ``source`` is a generator spec (``ring:cells=5,k=2``, see :mod:`apverify.problems`), a path
+    to a Cassandra ``.pomdp``/``.POMDP`` file, or a path to an ``apverify/model@1`` JSON file.
+    An existing file takes precedence over a spec of the same text.
+    """
+    from apverify import problems
+
+    text = str(source)
+    path = Path(text)
+    if path.is_file():
+        if _format_of(path) == "cassandra":
+            from apverify.formats.cassandra import read_pomdp
+            return read_pomdp(path)
+        from apverify.formats.json_model import read_json_model
+        return read_json_model(path)
+    if problems.is_spec(text):
+        return problems.from_spec(text)
+    if path.suffix.lower() in MODEL_SUFFIXES:
+        raise FileNotFoundError(f"{text}: no such model file")
+    raise UsageError(f"{text!r} is neither a model file nor a generator spec "
+                     f"(known generators: {', '.join(sorted(problems.GENERATORS))})")
+
+
+def save_model(model, path) -> None:
+    """Write ``model`` to ``path`` in the format its suffix names.
+
+    An active-perception model written as ``.pomdp`` is flattened first
+    (:meth:`ActivePerceptionPOMDP.to_pomdp`); the Cassandra format has no belief rewards, so a
+    model with a non-PWLC belief reward cannot be written that way.
+    """
+    path = Path(path)
+    fmt = _format_of(path)
+    if fmt == "json":
+        from apverify.formats.json_model import write_json_model
+        write_json_model(model, path)
+        return
+    from apverify.formats.cassandra import write_pomdp
+    if isinstance(model, ActivePerceptionPOMDP):
+        model = model.to_pomdp()
+    if model.belief_reward is not None:
+        raise FormatError(path, None, "the .pomdp format has no belief rewards; reduce the model "
+                          "to a POMDP-IR first (apverify reduce MODEL --to ir OUT) or write .json")
+    write_pomdp(model, path)

@@ -1,0 +1,152 @@
+"""Built-in model generators and generator specs (``ring:cells=5,k=2,p=0.7``).
+
+A *spec* is ``NAME`` or ``NAME:key=value,key=value``; :func:`from_spec` builds the model and
+:data:`GENERATORS` lists the names. Every generator's keyword arguments are the spec's keys, with
+the types of their defaults.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Callable
+
+import numpy as np
+
+from apverify.errors import UsageError
+from apverify.model import ActivePerceptionPOMDP
+
+__all__ = ["ring_tracking", "random_active_perception", "GENERATORS", "register_generator",
+           "from_spec", "parse_spec", "is_spec"]
+
+
+def ring_tracking(cells: int = 5, k: int = 2, p: float = 0.7, stay: float = 0.7,
+                  false_positive: float = 0.0, mode: str = "at_most", discount: float = 0.99,
+                  offset: float = 0.0) -> ActivePerceptionPOMDP:
+    """The person-tracking problem of the paper's Section 7 (Figure 3), on a ring.
+
+    A person walks on ``cells`` cells arranged in a ring. Each step she stays with probability
+    ``stay`` or moves to one of the two neighbouring cells with probability ``(1 - stay) / 2``
+    each (with 2 cells, the one neighbour gets ``1 - stay``; with 1 cell she stays). Camera ``i``
+    watches cell ``i`` and reports ``detect`` / ``no-detect``: it detects the person in its
+    cell with probability ``p`` and reports a false detection with probability
+    ``false_positive`` when she is elsewhere. ``k`` cameras may be on at a time (the budget K,
+    ``mode`` ``at_most`` or ``exactly``); γ = ``discount`` (the paper: 0.99); the reward is
+    ρ = −H (``offset`` adds a constant, e.g. Theorem 6's shift). The initial belief is uniform.
+
+    Parameters
+    ----------
+    cells : int
+        N = |S|, number of cells and of cameras (>= 1).
+    k : int
+        Budget K (0 <= K <= N).
+    p : float
+        Detection probability Pr(detect | person in the camera's cell).
+    stay : float
+        Pr(stay in the same cell); the paper uses 0.9, 0.7 and 0.5.
+    false_positive : float
+        Pr(detect | person in another cell).
+    """
+    from apverify.rewards import NegativeEntropy
+
+    if cells < 1:
+        raise UsageError(f"ring: cells must be >= 1, found {cells}")
+    for key, val in (("p", p), ("stay", stay), ("false_positive", false_positive)):
+        if not 0.0 <= val <= 1.0:
+            raise UsageError(f"ring: {key} must be a probability in [0, 1], found {val}")
+    n = cells
+    T = np.zeros((n, n))
+    idx = np.arange(n)
+    if n == 1:
+        T[0, 0] = 1.0
+    elif n == 2:
+        T[idx, idx] = stay
+        T[idx, 1 - idx] = 1.0 - stay
+    else:
+        T[idx, idx] = stay
+        T[idx, (idx + 1) % n] += (1.0 - stay) / 2
+        T[idx, (idx - 1) % n] += (1.0 - stay) / 2
+    sensors = []
+    for i in range(n):
+        detect = np.where(idx == i, p, false_positive)
+        sensors.append(np.stack([detect, 1.0 - detect], axis=1))
+    return ActivePerceptionPOMDP(
+        T, sensors, budget=k, budget_mode=mode, discount=discount,
+        belief_reward=NegativeEntropy(offset), states=[f"cell{i}" for i in range(n)],
+        sensor_names=[f"cam{i}" for i in range(n)],
+        name=f"ring:cells={cells},k={k},p={p},stay={stay}"
+             + (f",false_positive={false_positive}" if false_positive else "")
+             + (f",mode={mode}" if mode != "at_most" else ""))
+
+
+def random_active_perception(states: int = 4, sensors: int = 3, k: int = 1, readings: int = 2,
+                             seed: int = 0, concentration: float = 1.0, mode: str = "at_most",
+                             discount: float = 0.95) -> ActivePerceptionPOMDP:
+    """A random active-perception POMDP with conditionally independent sensors.
+
+    Transition rows and each sensor's observation rows ``O_i[s', ·]`` are drawn from a
+    symmetric Dirichlet(``concentration``) with ``numpy.random.default_rng(seed)``; each sensor
+    has ``readings`` outcomes; ρ = −H; uniform initial belief.
+    """
+    if states < 1 or sensors < 1 or readings < 1:
+        raise UsageError("random: states, sensors and readings must be >= 1")
+    if concentration <= 0:
+        raise UsageError(f"random: concentration must be > 0, found {concentration}")
+    rng = np.random.default_rng(seed)
+    T = rng.dirichlet(np.full(states, concentration), size=states)
+    obs = [rng.dirichlet(np.full(readings, concentration), size=states) for _ in range(sensors)]
+    return ActivePerceptionPOMDP(T, obs, budget=k, budget_mode=mode, discount=discount,
+                                 name=f"random:states={states},sensors={sensors},k={k},seed={seed}")
+
+
+#: Generator name → function. Keyword arguments are the spec's keys.
+GENERATORS: dict[str, Callable] = {
+    "ring": ring_tracking,
+    "random": random_active_perception,
+}
+
+
+def register_generator(name: str, fn: Callable) -> None:
+    """Add a generator so that ``name:key=value`` specs build models with ``fn(**kwargs)``."""
+    GENERATORS[name] = fn
+
+
+def is_spec(text: str) -> bool:
+    """Whether ``text`` names a built-in generator (``ring`` or ``ring:...``)."""
+    return text.split(":", 1)[0] in GENERATORS
+
+
+def parse_spec(text: str) -> tuple[str, dict]:
+    """Split ``NAME:k=v,...`` into the generator name and typed keyword arguments."""
+    name, _, rest = text.partition(":")
+    if name not in GENERATORS:
+        raise UsageError(f"unknown model generator {name!r}; known: {', '.join(sorted(GENERATORS))}")
+    fn = GENERATORS[name]
+    params = inspect.signature(fn).parameters
+    kwargs: dict = {}
+    for item in filter(None, (x.strip() for x in rest.split(","))):
+        key, eq, raw = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if not eq:
+            raise UsageError(f"{name}: expected key=value in spec, found {item!r}")
+        if key not in params:
+            raise UsageError(f"{name}: unknown key {key!r}; known: {', '.join(params)}")
+        default = params[key].default
+        try:
+            if isinstance(default, bool):
+                value = raw.strip().lower() in ("1", "true", "yes")
+            elif isinstance(default, int):
+                value = int(raw)
+            elif isinstance(default, float):
+                value = float(raw)
+            else:
+                value = raw.strip()
+        except ValueError:
+            raise UsageError(f"{name}: {key} expects a {type(default).__name__}, found {raw!r}") from None
+        kwargs[key] = value
+    return name, kwargs
+
+
+def from_spec(text: str):
+    """Build the model named by a generator spec."""
+    name, kwargs = parse_spec(text)
+    return GENERATORS[name](**kwargs)
