@@ -1,0 +1,194 @@
+"""Result types shared by every solver, so that any two solvers can be compared by one function.
+
+* :class:`AlphaVectorPolicy` — a PWLC value function V(b) = max_i b·α_i with the action of each
+  vector (POMDPs.jl's ``AlphaVectorPolicy``).
+* :class:`ValueTable` — values of V_t at a set of beliefs, for t = 0..h.
+* :class:`QTable` — Q_t(b, 𝔞) at a set of beliefs for *every* subset 𝔞 of the ground set,
+  indexed by bitmask (bit i set ⇔ element i in 𝔞), with the feasible actions marked.
+* :class:`SolveResult` — what ``solver.solve(model)`` returns: policies and/or tables per
+  horizon, the solver's parameters, statistics and the seed.
+
+A solver is an object whose constructor stores parameters and whose ``solve(model)`` does the
+work (``STYLE.md``); :func:`compare_values` compares two results at the same beliefs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["AlphaVectorPolicy", "ValueTable", "QTable", "SolveResult", "compare_values",
+           "mask_of", "subset_of"]
+
+
+def mask_of(elements: Sequence[int]) -> int:
+    """Bitmask of a set of element indices."""
+    m = 0
+    for e in elements:
+        m |= 1 << int(e)
+    return m
+
+
+def subset_of(mask: int) -> tuple[int, ...]:
+    """Sorted tuple of the elements of a bitmask."""
+    out, i = [], 0
+    while mask:
+        if mask & 1:
+            out.append(i)
+        mask >>= 1
+        i += 1
+    return tuple(out)
+
+
+@dataclass
+class AlphaVectorPolicy:
+    """V(b) = max_i b·α_i; the action at b is the action of the maximising vector.
+
+    Attributes
+    ----------
+    vectors : ndarray, shape (n, S)
+    actions : list
+        ``actions[i]`` is the action of vector i (an index for a POMDP, a sorted tuple for an
+        active-perception model, a pair (normal, prediction) for a POMDP-IR).
+    horizon : int
+        Number of decisions this value function plans for (t).
+    """
+
+    vectors: np.ndarray
+    actions: list
+    horizon: int = 0
+
+    def __post_init__(self):
+        self.vectors = np.atleast_2d(np.asarray(self.vectors))
+        if len(self.actions) != len(self.vectors):
+            raise ValueError(f"AlphaVectorPolicy: {len(self.vectors)} vectors but {len(self.actions)} actions")
+
+    def __len__(self) -> int:
+        return len(self.vectors)
+
+    def values(self, B) -> np.ndarray:
+        """V at each belief of ``B[..., S]``."""
+        return (np.asarray(B) @ self.vectors.T).max(axis=-1)
+
+    def value(self, b) -> float:
+        return float(self.values(np.asarray(b, float)[None])[0])
+
+    def best(self, B) -> np.ndarray:
+        """Index of the maximising vector at each belief (ties to the lowest index)."""
+        return np.argmax(np.asarray(B) @ self.vectors.T, axis=-1)
+
+    def action(self, b):
+        """The action of the maximising vector at belief ``b``."""
+        return self.actions[int(self.best(np.asarray(b)[None])[0])]
+
+    def __call__(self, b):
+        return self.action(b)
+
+
+@dataclass
+class ValueTable:
+    """V_t at fixed beliefs: ``values[t][i]`` = V_t(beliefs[i]), t = 0..h."""
+
+    beliefs: np.ndarray
+    values: list[np.ndarray]
+    label: str = ""
+
+    @property
+    def horizon(self) -> int:
+        return len(self.values) - 1
+
+    def at(self, t: int) -> np.ndarray:
+        return self.values[t]
+
+
+@dataclass
+class QTable:
+    """Q_t(b, 𝔞) for every subset 𝔞 of a ground set of ``n_elements`` elements.
+
+    ``values[i, m]`` is Q at belief ``beliefs[i]`` for the subset with bitmask ``m``;
+    ``feasible[m]`` marks the model's actions. Subsets that are not actions still have a value
+    (the one-step lookahead with that set of sensors), which the lattice checks need.
+    """
+
+    beliefs: np.ndarray
+    values: np.ndarray
+    n_elements: int
+    horizon: int
+    feasible: np.ndarray
+    label: str = ""
+
+    def q(self, i: int, subset: Sequence[int]) -> float:
+        return float(self.values[i, mask_of(subset)])
+
+    def best_feasible(self, i: int) -> tuple[tuple[int, ...], float]:
+        """The feasible subset of largest Q at belief i (ties to the lowest bitmask)."""
+        vals = np.where(self.feasible, self.values[i], -np.inf)
+        m = int(np.argmax(vals))
+        return subset_of(m), float(vals[m])
+
+
+@dataclass
+class SolveResult:
+    """The outcome of ``solver.solve(model)``.
+
+    Attributes
+    ----------
+    solver : str
+        Registered solver name.
+    params : dict
+        The solver's parameters (horizon, maximizer, tolerances, ...).
+    policies : list of AlphaVectorPolicy
+        ``policies[t]`` represents V_t for t = 0..h when the solver produces vectors (empty
+        otherwise).
+    tables : dict
+        Named :class:`ValueTable`/:class:`QTable` objects (e.g. ``"V*"``, ``"VG"``).
+    stats : dict
+        Timings, counts (vectors, backups, candidate evaluations), per horizon where relevant.
+    seed : int or None
+    """
+
+    solver: str
+    params: dict
+    policies: list[AlphaVectorPolicy] = field(default_factory=list)
+    tables: dict[str, Any] = field(default_factory=dict)
+    stats: dict[str, Any] = field(default_factory=dict)
+    seed: int | None = None
+    value_fn: Any = None
+
+    @property
+    def horizon(self) -> int:
+        return int(self.params.get("horizon", len(self.policies) - 1))
+
+    def value(self, b, t: int | None = None) -> float:
+        """V_t(b) (t = the solved horizon by default)."""
+        t = self.horizon if t is None else t
+        if self.policies:
+            return self.policies[t].value(b)
+        if self.value_fn is not None:
+            return float(self.value_fn(np.asarray(b), t))
+        raise ValueError(f"{self.solver} result holds no value function for arbitrary beliefs")
+
+    def values(self, B, t: int | None = None) -> np.ndarray:
+        B = np.atleast_2d(np.asarray(B))
+        t = self.horizon if t is None else t
+        if self.policies:
+            return self.policies[t].values(B)
+        return np.array([self.value(b, t) for b in B])
+
+
+def compare_values(a: SolveResult, b: SolveResult, beliefs, t: int | None = None,
+                   atol: float = 1e-9) -> dict:
+    """Compare V_t of two results at ``beliefs``.
+
+    Returns a dict with ``max_abs_diff``, the belief index where it occurs, both values there,
+    and ``agree`` (max_abs_diff <= atol).
+    """
+    B = np.atleast_2d(np.asarray(beliefs, float))
+    va, vb = a.values(B, t), b.values(B, t)
+    diff = np.abs(va - vb)
+    i = int(np.argmax(diff))
+    return {"max_abs_diff": float(diff[i]), "at": i, "belief": B[i].tolist(),
+            "values": (float(va[i]), float(vb[i])), "agree": bool(diff[i] <= atol),
+            "solvers": (a.solver, b.solver), "atol": atol}
