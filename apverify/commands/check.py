@@ -1,0 +1,70 @@
+"""``apverify check CLAIM MODEL``: run one claim check; exit 1 on a violation."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from apverify.commands import add_json_flag, add_model_argument, emit
+from apverify.errors import UsageError
+from apverify.io import load_model
+
+NAME = "check"
+HELP = "check one claim of the paper on a model (exit 0 holds/vacuous/inconclusive, 1 violated)"
+
+
+def configure(parser) -> None:
+    parser.add_argument("claim", metavar="CLAIM", help="claim id, e.g. thm1-rho-to-ir (see 'apverify check --list x x')")
+    add_model_argument(parser)
+    parser.add_argument("--horizon", type=int, default=2, help="check t = 1..H (default 2)")
+    parser.add_argument("--seed", type=int, default=0, help="seed for sampled beliefs and policies")
+    parser.add_argument("--option", "-o", action="append", default=[], metavar="KEY=VALUE",
+                        help="claim-specific option (repeatable); values are parsed as JSON when possible")
+    parser.add_argument("--save-witness", metavar="FILE",
+                        help="write the instance of a failed conclusion as an apverify/model@1 file")
+    add_json_flag(parser)
+
+
+def parse_options(items: list[str]) -> dict:
+    """``["tol=1e-9", "exact=true"]`` → ``{"tol": 1e-9, "exact": True}``."""
+    out = {}
+    for item in items:
+        key, eq, raw = item.partition("=")
+        if not eq or not key:
+            raise UsageError(f"--option: expected KEY=VALUE, found {item!r}")
+        try:
+            out[key.replace("-", "_")] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key.replace("-", "_")] = raw
+    return out
+
+
+def load_claim(claim_id: str):
+    """The claim object registered as ``claim_id`` (a class is instantiated)."""
+    from apverify import registry
+
+    obj = registry.get("check", claim_id)
+    return obj() if isinstance(obj, type) else obj
+
+
+def run(args) -> int:
+    if args.horizon < 1:
+        raise UsageError(f"--horizon: expected >= 1, found {args.horizon}")
+    claim = load_claim(args.claim)
+    model = load_model(args.model)
+    options = parse_options(args.option)
+    try:
+        result = claim.check(model, horizon=args.horizon, seed=args.seed, **options)
+    except TypeError as exc:
+        if "unexpected keyword" in str(exc):
+            raise UsageError(f"{args.claim}: {exc}") from None
+        raise
+    if args.save_witness and result.conclusion is False:
+        from apverify.io import save_model
+
+        save_model(model, args.save_witness)
+        result.witness = dict(result.witness or {}, model_file=args.save_witness,
+                              replay=f"apverify check {args.claim} {args.save_witness} --horizon {args.horizon} --seed {args.seed}")
+        sys.stderr.write(f"witness model written to {args.save_witness}\n")
+    emit(args, result.to_json(), result.summary())
+    return result.exit_code
