@@ -102,7 +102,7 @@ def _as_array(field: str, value, ndim: int | None = None) -> np.ndarray:
 
 
 def _check_nonnegative(field: str, arr: np.ndarray) -> None:
-    neg = np.argwhere(arr < 0) if not is_exact(arr) else np.argwhere(np.vectorize(lambda v: v < 0)(arr))
+    neg = np.argwhere(np.vectorize(lambda v: v < 0, otypes=[bool])(arr) if is_exact(arr) else arr < 0)
     if neg.size:
         idx = tuple(int(i) for i in neg[0])
         raise ModelError(field, idx, "a probability >= 0", str(arr[idx]))
@@ -114,15 +114,16 @@ def _check_stochastic(field: str, arr: np.ndarray, atol: float) -> None:
     if arr.shape[-1] == 0:
         raise ModelError(field, None, "a non-empty last axis", f"shape {arr.shape}")
     sums = arr.sum(axis=-1)
+    flat = np.atleast_1d(sums)
     if is_exact(arr):
-        bad = np.argwhere(np.vectorize(lambda v: v != 1)(sums)) if sums.ndim else (
-            np.zeros((0,)) if sums == 1 else np.array([[]]))
+        badmask = np.vectorize(lambda v: v != 1, otypes=[bool])(flat)
     else:
-        bad = np.argwhere(np.abs(sums - 1.0) > atol)
+        badmask = np.abs(flat - 1.0) > atol
+    bad = np.argwhere(badmask)
     if bad.size:
-        idx = tuple(int(i) for i in bad[0]) + (None,)
-        found = sums[tuple(int(i) for i in bad[0])]
-        raise ModelError(field, idx, f"a row summing to 1 (atol {atol:g})", f"sum {found}")
+        pos = tuple(int(i) for i in bad[0]) if sums.ndim else ()
+        found = sums[pos] if sums.ndim else sums
+        raise ModelError(field, pos + (None,), f"a row summing to 1 (atol {atol:g})", f"sum {found}")
 
 
 def _check_names(field: str, names, n: int) -> list[str]:

@@ -15,7 +15,7 @@ import numpy as np
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP
 
-__all__ = ["ring_tracking", "random_active_perception", "GENERATORS", "register_generator",
+__all__ = ["ring_tracking", "random_active_perception", "xor_sensors", "GENERATORS", "register_generator",
            "from_spec", "parse_spec", "is_spec"]
 
 
@@ -98,10 +98,41 @@ def random_active_perception(states: int = 4, sensors: int = 3, k: int = 1, read
                                  name=f"random:states={states},sensors={sensors},k={k},seed={seed}")
 
 
+def xor_sensors(states: int = 2, k: int = 2, noise: float = 0.0, stay: float = 1.0,
+                discount: float = 0.9, mode: str = "at_most") -> ActivePerceptionPOMDP:
+    """Three binary sensors that are correlated given the state: z3 = z1 XOR z2 XOR parity(s).
+
+    z1 and z2 are fair coins independent of the state, so each sensor alone, and each pair, is
+    uninformative; all three together reveal the parity of the state. Sensors are therefore
+    not conditionally independent (the hypothesis of the paper's Theorem 5, eq. 16), and the
+    gain of the third sensor grows with the set it joins — Q is not submodular. ``noise``
+    flips z3 with that probability. The state stays with probability ``stay`` and otherwise
+    moves uniformly to another state. Expressed as a joint observation table.
+    """
+    if states < 1:
+        raise UsageError(f"xor: states must be >= 1, found {states}")
+    if not 0.0 <= noise <= 1.0 or not 0.0 <= stay <= 1.0:
+        raise UsageError("xor: noise and stay must be probabilities")
+    S = states
+    J = np.zeros((S, 2, 2, 2))
+    for s in range(S):
+        for z1 in (0, 1):
+            for z2 in (0, 1):
+                z3 = z1 ^ z2 ^ (s % 2)
+                J[s, z1, z2, z3] += 0.25 * (1 - noise)
+                J[s, z1, z2, 1 - z3] += 0.25 * noise
+    T = np.full((S, S), (1 - stay) / (S - 1)) if S > 1 else np.ones((1, 1))
+    np.fill_diagonal(T, stay if S > 1 else 1.0)
+    return ActivePerceptionPOMDP(T, joint_observation=J, budget=k, budget_mode=mode,
+                                 discount=discount, sensor_names=["coin1", "coin2", "xor"],
+                                 name=f"xor:states={states},k={k},noise={noise}")
+
+
 #: Generator name → function. Keyword arguments are the spec's keys.
 GENERATORS: dict[str, Callable] = {
     "ring": ring_tracking,
     "random": random_active_perception,
+    "xor": xor_sensors,
 }
 
 
