@@ -1,0 +1,50 @@
+"""``apverify suite``: many checks on many models, in parallel, resumable, with a report."""
+
+from __future__ import annotations
+
+from apverify.commands import add_json_flag, emit
+from apverify.errors import UsageError
+
+NAME = "suite"
+HELP = "run claim checks across models (default: every claim on the built-in models) and write a report"
+
+
+def configure(parser) -> None:
+    parser.add_argument("models", nargs="*", metavar="MODEL", help="model files or generator specs (default: built-in set)")
+    parser.add_argument("--claims", help="comma-separated claim ids (default: every registered claim)")
+    parser.add_argument("--horizon", type=int, default=2, help="check t = 1..H (default 2)")
+    parser.add_argument("--seed", type=int, default=0)
+    par = parser.add_mutually_exclusive_group()
+    par.add_argument("--workers", type=int, help="local processes (default: all cores; 1 = in process)")
+    par.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler address")
+    parser.add_argument("--out", default="apverify-suite", help="output directory (default ./apverify-suite)")
+    parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--no-progress", action="store_true")
+    add_json_flag(parser)
+
+
+def run(args) -> int:
+    from apverify.io import load_model
+    from apverify.report import write_report
+    from apverify.suite import default_tasks, run_suite
+
+    if args.horizon < 1:
+        raise UsageError(f"--horizon: expected >= 1, found {args.horizon}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: expected >= 1, found {args.workers}")
+    for m in args.models:
+        load_model(m)  # fail fast on a bad model, before any work
+    claims = [c.strip() for c in args.claims.split(",") if c.strip()] if args.claims else None
+    tasks = default_tasks(args.models or None, claims, args.horizon, args.seed)
+    if not tasks:
+        raise UsageError("no checks to run: no claims are registered")
+    records = run_suite(tasks, args.out, workers=args.workers, scheduler=args.scheduler,
+                        progress=not args.no_progress)
+    keys = {t.key for t in tasks}
+    mine = [r for r in records if r["task"]["key"] in keys]
+    report = write_report(mine, args.out, plots=not args.no_plots)
+    s = report["summary"]
+    text = (f"{s['total']} checks: " + ", ".join(f"{k} {v}" for k, v in sorted(s["by_verdict"].items()))
+            + f"\nreport: {args.out}/report.md")
+    emit(args, {"out": args.out, "summary": s}, text)
+    return 1 if s["violations"] else 0

@@ -1,0 +1,135 @@
+"""Suite reports: ``report.json`` (schema ``apverify/report@1``), ``report.md`` and PNG plots.
+
+Plots read two figure conventions of the checks' results:
+
+* ``figures["ratio_by_t"]`` — ``{t: worst measured V^G_t / V*_t}`` — is drawn against
+  Theorem 4's (1 − 1/e)^{2t} and the tighter (1 − 1/e)^t;
+* ``figures["eps_found"]`` and ``figures["eps_allowed"]`` — the smallest ε for which Q is
+  ε-submodular vs the ε the paper allows — are drawn against each other.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter, defaultdict
+from datetime import datetime, timezone
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+
+__all__ = ["build_report", "write_report", "report_schema", "FORMAT"]
+
+FORMAT = "apverify/report@1"
+
+
+@lru_cache(maxsize=None)
+def report_schema() -> dict:
+    return json.loads(resources.files("apverify").joinpath("schemas/report-v1.json").read_text())
+
+
+def build_report(records: list[dict]) -> dict:
+    """The report object of a list of suite records, validated against the schema."""
+    from apverify import __version__
+
+    by_verdict = Counter(r["verdict"] for r in records)
+    by_claim: dict = defaultdict(Counter)
+    for r in records:
+        by_claim[r["task"]["claim"]][r["verdict"]] += 1
+    report = {
+        "format": FORMAT, "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "apverify_version": __version__,
+        "summary": {"total": len(records), "by_verdict": dict(by_verdict),
+                    "by_claim": {c: dict(v) for c, v in sorted(by_claim.items())},
+                    "violations": by_verdict.get("violated", 0), "errors": by_verdict.get("error", 0)},
+        "results": sorted(records, key=lambda r: (r["task"]["claim"], r["task"]["model"], r["task"]["horizon"])),
+    }
+    jsonschema.validate(report, report_schema())
+    return report
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in list(v.items())[:6])
+    return str(v)
+
+
+def markdown(report: dict) -> str:
+    s = report["summary"]
+    lines = ["# apverify suite report", "",
+             f"{s['total']} checks; " + ", ".join(f"{k}: {v}" for k, v in sorted(s["by_verdict"].items())), "",
+             "| claim | model | H | verdict | key figures | seconds |", "|---|---|---|---|---|---|"]
+    for r in report["results"]:
+        t = r["task"]
+        figs = r.get("result", {}).get("figures", {})
+        shown = "; ".join(f"{k}={_fmt(v)}" for k, v in list(figs.items())[:3]) if figs else r.get("error", "")
+        lines.append(f"| {t['claim']} | `{t['model']}` | {t['horizon']} | **{r['verdict']}** | "
+                     f"{shown.replace('|', '/')} | {r['seconds']:.2f} |")
+    viol = [r for r in report["results"] if r["verdict"] == "violated"]
+    if viol:
+        lines += ["", "## Violations", ""]
+        for r in viol:
+            lines.append(f"- **{r['task']['claim']}** on `{r['task']['model']}`: "
+                         f"witness `{json.dumps(r['result'].get('witness'))[:400]}`")
+    errs = [r for r in report["results"] if r["verdict"] == "error"]
+    if errs:
+        lines += ["", "## Errors", ""] + [f"- {r['task']['claim']} on `{r['task']['model']}`: {r['error']}" for r in errs]
+    if report.get("plots"):
+        lines += ["", "## Plots", ""] + [f"![{p}]({p})" for p in report["plots"]]
+    return "\n".join(lines) + "\n"
+
+
+def _plots(report: dict, out: Path) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    made = []
+    ratio_rows = [(r["task"]["model"], r["result"]["figures"]["ratio_by_t"]) for r in report["results"]
+                  if "ratio_by_t" in r.get("result", {}).get("figures", {})]
+    if ratio_rows:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        tmax = 1
+        for model, by_t in ratio_rows:
+            ts = sorted(int(t) for t in by_t)
+            tmax = max(tmax, ts[-1])
+            ax.plot(ts, [by_t[str(t)] if str(t) in by_t else by_t[t] for t in ts], "o-", alpha=0.7, label=model)
+        ts = list(range(1, tmax + 1))
+        c = 1 - 1 / math.e
+        ax.plot(ts, [c ** (2 * t) for t in ts], "k--", label="(1-1/e)^{2t} (Thm 4)")
+        ax.plot(ts, [c ** t for t in ts], "k:", label="(1-1/e)^t")
+        ax.set_xlabel("t"), ax.set_ylabel("worst V^G_t / V*_t"), ax.set_ylim(0, 1.05)
+        ax.legend(fontsize=6), ax.set_title("greedy / optimal per horizon")
+        fig.tight_layout(), fig.savefig(out / "ratio_by_t.png", dpi=120), plt.close(fig)
+        made.append("ratio_by_t.png")
+    eps_rows = [(r["task"]["claim"], r["task"]["model"], r["result"]["figures"]) for r in report["results"]
+                if {"eps_found", "eps_allowed"} <= set(r.get("result", {}).get("figures", {}))]
+    eps_rows = [(c, m, f) for c, m, f in eps_rows
+                if isinstance(f["eps_found"], (int, float)) and isinstance(f["eps_allowed"], (int, float))]
+    if eps_rows:
+        fig, ax = plt.subplots(figsize=(5, 4))
+        xs = [f["eps_allowed"] for _, _, f in eps_rows]
+        ys = [f["eps_found"] for _, _, f in eps_rows]
+        ax.scatter(xs, ys)
+        hi = max(xs + ys + [1e-12])
+        ax.plot([0, hi], [0, hi], "k--", label="found = allowed")
+        ax.set_xlabel("ε allowed"), ax.set_ylabel("ε found"), ax.legend()
+        fig.tight_layout(), fig.savefig(out / "eps.png", dpi=120), plt.close(fig)
+        made.append("eps.png")
+    return made
+
+
+def write_report(records: list[dict], out_dir, plots: bool = True) -> dict:
+    """Write ``report.json``, ``report.md`` and the plots into ``out_dir``; return the report."""
+    out = Path(out_dir)
+    report = build_report(records)
+    if plots:
+        report["plots"] = _plots(report, out)
+    jsonschema.validate(report, report_schema())
+    (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    (out / "report.md").write_text(markdown(report))
+    return report

@@ -1,0 +1,211 @@
+"""Suites: many claim checks over many instances, in parallel, resumable.
+
+A suite is a list of :class:`Task` (claim id, model spec or file, horizon, seed, options). Each
+finished task is appended to ``DIR/results.jsonl`` as one line (written, flushed and fsync'ed
+before the next), so an interrupted suite — SIGINT or SIGKILL — loses at most the tasks that
+were running. :func:`run_suite` reads the file first, skips every task whose key is already
+there, ignores a torn last line, and never writes a key twice: a restarted suite finishes with
+every result exactly once.
+
+Tasks run on local processes (:class:`concurrent.futures.ProcessPoolExecutor`) by default, in
+the calling process with ``workers=1``, or on a ``dask.distributed`` cluster when a scheduler
+address is given (``pip install 'apverify[dask]'``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+__all__ = ["Task", "default_tasks", "run_task", "run_suite", "read_results", "RESULTS_FILE",
+           "DEFAULT_MODELS"]
+
+RESULTS_FILE = "results.jsonl"
+
+#: The built-in instances of the default suite (small enough for exact checks).
+DEFAULT_MODELS = ("ring:cells=3,k=1", "ring:cells=4,k=2", "ring:cells=4,k=2,false_positive=0.1",
+                  "random:states=3,sensors=3,k=2,seed=1", "xor:states=2,k=2")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One check: ``claim`` on ``model`` at horizons 1..``horizon``."""
+
+    claim: str
+    model: str
+    horizon: int = 2
+    seed: int = 0
+    options: dict = field(default_factory=dict, hash=False, compare=False)
+
+    @property
+    def key(self) -> str:
+        """Stable identity of the task (claim, model, horizon, seed, options)."""
+        blob = json.dumps([self.claim, self.model, self.horizon, self.seed,
+                           sorted(self.options.items())], sort_keys=True, default=str)
+        return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+    def to_json(self) -> dict:
+        return dict(asdict(self), key=self.key)
+
+
+def default_tasks(models: Iterable[str] | None = None, claims: Iterable[str] | None = None,
+                  horizon: int = 2, seed: int = 0) -> list[Task]:
+    """Every registered claim (or ``claims``) on every model (or :data:`DEFAULT_MODELS`)."""
+    from apverify import registry
+
+    claim_ids = list(claims) if claims else registry.available("check")
+    for c in claim_ids:
+        registry.get("check", c)  # unknown ids fail before anything runs
+    models = list(models) if models else list(DEFAULT_MODELS)
+    return [Task(c, m, horizon, seed) for m in models for c in claim_ids]
+
+
+def run_task(task: Task) -> dict:
+    """Run one task; an exception becomes a record with ``verdict: "error"`` and the traceback."""
+    from apverify.commands.check import load_claim
+    from apverify.io import load_model
+
+    start = time.perf_counter()
+    record = {"task": task.to_json()}
+    try:
+        claim = load_claim(task.claim)
+        model = load_model(task.model)
+        result = claim.check(model, horizon=task.horizon, seed=task.seed, **task.options)
+        record["result"] = result.to_json()
+        record["verdict"] = result.verdict
+    except Exception as exc:  # noqa: BLE001 - a suite reports failures, it does not stop
+        record["verdict"] = "error"
+        record["error"] = f"{type(exc).__name__}: {exc}"
+        record["traceback"] = traceback.format_exc(limit=8)
+    record["seconds"] = round(time.perf_counter() - start, 4)
+    return record
+
+
+def read_results(out_dir) -> list[dict]:
+    """The records of ``DIR/results.jsonl``; a torn last line (a killed write) is dropped."""
+    path = Path(out_dir) / RESULTS_FILE
+    if not path.exists():
+        return []
+    records, seen = [], set()
+    with path.open() as fh:
+        for line in fh:
+            if not line.endswith("\n"):
+                break  # torn write of a killed run
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            key = rec.get("task", {}).get("key")
+            if key in seen:
+                continue
+            seen.add(key)
+            records.append(rec)
+    return records
+
+
+class _Writer:
+    """Appends records durably; truncates a torn tail left by a killed run first."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        if path.exists():
+            data = path.read_bytes()
+            if data and not data.endswith(b"\n"):
+                with path.open("r+b") as fh:
+                    fh.truncate(data.rfind(b"\n") + 1)
+        self.fh = path.open("a")
+
+    def write(self, record: dict) -> None:
+        self.fh.write(json.dumps(record) + "\n")
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, file=sys.stderr, disable=not enabled,
+                desc="apverify suite", unit="check")
+
+
+def run_suite(tasks: list[Task], out_dir, *, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True) -> list[dict]:
+    """Run ``tasks`` not yet in ``out_dir/results.jsonl``; return all records (old and new).
+
+    Parameters
+    ----------
+    tasks : list of Task
+    out_dir : path
+        Created if missing. Holds ``results.jsonl``.
+    workers : int, optional
+        Local processes (default: ``os.cpu_count()``); 1 runs in this process.
+    scheduler : str, optional
+        Address of a ``dask.distributed`` scheduler; overrides ``workers``.
+    progress : bool
+        A progress bar on stderr.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    done = {r["task"]["key"] for r in read_results(out)}
+    unique = {t.key: t for t in tasks}
+    todo = [t for k, t in unique.items() if k not in done]
+    writer = _Writer(out / RESULTS_FILE)
+    bar = _progress(len(unique), len(unique) - len(todo), progress)
+    try:
+        if scheduler:
+            _run_dask(todo, scheduler, writer, bar)
+        elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
+            for t in todo:
+                writer.write(run_task(t))
+                bar.update(1)
+        else:
+            _run_local(todo, workers or os.cpu_count() or 1, writer, bar)
+    finally:
+        bar.close()
+        writer.close()
+    return read_results(out)
+
+
+def _run_local(todo, workers, writer, bar) -> None:
+    pending = list(todo)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        running = {}
+        try:
+            while pending or running:
+                while pending and len(running) < 2 * workers:
+                    t = pending.pop(0)
+                    running[pool.submit(run_task, t)] = t
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    running.pop(fut)
+                    writer.write(fut.result())
+                    bar.update(1)
+        except KeyboardInterrupt:
+            for fut in running:
+                fut.cancel()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+def _run_dask(todo, address, writer, bar) -> None:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        from apverify.errors import UsageError
+        raise UsageError("--scheduler needs dask.distributed: pip install 'apverify[dask]'") from None
+    with Client(address) as client:
+        futures = client.map(run_task, todo, pure=False)
+        for fut in as_completed(futures):
+            writer.write(fut.result())
+            bar.update(1)
