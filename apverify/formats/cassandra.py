@@ -1,0 +1,593 @@
+"""Cassandra's ``.pomdp`` file format (pomdp-solve), read and written.
+
+The reader implements the grammar of pomdp-solve's parser (``pomdp_spec.y``, and the format page
+at pomdp.org) with a hand-written tokenizer and a recursive-descent parser over the tokens:
+
+* preamble, in any order: ``discount:``, ``values: reward|cost``, and ``states:``, ``actions:``,
+  ``observations:`` each a count or a list of names (a name starts with a letter, then letters,
+  digits, ``_`` or ``-``; names of different kinds may coincide);
+* optional ``start:`` as a probability vector, ``uniform``, a single state (name, or an index when
+  there are several states), ``start include: <states>`` or ``start exclude: <states>`` (uniform
+  over the included / non-excluded states), or — as the R package *pomdp* writes it — a list of
+  several state names, read as uniform over those; without ``start:`` the start is uniform;
+* entries ``T: a : s : s' p``, ``T: a : s`` + row | ``uniform`` | ``reset`` (the start belief),
+  ``T: a`` + matrix | ``uniform`` | ``identity``; the same for ``O: a : s' : z``, where
+  ``O: a identity`` is accepted when there are as many observations as states (pomdp-solve
+  rejects it); ``R: a : s : s' : z v``, ``R: a : s : s'`` + row over z, ``R: a : s`` + matrix over
+  (s', z). ``*`` is a wildcard and names or indices may be used in every position;
+* ``#`` comments, any whitespace and line breaks (an entry's numbers may follow on later lines);
+  later entries overwrite earlier ones, entry by entry, as in pomdp-solve.
+
+Probabilities must lie in [0, 1] and every row of T and O must sum to 1 within ``atol``
+(pomdp-solve's tolerance, 1e-5, by default). ``values: cost`` negates the rewards.
+
+Rewards. The file's reward R(a, s, s', z) is reduced to the expected immediate reward
+
+    R[s, a] = Σ_{s', z} T[a, s, s'] O[a, s', z] R(a, s, s', z),
+
+which is all that value functions depend on (pomdp-solve computes the same). Where R(a, s, ·, ·)
+is one constant, R[s, a] is that constant itself, so that rows which sum to 1 only within
+``atol`` do not perturb it.
+
+The writer emits what pomdp-solve's grammar accepts: names where the model has names that are
+identifiers of the format (not keywords, not default indices), otherwise counts and indices (for
+that kind of name only; the names are then lost); full T and O matrices per action; one
+``R: a : s : * : * v`` line per non-zero R[s, a]; and a ``start:`` vector. Numbers round-trip
+exactly: a float is written with the shortest digits that read back to it (those of ``repr``), in
+positional notation since pomdp-solve wants digits on both sides of the point; a ``Fraction``
+whose denominator divides a power of 10 is written as its exact decimal, any other as the
+nearest float (then not exact). ``parse_pomdp(..., exact=True)`` reads every number as a
+``Fraction``, so that exact-decimal models round-trip as exact models.
+
+Every parse error is a :class:`~apverify.errors.FormatError` naming the file, the line and what
+was expected and found.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from fractions import Fraction
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from apverify.errors import FormatError
+from apverify.model import DEFAULT_ATOL, POMDP, ModelError
+
+__all__ = ["read_pomdp", "parse_pomdp", "write_pomdp", "format_pomdp"]
+
+#: Reserved words of pomdp-solve's scanner (case-sensitive); they cannot be names.
+KEYWORDS = frozenset({"discount", "values", "states", "actions", "observations", "T", "O", "R",
+                      "uniform", "identity", "reward", "cost", "reset", "start", "include",
+                      "exclude"})
+_PREAMBLE = ("discount", "values", "states", "actions", "observations")
+_KINDS = {"states": "state", "actions": "action", "observations": "observation"}
+
+_TOKEN_RE = re.compile(r"""
+    (?P<comment>\#[^\n]*)
+  | (?P<newline>\n)
+  | (?P<space>[ \t\r\f\v]+)
+  | (?P<num>(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)(?:[eE][+-]?[0-9]+)?)
+  | (?P<word>[A-Za-z][A-Za-z0-9_\-]*)
+  | (?P<colon>:)
+  | (?P<star>\*)
+  | (?P<sign>[+-])
+  | (?P<junk>.)
+""", re.VERBOSE)
+_NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_\-]*\Z")
+_INT_RE = re.compile(r"[0-9]+\Z")
+
+
+class Token(NamedTuple):
+    kind: str   # "num", "word", "kw", ":", "*", "sign" or "eof"
+    text: str
+    line: int
+
+
+def tokenize(text: str, source: str = "<string>") -> list[Token]:
+    """The tokens of a ``.pomdp`` text, each with its line number, ending with an ``eof`` token."""
+    tokens, line = [], 1
+    for m in _TOKEN_RE.finditer(text):
+        kind, value = m.lastgroup, m.group()
+        if kind == "newline":
+            line += 1
+        elif kind in ("comment", "space"):
+            continue
+        elif kind == "junk":
+            raise FormatError(source, line, f"unexpected character {value!r}")
+        elif kind == "word":
+            tokens.append(Token("kw" if value in KEYWORDS else "word", value, line))
+        else:
+            tokens.append(Token({"colon": ":", "star": "*"}.get(kind, kind), value, line))
+    tokens.append(Token("eof", "", line))
+    return tokens
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+def read_pomdp(path, *, name: str | None = None, exact: bool = False,
+               atol: float = DEFAULT_ATOL) -> POMDP:
+    """Read a ``.pomdp`` file. ``name`` defaults to the file's stem; see :func:`parse_pomdp`."""
+    path = Path(path)
+    text = path.read_bytes().decode("utf-8", errors="replace")
+    return parse_pomdp(text, source=str(path), name=path.stem if name is None else name,
+                       exact=exact, atol=atol)
+
+
+def parse_pomdp(text: str, *, source: str = "<string>", name: str | None = None,
+                exact: bool = False, atol: float = DEFAULT_ATOL) -> POMDP:
+    """Parse the text of a ``.pomdp`` file into a validated :class:`~apverify.model.POMDP`.
+
+    Parameters
+    ----------
+    text : str
+        The file's content.
+    source : str
+        The file name used in error messages.
+    name : str, optional
+        The model's label.
+    exact : bool
+        Read numbers as ``Fraction`` (rows must then sum to 1 exactly).
+    atol : float
+        Tolerance on the sums of probability rows (default 1e-5, as pomdp-solve).
+
+    Raises
+    ------
+    FormatError
+        On any syntax error or invalid value, with the file name and line.
+    """
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return _Parser(tokenize(text, source), source, exact, atol).parse(name)
+
+
+def _begins_entry(tok: Token) -> bool:
+    return tok.kind == "eof" or (tok.kind == "kw" and tok.text in ("T", "O", "R"))
+
+
+class _Parser:
+    def __init__(self, tokens: list[Token], source: str, exact: bool, atol: float):
+        self.toks, self.i, self.source = tokens, 0, source
+        self.exact, self.atol = exact, (0 if exact else atol)
+        self.model_atol = atol
+        self.declared: dict[str, int] = {}
+        self.names: dict[str, list[str] | None] = {}
+        self.index: dict[str, dict[str, int]] = {}
+        self.size: dict[str, int] = {}
+        self.entry_start = 0
+        self.discount = self.values = None
+        self.rewards: list[tuple] = []   # (actions, states, end states, observations, values)
+
+    # token helpers ---------------------------------------------------------------------------
+    def peek(self, k: int = 0) -> Token:
+        return self.toks[min(self.i + k, len(self.toks) - 1)]
+
+    def take(self) -> Token:
+        tok = self.peek()
+        self.i = min(self.i + 1, len(self.toks) - 1)
+        return tok
+
+    def fail(self, line: int | None, message: str):
+        raise FormatError(self.source, line, message)
+
+    @staticmethod
+    def found(tok: Token) -> str:
+        return "the end of the file" if tok.kind == "eof" else repr(tok.text)
+
+    def head(self, end: int | None = None) -> str:
+        """The entry read before token ``end`` (default: so far), quoted: ``'T: listen :'``."""
+        texts = [t.text for t in self.toks[self.entry_start:self.i if end is None else end]]
+        if len(texts) > 12:
+            texts = texts[:12] + ["..."]
+        if len(texts) >= 2 and texts[1] == ":":
+            texts = [texts[0] + ":"] + texts[2:]
+        return f"'{' '.join(texts)}'"
+
+    def context(self, end: int | None = None) -> str:
+        return f"after {self.head(end)}"
+
+    def expect_colon(self) -> None:
+        at, tok = self.i, self.take()
+        if tok.kind != ":":
+            self.fail(tok.line, f"expected ':' {self.context(at)}, found {self.found(tok)}")
+
+    def zero(self):
+        return Fraction(0) if self.exact else 0.0
+
+    def filled(self, shape, value) -> np.ndarray:
+        return np.full(shape, value, dtype=object if self.exact else float)
+
+    def value(self, text: str):
+        return Fraction(text) if self.exact else float(text)
+
+    # numbers ---------------------------------------------------------------------------------
+    def prob(self, what: str = "a probability"):
+        at, tok = self.i, self.take()
+        if tok.kind == "sign":
+            self.fail(tok.line, f"expected {what} {self.context(at)}, found "
+                      f"{tok.text + self.peek().text!r} (a probability has no sign)")
+        if tok.kind != "num":
+            self.fail(tok.line, f"expected {what} {self.context(at)}, found {self.found(tok)}")
+        p = self.value(tok.text)
+        if not 0 <= p <= 1:
+            self.fail(tok.line, f"expected {what} in [0, 1] {self.context(at)}, found {tok.text!r}")
+        return p
+
+    def number(self, what: str = "a number"):
+        """A signed number: ``(value, text)``."""
+        at, first = self.i, self.take()
+        tok, sign = (self.take(), first.text) if first.kind == "sign" else (first, "")
+        if tok.kind != "num":
+            shown = self.found(tok) if tok.kind == "eof" else repr(sign + tok.text)
+            self.fail(tok.line, f"expected {what} {self.context(at)}, found {shown}")
+        v = self.value(tok.text)
+        return (-v if sign == "-" else v), sign + tok.text
+
+    def numbers(self, shape: tuple[int, ...], head: Token, what: str, probs: bool) -> np.ndarray:
+        """Read exactly ``prod(shape)`` numbers (probabilities when ``probs``) of an entry."""
+        need, values, head_text = int(np.prod(shape)), [], self.head()
+        while self.peek().kind in ("num", "sign"):   # a sign in a probability is an error
+            values.append(self.prob() if probs else self.number()[0])
+        if len(values) != need:
+            tok = self.peek()
+            if len(values) < need and not _begins_entry(tok):
+                self.fail(tok.line, f"expected {'a probability' if probs else 'a number'} "
+                          f"({len(values) + 1} of {need}) after {head_text}, found "
+                          f"{self.found(tok)}")
+            last = self.toks[self.i - 1].line
+            span = f" (lines {head.line}-{last})" if last != head.line else ""
+            self.fail(head.line, f"{head_text} expects {need} {what}, found {len(values)}{span}")
+        arr = self.filled(need, self.zero())
+        arr[:] = values
+        return arr.reshape(shape)
+
+    def uniform(self, n: int):
+        return Fraction(1, n) if self.exact else 1.0 / n
+
+    # references ------------------------------------------------------------------------------
+    def ref(self, kinds: str) -> np.ndarray:
+        """A state, action or observation: a name, an index or ``*`` (all); indices as an array."""
+        at, tok = self.i, self.take()
+        n, kind = self.size[kinds], _KINDS[kinds]
+        if tok.kind == "*":
+            return np.arange(n)
+        if tok.kind == "num" and _INT_RE.match(tok.text):
+            if int(tok.text) < n:
+                return np.array([int(tok.text)])
+            self.fail(tok.line, f"{kind} index {tok.text} out of range (there are {n} {kinds}) "
+                      f"{self.context(at)}")
+        if tok.kind == "word":
+            if tok.text in self.index[kinds]:
+                return np.array([self.index[kinds][tok.text]])
+            known = ", ".join(self.names[kinds]) if self.names[kinds] else f"indices 0-{n - 1}"
+            self.fail(tok.line, f"unknown {kind} {tok.text!r} {self.context(at)} (known: {known})")
+        article = "an" if kind[0] in "ao" else "a"
+        self.fail(tok.line, f"expected {article} {kind} (name, index or '*') {self.context(at)}, "
+                  f"found {self.found(tok)}")
+
+    # grammar ---------------------------------------------------------------------------------
+    def parse(self, name: str | None) -> POMDP:
+        while self.peek().kind == "kw" and self.peek().text in _PREAMBLE:
+            self.preamble_item()
+        self.check_preamble(self.peek())
+        S, A, Z = self.size["states"], self.size["actions"], self.size["observations"]
+        self.T, self.O = self.filled((A, S, S), self.zero()), self.filled((A, S, Z), self.zero())
+        self.T_line = np.zeros((A, S), dtype=int)
+        self.O_line = np.zeros((A, S), dtype=int)
+        self.start = self.filled(S, self.uniform(S))
+        if self.peek().kind == "kw" and self.peek().text == "start":
+            self.start_state()
+        prev = None
+        while (tok := self.peek()).kind != "eof":
+            if tok.kind == "kw" and tok.text in ("T", "O", "R"):
+                prev = tok
+                self.entry()
+            elif tok.kind == "kw" and tok.text in _PREAMBLE + ("start",):
+                self.fail(tok.line, f"'{tok.text}:' must come before the T:, O: and R: entries")
+            elif tok.kind in ("num", "sign") and prev is not None:
+                self.fail(tok.line, f"unexpected number {tok.text!r}: the entry at line "
+                          f"{prev.line} is already complete")
+            else:
+                self.fail(tok.line, "expected an entry 'T:', 'O:' or 'R:', found "
+                          f"{self.found(tok)}")
+        return self.build(name)
+
+    def preamble_item(self) -> None:
+        self.entry_start = self.i
+        kw = self.take()
+        if kw.text in self.declared:
+            self.fail(kw.line, f"'{kw.text}:' declared twice (first at line "
+                      f"{self.declared[kw.text]})")
+        self.declared[kw.text] = kw.line
+        self.expect_colon()
+        tok = self.peek()
+        if kw.text == "discount":
+            d, text = self.number("a discount in (0, 1]")
+            if not 0 < d <= 1:
+                self.fail(tok.line, "expected a discount in (0, 1] after 'discount:', found "
+                          f"{text!r}")
+            self.discount = d
+        elif kw.text == "values":
+            self.take()
+            if tok.kind != "kw" or tok.text not in ("reward", "cost"):
+                self.fail(tok.line, "expected 'reward' or 'cost' after 'values:', found "
+                          f"{self.found(tok)}")
+            self.values = tok.text
+        elif tok.kind == "num" and _INT_RE.match(tok.text) and int(tok.text) > 0:
+            self.take()
+            self.size[kw.text], self.names[kw.text], self.index[kw.text] = int(tok.text), None, {}
+        elif tok.kind == "word":
+            names = []
+            while self.peek().kind == "word":
+                t = self.take()
+                if t.text in names:
+                    self.fail(t.line, f"duplicate {_KINDS[kw.text]} name {t.text!r} in "
+                              f"'{kw.text}:'")
+                names.append(t.text)
+            self.size[kw.text], self.names[kw.text] = len(names), names
+            self.index[kw.text] = {n: i for i, n in enumerate(names)}
+        else:
+            self.fail(tok.line, f"expected a positive count or a list of names after "
+                      f"'{kw.text}:', found {self.found(tok)}")
+
+    def check_preamble(self, tok: Token) -> None:
+        if not (tok.kind == "eof" or (tok.kind == "kw" and tok.text in ("start", "T", "O", "R"))):
+            lines = ", ".join(p + ":" for p in _PREAMBLE)
+            self.fail(tok.line, f"expected a preamble line ({lines}), 'start:' or an entry 'T:', "
+                      f"'O:', 'R:'; found {self.found(tok)}")
+        missing = [p + ":" for p in _PREAMBLE if p not in self.declared]
+        if missing:
+            where = "the end of the file" if tok.kind == "eof" else f"'{tok.text}'"
+            hint = " (a file without observations is an MDP; apverify reads POMDPs)" \
+                if missing == ["observations:"] else ""
+            self.fail(tok.line, f"the preamble is incomplete at {where}: missing "
+                      f"{', '.join(missing)}{hint}")
+
+    def start_state(self) -> None:
+        self.entry_start = self.i
+        kw, S = self.take(), self.size["states"]
+        if self.peek().kind == "kw" and self.peek().text in ("include", "exclude"):
+            mode = self.take().text
+            self.expect_colon()
+            chosen = self.state_set(("word", "num", "*"))
+            if mode == "exclude" and chosen.all():
+                self.fail(kw.line, "'start exclude:' excludes every state")
+            self.uniform_start(chosen if mode == "include" else ~chosen)
+            return
+        self.expect_colon()
+        tok = self.peek()
+        if tok.kind == "kw" and tok.text == "uniform":
+            self.take()
+        elif tok.kind == "word":   # one name, or several (the R package pomdp writes that)
+            self.uniform_start(self.state_set(("word",)))
+        elif tok.kind == "num" and S > 1 and _INT_RE.match(tok.text) and self.peek(1).kind != "num":
+            self.uniform_start(self.state_set(()))      # a single state index
+        else:
+            self.start[:] = self.numbers((S,), kw, "probabilities (one per state)", probs=True)
+            total = self.start.sum()
+            if abs(total - 1) > self.atol:
+                self.fail(kw.line, f"'start:' probabilities sum to {total}, expected 1 "
+                          f"(within {self.atol:g})")
+
+    def state_set(self, kinds: tuple[str, ...]) -> np.ndarray:
+        """One or more state references (tokens of ``kinds``) as a boolean mask."""
+        chosen = np.zeros(self.size["states"], dtype=bool)
+        chosen[self.ref("states")] = True
+        while self.peek().kind in kinds:
+            chosen[self.ref("states")] = True
+        return chosen
+
+    def uniform_start(self, support: np.ndarray) -> None:
+        self.start[:] = self.zero()
+        self.start[support] = self.uniform(int(support.sum()))
+
+    def entry(self) -> None:
+        self.entry_start = self.i
+        kw = self.take()
+        self.expect_colon()
+        if kw.text == "R":
+            self.reward(kw)
+        else:
+            self.probabilities(kw)
+
+    def probabilities(self, kw: Token) -> None:
+        """``T: a [: s [: s']]`` or ``O: a [: s' [: z]]``, then what that form takes."""
+        if kw.text == "T":
+            last, target, lines = "states", self.T, self.T_line
+        else:
+            last, target, lines = "observations", self.O, self.O_line
+        S, n = self.size["states"], self.size[last]
+        a = self.ref("actions")
+        if self.peek().kind != ":":
+            target[a] = self.matrix(kw, (S, n))
+            lines[a] = kw.line
+            return
+        self.take()
+        s = self.ref("states")
+        if self.peek().kind == ":":
+            self.take()
+            last_index = self.ref(last)   # before the probability: the right side runs first
+            target[np.ix_(a, s, last_index)] = self.prob()
+        else:
+            what = f"probabilities (one per {'end state' if kw.text == 'T' else 'observation'})"
+            target[np.ix_(a, s)] = self.row(kw, n, what, reset=kw.text == "T")
+        lines[np.ix_(a, s)] = kw.line
+
+    def row(self, kw: Token, n: int, what: str, reset: bool = False) -> np.ndarray:
+        tok = self.peek()
+        if tok.kind == "kw" and tok.text == "uniform":
+            self.take()
+            return self.filled(n, self.uniform(n))
+        if tok.kind == "kw" and tok.text == "reset" and reset:
+            self.take()
+            return self.start.copy()
+        return self.numbers((n,), kw, what, probs=True)
+
+    def matrix(self, kw: Token, shape: tuple[int, int]) -> np.ndarray:
+        tok = self.peek()
+        if tok.kind == "kw" and tok.text == "uniform":
+            self.take()
+            return self.filled(shape, self.uniform(shape[1]))
+        if tok.kind == "kw" and tok.text == "identity":
+            if shape[0] != shape[1]:
+                self.fail(tok.line, f"'identity' {self.context()} needs as many observations as "
+                          f"states ({shape[0]} states, {shape[1]} observations)")
+            self.take()
+            eye = self.filled(shape, self.zero())
+            np.fill_diagonal(eye, self.uniform(1))
+            return eye
+        return self.numbers(shape, kw, f"probabilities (a {shape[0]}x{shape[1]} matrix)", True)
+
+    def reward(self, kw: Token) -> None:
+        S, Z = self.size["states"], self.size["observations"]
+        a = self.ref("actions")
+        if self.peek().kind != ":":
+            self.fail(kw.line, f"'R: <action>' followed by a matrix is MDP syntax; a POMDP reward "
+                      f"reads 'R: <action> : <start-state> ...' ({self.context()})")
+        self.take()
+        s = self.ref("states")
+        s2, z = np.arange(S), np.arange(Z)
+        if self.peek().kind == ":":
+            self.take()
+            s2 = self.ref("states")
+            if self.peek().kind == ":":
+                self.take()
+                z = self.ref("observations")
+                values = self.number()[0]
+            else:
+                values = self.numbers((Z,), kw, "numbers (one per observation)", probs=False)
+        else:
+            values = self.numbers((S, Z), kw, f"numbers (a {S}x{Z} matrix over end state and "
+                                  "observation)", probs=False)
+        self.rewards.append((a, s, s2, z, values))
+
+    # semantics -------------------------------------------------------------------------------
+    def check_rows(self, field: str, arr: np.ndarray, lines: np.ndarray, second: str) -> None:
+        sums = arr.sum(axis=-1)
+        bad = np.argwhere((np.abs(sums - 1) > self.atol).astype(bool))
+        if bad.size == 0:
+            return
+        a, s = (int(i) for i in bad[0])
+        label = (f"{field}[{a}, {s}, :] (action {self.label('actions', a)!r}, {second} "
+                 f"{self.label('states', s)!r})")
+        if lines[a, s] == 0:
+            self.fail(None, f"{label} is never specified; every row must be a distribution")
+        self.fail(int(lines[a, s]), f"{label} sums to {sums[a, s]}, expected 1 (within "
+                  f"{self.atol:g}); the row was last set by the entry at this line")
+
+    def label(self, kinds: str, i: int) -> str:
+        return self.names[kinds][i] if self.names[kinds] else str(i)
+
+    def expected_rewards(self) -> np.ndarray:
+        """R[s, a] = Σ_{s', z} T[a, s, s'] O[a, s', z] R(a, s, s', z), entries applied in order."""
+        S, A, Z = self.T.shape[1], self.T.shape[0], self.O.shape[2]
+        R = self.filled((S, A), self.zero())
+        for act in range(A):
+            Ra = self.filled((S, S, Z), self.zero())
+            for a, s, s2, z, values in self.rewards:
+                if act in a:
+                    Ra[np.ix_(s, s2, z)] = values
+            expect = (self.T[act][:, :, None] * self.O[act][None, :, :] * Ra).sum(axis=(1, 2))
+            constant = (Ra == Ra[:, :1, :1]).all(axis=(1, 2)).astype(bool)
+            R[:, act] = np.where(constant, Ra[:, 0, 0], expect)
+        return self.zero() - R if self.values == "cost" else R   # 0 - x: no -0.0
+
+    def build(self, name: str | None) -> POMDP:
+        self.check_rows("T", self.T, self.T_line, "state")
+        self.check_rows("O", self.O, self.O_line, "end state")
+        # model.py cannot yet validate a 1-D Fraction belief (its sum is a scalar without
+        # .ndim); the exact start belief was checked above (sum exactly 1), so set it after.
+        start = None if self.exact else self.start
+        try:
+            model = POMDP(self.T, self.O, self.expected_rewards(), discount=self.discount,
+                          initial_belief=start, states=self.names["states"],
+                          actions=self.names["actions"], observations=self.names["observations"],
+                          atol=self.model_atol, name=name)
+        except ModelError as exc:  # not expected after the checks above; keep the file name
+            raise FormatError(self.source, None, str(exc)) from exc
+        if self.exact:
+            model.initial_belief = self.start
+        return model
+
+
+# -- writing ---------------------------------------------------------------------------------
+
+def format_number(x) -> str:
+    """``x`` as a number token that reads back to the same value.
+
+    Floats: the shortest round-trip digits (as ``repr``) in positional notation (``0.00001``, not
+    ``1e-05``). Fractions with a denominator dividing a power of 10: the exact decimal. Other
+    fractions: the nearest float (not exact).
+    """
+    if isinstance(x, (Fraction, int, np.integer)) and not isinstance(x, bool):
+        f = Fraction(x)
+        q, twos, fives = f.denominator, 0, 0
+        while q % 2 == 0:
+            q, twos = q // 2, twos + 1
+        while q % 5 == 0:
+            q, fives = q // 5, fives + 1
+        if q == 1:
+            digits = max(twos, fives, 1)
+            n = abs(f.numerator) * 10 ** digits // f.denominator
+            text = f"{n // 10 ** digits}.{n % 10 ** digits:0{digits}d}"
+            return ("-" if f < 0 else "") + text
+        x = float(f)
+    x = float(x)
+    if not np.isfinite(x):
+        raise ValueError(f"cannot write the non-finite number {x!r} in a .pomdp file")
+    return "0.0" if x == 0 else np.format_float_positional(x, unique=True, trim="0")
+
+
+def _file_names(names: list[str]) -> list[str] | None:
+    """The names to write, or None (write a count, refer by index) if any is not an identifier."""
+    if names == [str(i) for i in range(len(names))]:
+        return None
+    if all(_NAME_RE.match(n) and n not in KEYWORDS for n in names):
+        return list(names)
+    return None
+
+
+def format_pomdp(model: POMDP) -> str:
+    """The ``.pomdp`` text of ``model`` (see the module docstring for the layout)."""
+    if not isinstance(model, POMDP):
+        raise TypeError(f"format_pomdp needs a POMDP, got {type(model).__name__} "
+                        "(flatten an active-perception model with .to_pomdp())")
+    if model.belief_reward is not None:
+        raise ModelError("belief_reward", None, "none (the .pomdp format has no belief rewards)",
+                         type(model.belief_reward).__name__)
+    states, actions, observations = (_file_names(model.states), _file_names(model.actions),
+                                     _file_names(model.observations))
+    st = states or [str(i) for i in range(model.n_states)]
+    ac = actions or [str(i) for i in range(model.n_actions)]
+
+    def declare(names, n):
+        return " ".join(names) if names else str(n)
+
+    def row(values):
+        return " ".join(format_number(v) for v in values)
+
+    label = (model.name or "").replace("\n", " ")
+    out = [f"# {label}".rstrip() + " (written by apverify)", "",
+           f"discount: {format_number(model.discount)}", "values: reward",
+           f"states: {declare(states, model.n_states)}",
+           f"actions: {declare(actions, model.n_actions)}",
+           f"observations: {declare(observations, model.n_observations)}",
+           "", f"start: {row(model.initial_belief)}", ""]
+    for field, arr in (("T", model.T), ("O", model.O)):
+        for a in range(model.n_actions):
+            out += [f"{field}: {ac[a]}"] + [row(r) for r in arr[a]] + [""]
+    for a in range(model.n_actions):
+        for s in range(model.n_states):
+            if model.R[s, a] != 0:
+                out.append(f"R: {ac[a]} : {st[s]} : * : * {format_number(model.R[s, a])}")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def write_pomdp(model: POMDP, path_or_file) -> None:
+    """Write ``model`` to a path or to an open text file (see :func:`format_pomdp`)."""
+    text = format_pomdp(model)
+    if hasattr(path_or_file, "write"):
+        path_or_file.write(text)
+    else:
+        Path(os.fspath(path_or_file)).write_text(text, encoding="utf-8")
