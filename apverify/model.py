@@ -113,7 +113,7 @@ def _check_stochastic(field: str, arr: np.ndarray, atol: float) -> None:
     _check_nonnegative(field, arr)
     if arr.shape[-1] == 0:
         raise ModelError(field, None, "a non-empty last axis", f"shape {arr.shape}")
-    sums = arr.sum(axis=-1)
+    sums = np.asarray(arr.sum(axis=-1), dtype=object if is_exact(arr) else float)
     flat = np.atleast_1d(sums)
     if is_exact(arr):
         badmask = np.vectorize(lambda v: v != 1, otypes=[bool])(flat)

@@ -496,9 +496,7 @@ class _Parser:
     def build(self, name: str | None) -> POMDP:
         self.check_rows("T", self.T, self.T_line, "state")
         self.check_rows("O", self.O, self.O_line, "end state")
-        # model.py cannot yet validate a 1-D Fraction belief (its sum is a scalar without
-        # .ndim); the exact start belief was checked above (sum exactly 1), so set it after.
-        start = None if self.exact else self.start
+        start = self.start
         try:
             model = POMDP(self.T, self.O, self.expected_rewards(), discount=self.discount,
                           initial_belief=start, states=self.names["states"],
@@ -506,8 +504,6 @@ class _Parser:
                           atol=self.model_atol, name=name)
         except ModelError as exc:  # not expected after the checks above; keep the file name
             raise FormatError(self.source, None, str(exc)) from exc
-        if self.exact:
-            model.initial_belief = self.start
         return model
 
 

@@ -23,3 +23,20 @@ class SleepyClaim(Claim):
 
 def install():
     registry.register("check", SleepyClaim.id, SleepyClaim)
+
+
+class CellsClaim(Claim):
+    """Violated when a ring has at least 4 cells and K >= 2 (hypothesis: K <= 2)."""
+
+    id = "test-cells"
+    statement = "fewer than 4 cells or K < 2"
+
+    def check(self, model, *, horizon=2, seed=0, **options):
+        hyp = [Hypothesis("K<=2", model.budget <= 2, f"K = {model.budget}")]
+        ok = not (model.n_states >= 4 and model.budget >= 2 and horizon >= 2)
+        return self.result(model, hyp, ok, horizon=horizon, seed=seed, witness={"states": model.n_states})
+
+
+def install_all():
+    install()
+    registry.register("check", CellsClaim.id, CellsClaim)
