@@ -167,3 +167,27 @@ class Claim(ABC):
             hypotheses=list(hypotheses), conclusion=conclusion, figures=dict(figures or {}),
             instance=instance_info(model, horizon=horizon, **instance_extra), seed=seed,
             witness=witness if conclusion is False else None, notes=list(notes or []))
+
+
+def assert_claim(claim, model, *, horizon: int = 2, seed: int | None = 0,
+                 allow=("holds", "vacuous"), **options) -> CheckResult:
+    """Run a claim check and fail (``AssertionError``) unless its verdict is in ``allow``.
+
+    For users' CI: ``assert_claim("thm5-submodular", my_model, horizon=3)``. ``claim`` is a
+    registered id or a :class:`Claim`; ``model`` an object or anything
+    :func:`apverify.io.load_model` accepts. The message carries the verdict, hypotheses,
+    figures and witness. Returns the :class:`CheckResult`.
+    """
+    from apverify import registry
+    from apverify.io import load_model
+
+    if isinstance(claim, str):
+        obj = registry.get("check", claim)
+        claim = obj() if isinstance(obj, type) else obj
+    if isinstance(model, (str, bytes)) or hasattr(model, "__fspath__"):
+        model = load_model(model)
+    result = claim.check(model, horizon=horizon, seed=seed, **options)
+    if result.verdict not in allow:
+        raise AssertionError(f"claim {result.claim} is {result.verdict} on {model.name or model!r} "
+                             f"(allowed: {', '.join(allow)})\n{result.summary()}")
+    return result
