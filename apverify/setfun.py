@@ -1,0 +1,672 @@
+r"""Set functions over sensor subsets: lattice checks and greedy maximization.
+
+A :class:`SetFunction` over the ground set :math:`V = \{0, \dots, N-1\}` (``N`` up to about 20) is a
+table of :math:`2^N` values indexed by bitmask: bit ``i`` of the mask is set iff element ``i`` is in
+the set. Tables are ``float64`` or, for exact decisions, object arrays of :class:`fractions.Fraction`.
+
+The checks decide a lattice property exhaustively and return a :class:`CheckResult` whose verdict is
+``"holds"`` or ``"violated"`` (``"vacuous"`` when nothing could be measured), with figures and, for a
+violation, a :class:`Witness` holding the worst inequality. The maximizers implement Algorithm 1 of
+Satsangi et al. (``greedy-argmax``), Minoux's lazy greedy, greedy under a partition matroid
+(Section 6.4) and exhaustive search, plus Minoux's data-dependent upper bound on the optimum.
+
+Tolerances. ``tol`` is *relative*: an inequality counts as violated when it fails by more than
+``tol * scale`` with ``scale = max_X |f(X)|``. The float default ``1e-10`` sits far above the rounding
+of a four-term difference of table entries (about ``4 * 2.2e-16 * scale``), even after the few hundred
+operations that produce a Q-value, and far below any violation that matters. In exact mode the
+default is ``0``: the verdict is decided exactly.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass, field
+from fractions import Fraction
+from numbers import Number
+from typing import Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = [
+    "SetFunction", "CheckResult", "Witness", "GreedyResult", "ExhaustiveResult", "OnlineBound",
+    "set_to_mask", "mask_to_set", "popcounts",
+    "check_submodular", "check_submodular_local", "check_monotone", "epsilon_submodularity",
+    "submodularity_ratio", "total_curvature",
+    "greedy_argmax", "lazy_greedy_argmax", "partition_matroid", "greedy_argmax_partition_matroid",
+    "exhaustive_argmax", "online_upper_bound", "DEFAULT_TOL",
+]
+
+DEFAULT_TOL = 1e-10
+Feasible = Callable[[tuple], bool] | np.ndarray | None
+
+
+# --------------------------------------------------------------------------- masks and the table
+
+def set_to_mask(elements: Iterable[int] | int) -> int:
+    """Bitmask of a set of element indices (an ``int`` is returned unchanged)."""
+    if isinstance(elements, (int, np.integer)):
+        return int(elements)
+    mask = 0
+    for e in elements:
+        mask |= 1 << int(e)
+    return mask
+
+
+def mask_to_set(mask: int) -> tuple[int, ...]:
+    """Sorted tuple of the element indices whose bits are set in ``mask``."""
+    mask, out, i = int(mask), [], 0
+    while mask:
+        if mask & 1:
+            out.append(i)
+        mask >>= 1
+        i += 1
+    return tuple(out)
+
+
+def popcounts(n: int) -> np.ndarray:
+    """Array ``c`` of length ``2**n`` with ``c[m]`` the number of set bits of ``m``."""
+    c = np.zeros(1 << n, dtype=np.int64)
+    for i in range(n):
+        c[1 << i: 2 << i] = c[: 1 << i] + 1
+    return c
+
+
+class SetFunction:
+    r"""A set function :math:`f : 2^V \to \mathbb{R}` stored as a table indexed by bitmask.
+
+    Parameters
+    ----------
+    table : array_like
+        Values ``table[m] = f(mask_to_set(m))``, length :math:`2^N`. An object array (e.g. of
+        ``Fraction`` or Python ``int``) selects exact mode: every entry is converted to ``Fraction``.
+        Any numeric array is stored as ``float64``.
+    """
+
+    def __init__(self, table):
+        arr = np.asarray(table)
+        if arr.ndim != 1 or arr.size == 0 or arr.size & (arr.size - 1):
+            raise ValueError(f"table: expected a 1-D array of length 2**N, found shape {arr.shape}")
+        self.n = arr.size.bit_length() - 1
+        self.exact = arr.dtype == object
+        if self.exact:
+            self.table = np.array([Fraction(v) for v in arr], dtype=object)
+        else:
+            self.table = arr.astype(np.float64)
+            if not np.all(np.isfinite(self.table)):
+                raise ValueError("table: expected finite values, found inf or nan")
+        self.table.setflags(write=False)
+
+    @classmethod
+    def from_array(cls, table) -> "SetFunction":
+        """Same as the constructor."""
+        return cls(table)
+
+    @classmethod
+    def from_dict(cls, values: Mapping, n: int, default=None) -> "SetFunction":
+        """From ``{set: value}``; keys are tuples, frozensets or any iterable of indices.
+
+        Missing subsets take ``default``; without a default every subset must be present. Exact mode
+        is chosen when every value (and the default) is a ``Fraction`` or ``int``.
+        """
+        vals = list(values.values()) + ([] if default is None else [default])
+        exact = all(isinstance(v, (Fraction, int)) and not isinstance(v, bool) for v in vals)
+        table = np.full(1 << n, None if exact else np.nan, dtype=object if exact else float)
+        for key, v in values.items():
+            table[set_to_mask(key)] = v
+        missing = [m for m in range(1 << n) if table[m] is None or table[m] != table[m]]
+        if missing:
+            if default is None:
+                raise ValueError(f"values: expected all 2**{n} subsets, missing e.g. {mask_to_set(missing[0])}")
+            table[missing] = default
+        return cls(table)
+
+    @classmethod
+    def from_callable(cls, fn: Callable[[tuple], Number], n: int, exact: bool = False) -> "SetFunction":
+        """Evaluate ``fn`` on every sorted tuple of ``range(n)``; ``exact`` keeps ``Fraction`` values."""
+        vals = [fn(mask_to_set(m)) for m in range(1 << n)]
+        return cls(np.array(vals, dtype=object if exact else float))
+
+    def __call__(self, subset) -> Number:
+        """Value on a tuple, frozenset, iterable or bitmask."""
+        return self.table[set_to_mask(subset)]
+
+    def marginal_gain(self, e: int, subset) -> Number:
+        r""":math:`\Delta_f(e \mid X) = f(X \cup \{e\}) - f(X)`."""
+        m = set_to_mask(subset)
+        return self.table[m | (1 << e)] - self.table[m]
+
+    def scale(self) -> Number:
+        """``max |f(X)|``, the scale of relative tolerances."""
+        return max(abs(v) for v in self.table) if self.exact else float(np.max(np.abs(self.table)))
+
+    def to_dict(self) -> dict[tuple, Number]:
+        return {mask_to_set(m): self.table[m] for m in range(1 << self.n)}
+
+    def __add__(self, other: "SetFunction") -> "SetFunction":
+        return SetFunction(self.table + other.table)
+
+    def __repr__(self) -> str:
+        return f"SetFunction(n={self.n}, exact={self.exact})"
+
+
+# --------------------------------------------------------------------------- results
+
+@dataclass(frozen=True)
+class Witness:
+    """The worst inequality: sets ``X ⊆ Y`` (sorted tuples), element ``e`` and the numbers involved."""
+
+    X: tuple[int, ...]
+    Y: tuple[int, ...]
+    e: int | None
+    numbers: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """Outcome of a lattice check.
+
+    Attributes
+    ----------
+    property : str
+        What was checked, e.g. ``"submodular"``.
+    verdict : str
+        ``"holds"``, ``"violated"`` or ``"vacuous"`` (no inequality could be formed).
+    figures : dict
+        Measured numbers: ``max_violation`` (largest amount by which an inequality fails; a negative
+        value is the smallest margin), ``epsilon``, ``gamma``, ``curvature``, ``n_inequalities``...
+    witness : Witness or None
+        The worst violation (``None`` unless ``verdict == "violated"``).
+    tol : Number
+        The absolute tolerance used (``tol * scale``).
+    """
+
+    property: str
+    verdict: str
+    figures: dict
+    witness: Witness | None
+    tol: Number
+
+
+def _abs_tol(f: SetFunction, tol) -> Number:
+    if tol is None:
+        return Fraction(0) if f.exact else DEFAULT_TOL * f.scale()
+    return Fraction(tol) * f.scale() if f.exact else float(tol) * f.scale()
+
+
+def _feasible_array(f: SetFunction, feasible: Feasible, max_size: int | None) -> np.ndarray:
+    """Boolean array over masks: which sets may appear in an inequality."""
+    if feasible is None:
+        ok = np.ones(1 << f.n, dtype=bool)
+    elif callable(feasible):
+        ok = np.fromiter((bool(feasible(mask_to_set(m))) for m in range(1 << f.n)), bool, 1 << f.n)
+    else:
+        ok = np.asarray(feasible, dtype=bool).copy()
+    if max_size is not None:
+        ok &= popcounts(f.n) <= max_size
+    return ok
+
+
+def _without(n: int, e: int) -> np.ndarray:
+    m = np.arange(1 << n)
+    return m[((m >> e) & 1) == 0]
+
+
+def _subset_min(values: np.ndarray, valid: np.ndarray, n: int, skip: int):
+    """Min over submasks (sum-over-subsets DP); bit ``skip`` is not iterated. Returns (min, valid)."""
+    best, ok = values.copy(), valid.copy()
+    for j in range(n):
+        if j == skip:
+            continue
+        b, o = best.reshape(-1, 2, 1 << j), ok.reshape(-1, 2, 1 << j)
+        lo, hi, olo, ohi = b[:, 0, :], b[:, 1, :], o[:, 0, :], o[:, 1, :]
+        take = olo & (~ohi | (lo < hi))
+        b[:, 1, :] = np.where(take, lo, hi)
+        o[:, 1, :] = ohi | olo
+    return best, ok
+
+
+def _verdict(prop, worst, abs_tol, n_ineq, witness, **figs) -> CheckResult:
+    if n_ineq == 0:
+        return CheckResult(prop, "vacuous", {"n_inequalities": 0, **figs}, None, abs_tol)
+    bad = worst > abs_tol
+    return CheckResult(prop, "violated" if bad else "holds",
+                       {"max_violation": worst, "n_inequalities": int(n_ineq), **figs},
+                       witness() if bad else None, abs_tol)
+
+
+# --------------------------------------------------------------------------- lattice checks
+
+def _diminishing_returns(f: SetFunction, feasible: Feasible, max_size: int | None):
+    r"""Worst :math:`\Delta(e|Y) - \Delta(e|X)` over :math:`X \subseteq Y,\ e \notin Y`, all sets feasible."""
+    t, n = f.table, f.n
+    ok = _feasible_array(f, feasible, max_size)
+    masks = np.arange(1 << n)
+    worst, where, n_ineq = None, None, 0
+    for e in range(n):
+        bit = 1 << e
+        valid = ((masks & bit) == 0) & ok & ok[masks | bit]
+        gain = np.where(valid, t[masks | bit] - t[masks & ~bit], t[0] - t[0])
+        low, has = _subset_min(gain, valid, n, e)
+        viol = gain[valid] - low[valid]
+        n_ineq += int(valid.sum())
+        if viol.size:
+            i = int(np.argmax(viol))
+            if worst is None or viol[i] > worst:
+                worst, where = viol[i], (e, int(masks[valid][i]))
+    return worst, where, n_ineq, ok
+
+
+def _dr_witness(f: SetFunction, where, ok) -> Witness:
+    e, Y = where
+    bit, t = 1 << e, f.table
+    m = np.arange(1 << f.n)
+    subs = m[((m & ~Y) == 0) & ok & ok[m | bit]]
+    g = t[subs | bit] - t[subs]
+    X = int(subs[int(np.argmin(g))])
+    gx, gy = t[X | bit] - t[X], t[Y | bit] - t[Y]
+    return Witness(mask_to_set(X), mask_to_set(Y), e,
+                   {"gain_X": gx, "gain_Y": gy, "violation": gy - gx,
+                    "f(X)": t[X], "f(X+e)": t[X | bit], "f(Y)": t[Y], "f(Y+e)": t[Y | bit]})
+
+
+def check_submodular(f: SetFunction, *, tol=None, feasible: Feasible = None,
+                     max_size: int | None = None) -> CheckResult:
+    r"""Decide submodularity by diminishing returns over the whole lattice.
+
+    .. math:: f(X \cup \{e\}) - f(X) \ \ge\ f(Y \cup \{e\}) - f(Y)
+              \qquad \forall X \subseteq Y \subseteq V,\ e \in V \setminus Y,
+
+    the definition of Section 6.1. For each ``e`` the worst ``X`` below every ``Y`` is found by a
+    subset-minimum DP, :math:`O(N^2 2^N)` vectorised work.
+
+    Parameters
+    ----------
+    f : SetFunction
+    tol : float, optional
+        Relative tolerance (module docstring); default ``1e-10`` in float mode, ``0`` in exact mode.
+    feasible : callable or bool array, optional
+        Only inequalities whose four sets are all feasible (e.g. independent sets) are checked.
+    max_size : int, optional
+        Only sets of size ``<= max_size`` take part.
+    """
+    worst, where, n_ineq, ok = _diminishing_returns(f, feasible, max_size)
+    return _verdict("submodular", worst, _abs_tol(f, tol), n_ineq, lambda: _dr_witness(f, where, ok))
+
+
+def check_submodular_local(f: SetFunction, *, tol=None, feasible: Feasible = None,
+                           max_size: int | None = None) -> CheckResult:
+    r"""Decide submodularity by the local (second-order) condition
+
+    .. math:: f(X + e) - f(X) \ \ge\ f(X + e + e') - f(X + e')
+              \qquad \forall X,\ e \ne e' \notin X.
+
+    Equivalent to :func:`check_submodular` on the full lattice and on any downward-closed family
+    (chain ``X`` to ``Y`` one element at a time), so the verdicts agree; the worst violation can be
+    smaller (a diminishing-returns violation is at most the sum of local ones along a chain).
+    Cost :math:`O(N^2 2^N)` with a small constant.
+    """
+    t, n = f.table, f.n
+    ok = _feasible_array(f, feasible, max_size)
+    masks = np.arange(1 << n)
+    worst, where, n_ineq = None, None, 0
+    for e in range(n):
+        for e2 in range(e + 1, n):
+            b1, b2 = 1 << e, 1 << e2
+            sel = ((masks & (b1 | b2)) == 0)
+            X = masks[sel]
+            X = X[ok[X] & ok[X | b1] & ok[X | b2] & ok[X | b1 | b2]]
+            if X.size == 0:
+                continue
+            viol = t[X | b1 | b2] - t[X | b2] - t[X | b1] + t[X]
+            n_ineq += X.size
+            i = int(np.argmax(viol))
+            if worst is None or viol[i] > worst:
+                worst, where = viol[i], (e, int(X[i]), b2)
+
+    def witness():
+        e, X, b2 = where
+        b1 = 1 << e
+        gx, gy = t[X | b1] - t[X], t[X | b1 | b2] - t[X | b2]
+        return Witness(mask_to_set(X), mask_to_set(X | b2), e,
+                       {"gain_X": gx, "gain_Y": gy, "violation": gy - gx})
+    return _verdict("submodular-local", worst, _abs_tol(f, tol), n_ineq, witness)
+
+
+def check_monotone(f: SetFunction, *, tol=None, feasible: Feasible = None,
+                   max_size: int | None = None) -> CheckResult:
+    r"""Decide monotonicity :math:`f(X) \le f(X \cup \{e\})` for all :math:`X,\ e \notin X`
+    (the lemma on monotonicity, Section 6.2); :math:`O(N 2^N)`."""
+    t, n = f.table, f.n
+    ok = _feasible_array(f, feasible, max_size)
+    worst, where, n_ineq = None, None, 0
+    for e in range(n):
+        X = _without(n, e)
+        X = X[ok[X] & ok[X | (1 << e)]]
+        if X.size == 0:
+            continue
+        viol = t[X] - t[X | (1 << e)]
+        n_ineq += X.size
+        i = int(np.argmax(viol))
+        if worst is None or viol[i] > worst:
+            worst, where = viol[i], (e, int(X[i]))
+
+    def witness():
+        e, X = where
+        Y = X | (1 << e)
+        return Witness(mask_to_set(X), mask_to_set(Y), e,
+                       {"f(X)": t[X], "f(X+e)": t[Y], "violation": t[X] - t[Y]})
+    return _verdict("monotone", worst, _abs_tol(f, tol), n_ineq, witness)
+
+
+def epsilon_submodularity(f: SetFunction, *, claimed=0, tol=None, feasible: Feasible = None,
+                          max_size: int | None = None) -> CheckResult:
+    r"""The smallest :math:`\varepsilon \ge 0` for which ``f`` is ε-submodular (definition before the
+    lemma on tangent approximations, Section 6.3):
+
+    .. math:: f(a_e \cup M) - f(M) \ \ge\ f(a_e \cup N) - f(N) - \varepsilon
+              \qquad \forall M \subseteq N,\ a_e \notin N,
+
+    that is :math:`\varepsilon = \max(0, \max_{M \subseteq N, a_e}[\Delta(a_e|N) - \Delta(a_e|M)])`,
+    reported as ``figures["epsilon"]``. The verdict is ``"holds"`` iff
+    :math:`\varepsilon \le` ``claimed`` ``+ tol·scale``; ``claimed=0`` (default) asks for submodularity,
+    ``claimed=eps_prime(gamma, eta)`` checks the lemma's :math:`\varepsilon' = 4(\gamma+1)\eta`.
+    """
+    worst, where, n_ineq, ok = _diminishing_returns(f, feasible, max_size)
+    abs_tol = _abs_tol(f, tol)
+    if n_ineq == 0:
+        return CheckResult("epsilon-submodular", "vacuous", {"epsilon": 0, "n_inequalities": 0}, None, abs_tol)
+    eps = max(worst, 0 * worst)
+    bad = eps > claimed + abs_tol
+    return CheckResult("epsilon-submodular", "violated" if bad else "holds",
+                       {"epsilon": eps, "claimed": claimed, "n_inequalities": n_ineq},
+                       _dr_witness(f, where, ok) if bad else None, abs_tol)
+
+
+def submodularity_ratio(f: SetFunction, k: int, *, U=None, max_L_size: int | None = None,
+                        claimed=1, tol=None) -> CheckResult:
+    r"""Submodularity ratio of Das & Kempe (2011):
+
+    .. math:: \gamma_{U,k}(f) = \min_{L \subseteq U,\ |S| \le k,\ S \cap L = \emptyset}
+              \frac{\sum_{x \in S} \Delta(x \mid L)}{\Delta(S \mid L)},
+
+    over pairs with :math:`\Delta(S|L) > ` ``tol·scale`` (the ratio is meant for monotone ``f``; pairs
+    with a non-positive denominator are skipped and counted). Singletons give 1, so
+    :math:`\gamma \le 1` whenever a pair exists, and :math:`\gamma_{U,k} = 1` for submodular ``f``.
+    Verdict ``"holds"`` iff :math:`\gamma \ge` ``claimed`` ``- tol``; witness ``X = L``, ``Y = L ∪ S``.
+    Cost: one vectorised pass over the :math:`L` for each :math:`S` with :math:`2 \le |S| \le k`.
+    """
+    t, n = f.table, f.n
+    abs_tol = _abs_tol(f, tol)
+    U = (1 << n) - 1 if U is None else set_to_mask(U)
+    masks = np.arange(1 << n)
+    pc = popcounts(n)
+    inU = (masks & ~U) == 0
+    if max_L_size is not None:
+        inU &= pc <= max_L_size
+    gains = [np.where((masks >> x) & 1 == 0, t[masks | (1 << x)] - t[masks], t[0] - t[0]) for x in range(n)]
+    best, where, skipped, n_pairs = None, None, 0, 0
+    for S in masks[(pc >= 1) & (pc <= k)]:
+        S = int(S)
+        L = masks[inU & ((masks & S) == 0)]
+        den = t[L | S] - t[L]
+        pos = den > abs_tol
+        skipped += int((~pos).sum())
+        if not pos.any():
+            continue
+        L, den = L[pos], den[pos]
+        num = sum(gains[x][L] for x in mask_to_set(S))
+        ratio = num / den
+        n_pairs += L.size
+        i = int(np.argmin(ratio))
+        if best is None or ratio[i] < best:
+            best, where = ratio[i], (int(L[i]), S, num[i], den[i])
+    if best is None:
+        return CheckResult("submodularity-ratio", "vacuous", {"n_pairs": 0, "skipped": skipped}, None, abs_tol)
+    L, S, num, den = where
+    bad = best < claimed - abs_tol
+    figs = {"gamma": best, "claimed": claimed, "k": k, "n_pairs": n_pairs, "skipped": skipped}
+    wit = Witness(mask_to_set(L), mask_to_set(L | S), None,
+                  {"sum_of_gains": num, "joint_gain": den, "ratio": best}) if bad else None
+    return CheckResult("submodularity-ratio", "violated" if bad else "holds", figs, wit, abs_tol)
+
+
+def total_curvature(f: SetFunction, *, claimed=1, tol=None) -> CheckResult:
+    r"""Total curvature (Conforti & Cornuéjols 1984)
+
+    .. math:: c = 1 - \min_{e \in V} \frac{f(V) - f(V \setminus \{e\})}{f(\{e\}) - f(\emptyset)},
+
+    over elements with :math:`f(\{e\}) - f(\emptyset) >` ``tol·scale`` (others are skipped; all
+    skipped gives ``"vacuous"``). :math:`c \in [0, 1]` for monotone submodular ``f``; ``c > 1``
+    means :math:`f(V) < f(V - e)`. Verdict ``"holds"`` iff :math:`c \le` ``claimed`` ``+ tol``.
+    """
+    t, n = f.table, f.n
+    abs_tol = _abs_tol(f, tol)
+    full = (1 << n) - 1
+    e = np.arange(n)
+    den = t[1 << e] - t[0]
+    num = t[full] - t[full & ~(1 << e)]
+    keep = den > abs_tol
+    if not keep.any():
+        return CheckResult("curvature", "vacuous", {"skipped": n}, None, abs_tol)
+    ratio = num[keep] / den[keep]
+    i = int(np.argmin(ratio))
+    c = 1 - ratio[i]
+    el = int(e[keep][i])
+    bad = c > claimed + abs_tol
+    wit = Witness(mask_to_set(full & ~(1 << el)), mask_to_set(full), el,
+                  {"top_gain": num[keep][i], "singleton_gain": den[keep][i]}) if bad else None
+    return CheckResult("curvature", "violated" if bad else "holds",
+                       {"curvature": c, "claimed": claimed, "skipped": int((~keep).sum())}, wit, abs_tol)
+
+
+# --------------------------------------------------------------------------- maximization
+
+@dataclass(frozen=True)
+class GreedyResult:
+    """Outcome of a greedy run.
+
+    Attributes
+    ----------
+    selected : tuple of int
+        The chosen set, sorted.
+    order : tuple of int
+        The elements in the order they were added (the chain :math:`A_0 \\subset A_1 \\subset \\dots`).
+    value : Number
+        ``f(selected)``.
+    gains : tuple
+        Marginal gain of each step, :math:`\\Delta(a_i \\mid A_{i-1})`.
+    evaluations : int
+        Function evaluations (``f(∅)`` once, then one per computed marginal gain).
+    candidate_gains : tuple of dict or None
+        For plain greedy, ``{e: Δ(e | A_i)}`` of every candidate at every step (used by
+        :func:`online_upper_bound`); ``None`` for lazy greedy.
+    """
+
+    selected: tuple[int, ...]
+    order: tuple[int, ...]
+    value: Number
+    gains: tuple
+    evaluations: int
+    candidate_gains: tuple | None = None
+
+
+def _is_feasible(feasible, mask: int) -> bool:
+    if feasible is None:
+        return True
+    if callable(feasible):
+        return bool(feasible(mask_to_set(mask)))
+    return bool(feasible[mask])
+
+
+def greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None) -> GreedyResult:
+    r"""Algorithm 1 of the paper (``greedy-argmax``): from :math:`Y = \emptyset`, ``K`` times add
+
+    .. math:: \operatorname{argmax}_{e \in V \setminus Y,\ Y + e \text{ feasible}} \Delta_f(e \mid Y),
+
+    ties broken toward the lowest element index. Steps add an element even when its gain is negative;
+    the run stops early only when no feasible element is left. For non-negative monotone submodular
+    ``f``, :math:`f(Y) \ge (1 - e^{-1}) \max_{|A| \le K} f(A)` (Nemhauser et al. 1978, Theorem 3).
+    """
+    t = f.table
+    Y, order, gains, cands, evals = 0, [], [], [], 1
+    for _ in range(K):
+        es = [e for e in range(f.n) if not (Y >> e) & 1 and _is_feasible(feasible, Y | (1 << e))]
+        if not es:
+            break
+        es = np.array(es)
+        g = t[Y | (1 << es)] - t[Y]
+        evals += es.size
+        cands.append(dict(zip(es.tolist(), g)))
+        i = int(np.argmax(g))
+        order.append(int(es[i]))
+        gains.append(g[i])
+        Y |= 1 << int(es[i])
+    return GreedyResult(mask_to_set(Y), tuple(order), t[Y], tuple(gains), evals, tuple(cands))
+
+
+def lazy_greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None, tol=None) -> GreedyResult:
+    r"""Lazy greedy (Minoux 1978): keep stale upper bounds :math:`\rho_e \ge \Delta(e \mid Y)` in a
+    priority queue ordered by (bound, index) and recompute only the top until a fresh gain is on top.
+
+    Returns exactly :func:`greedy_argmax`'s set, order and gains on submodular ``f`` (stale bounds are
+    then upper bounds), including the tie-break toward the lowest index: when a fresh gain ``g`` is
+    on top, every element whose bound exceeds ``g - tol·scale`` is refreshed too, so float rounding
+    of exactly tied gains (up to the tolerance) cannot change the choice. In exact mode the tolerance
+    is 0 and this is plain Minoux. On a **non-submodular** ``f`` a stale bound can be too low and
+    lazy greedy may return a different set than greedy. Never uses more evaluations than greedy.
+    """
+    t = f.table
+    abs_tol = _abs_tol(f, tol)
+    heap = [(-float("inf"), e, -1) for e in range(f.n)]
+    Y, order, gains, evals = 0, [], [], 1
+    for step in range(K):
+        skipped, chosen = [], None
+        while heap:
+            nub, e, stamp = heapq.heappop(heap)
+            if not _is_feasible(feasible, Y | (1 << e)):
+                skipped.append((nub, e, stamp))
+                continue
+            if stamp != step:
+                evals += 1
+                heapq.heappush(heap, (-(t[Y | (1 << e)] - t[Y]), e, step))
+                continue
+            pool = [(-nub, e)]
+            while heap and -heap[0][0] > -nub - abs_tol:
+                nub2, e2, stamp2 = heapq.heappop(heap)
+                if not _is_feasible(feasible, Y | (1 << e2)):
+                    skipped.append((nub2, e2, stamp2))
+                    continue
+                if stamp2 != step:
+                    evals += 1
+                    nub2 = -(t[Y | (1 << e2)] - t[Y])
+                pool.append((-nub2, e2))
+            g, chosen = max(pool, key=lambda p: (p[0], -p[1]))
+            for g2, e2 in pool:
+                if e2 != chosen:
+                    heapq.heappush(heap, (-g2, e2, step))
+            break
+        if chosen is None:
+            break
+        for item in skipped:
+            heapq.heappush(heap, item)
+        order.append(chosen)
+        gains.append(g)
+        Y |= 1 << chosen
+    return GreedyResult(mask_to_set(Y), tuple(order), t[Y], tuple(gains), evals, None)
+
+
+def partition_matroid(blocks: Sequence[int], capacities: Sequence[int]) -> Callable[[tuple], bool]:
+    """Independence predicate of the partition matroid: element ``e`` lies in block ``blocks[e]``
+    and a set is independent iff it holds at most ``capacities[b]`` elements of each block ``b``."""
+    blocks, capacities = np.asarray(blocks), np.asarray(capacities)
+
+    def independent(subset: tuple) -> bool:
+        counts = np.bincount(blocks[list(subset)], minlength=capacities.size)
+        return bool(np.all(counts <= capacities))
+    return independent
+
+
+def greedy_argmax_partition_matroid(f: SetFunction, blocks: Sequence[int], capacities: Sequence[int],
+                                    *, lazy: bool = False) -> GreedyResult:
+    r"""Greedy under a partition matroid, run until a basis is reached (Section 6.4: a block of
+    sensors of capacity ``K`` plus a block of movement actions of capacity 1, ``K + 1`` iterations).
+
+    For non-negative monotone submodular ``f``, greedy on a matroid returns a basis with
+    :math:`f(Y) \ge \tfrac12 \max_{A \text{ independent}} f(A)` (Fisher, Nemhauser & Wolsey 1978).
+    """
+    blocks_arr = np.asarray(blocks)
+    rank = int(sum(min(int(c), int((blocks_arr == b).sum())) for b, c in enumerate(capacities)))
+    pred = partition_matroid(blocks, capacities)
+    run = lazy_greedy_argmax if lazy else greedy_argmax
+    return run(f, rank, feasible=pred)
+
+
+@dataclass(frozen=True)
+class ExhaustiveResult:
+    """Best set found by enumeration (ties toward the lowest bitmask), its value, candidates seen."""
+
+    selected: tuple[int, ...]
+    value: Number
+    n_candidates: int
+
+
+def exhaustive_argmax(f: SetFunction, K: int, *, mode: str = "at_most",
+                      feasible: Feasible = None) -> ExhaustiveResult:
+    r""":math:`\max f(A)` over feasible :math:`A` with :math:`|A| \le K` (``mode="at_most"``, the
+    paper's :math:`A = \{\mathfrak a : |\mathfrak a| \le K\}`) or :math:`|A| = K` (``"exactly"``)."""
+    if mode not in ("at_most", "exactly"):
+        raise ValueError(f"mode: expected 'at_most' or 'exactly', found {mode!r}")
+    pc = popcounts(f.n)
+    ok = (pc <= K) if mode == "at_most" else (pc == K)
+    ok &= _feasible_array(f, feasible, None)
+    cand = np.flatnonzero(ok)
+    if cand.size == 0:
+        raise ValueError(f"K: no feasible set of size {'<=' if mode == 'at_most' else '=='} {K}")
+    i = int(cand[int(np.argmax(f.table[cand]))])
+    return ExhaustiveResult(mask_to_set(i), f.table[i], int(cand.size))
+
+
+@dataclass(frozen=True)
+class OnlineBound:
+    """Minoux's bound: ``bound >= OPT_K``, attained at chain step ``step``; ``certified_ratio`` is
+    ``greedy_value / bound`` (a lower bound on ``greedy_value / OPT_K``); ``per_step`` lists all i."""
+
+    bound: Number
+    step: int
+    greedy_value: Number
+    certified_ratio: float
+    per_step: tuple
+    evaluations: int
+
+
+def online_upper_bound(f: SetFunction, result: GreedyResult, K: int | None = None) -> OnlineBound:
+    r"""Data-dependent upper bound on :math:`\mathrm{OPT}_K = \max_{|A| \le K} f(A)` from greedy's
+    chain :math:`A_0 \subset \dots \subset A_m` (Minoux 1978; Krause & Golovin 2014, survey on submodular maximization):
+
+    .. math:: \mathrm{OPT}_K \le \min_i \Big[ f(A_i) + \sum_{e \in \text{top-}K(A_i)}
+              \max(0, \Delta(e \mid A_i)) \Big],
+
+    valid for monotone submodular ``f`` (:math:`f(A^*) \le f(A^* \cup A_i) \le f(A_i) +
+    \sum_{e \in A^*} \Delta(e|A_i)`). It certifies :math:`f(A_m)/\mathrm{OPT}_K \ge f(A_m)/\text{bound}`
+    without the optimum. ``K`` defaults to ``len(result.order)``. Gains stored in the result are
+    reused; the others (lazy greedy, and the final set) are evaluated and counted.
+    """
+    t = f.table
+    K = len(result.order) if K is None else K
+    stored = result.candidate_gains or ()
+    per_step, evals, A = [], 0, 0
+    for i in range(len(result.order) + 1):
+        if i < len(stored) and len(stored[i]) == f.n - i:
+            g = np.array(list(stored[i].values()), dtype=t.dtype)
+        else:
+            es = np.array([e for e in range(f.n) if not (A >> e) & 1], dtype=np.int64)
+            g = t[A | (1 << es)] - t[A] if es.size else np.zeros(0, dtype=t.dtype)
+            evals += es.size
+        g = np.sort(np.maximum(g, 0 * t[0]))[::-1][:K] if g.size else g
+        per_step.append(t[A] + sum(g, 0 * t[0]))
+        if i < len(result.order):
+            A |= 1 << result.order[i]
+    step = int(np.argmin(np.array(per_step, dtype=t.dtype)))
+    bound = per_step[step]
+    ratio = float(result.value / bound) if bound > 0 else float("nan")
+    return OnlineBound(bound, step, result.value, ratio, tuple(per_step), evals)

@@ -1,0 +1,366 @@
+"""Tests for apverify.setfun: lattice checks (with negative controls and witnesses) and maximizers."""
+
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings, strategies as st
+
+from apverify.setfun import (
+    SetFunction, check_monotone, check_submodular, check_submodular_local, epsilon_submodularity,
+    exhaustive_argmax, greedy_argmax, greedy_argmax_partition_matroid, lazy_greedy_argmax, mask_to_set,
+    online_upper_bound, partition_matroid, popcounts, set_to_mask, submodularity_ratio, total_curvature,
+)
+
+BETA = 1 - math.exp(-1)
+
+
+# --------------------------------------------------------------------------- instance builders
+
+def coverage(covers, weights, exact=False):
+    """Weighted coverage f(X) = sum of weights of items covered by the sets of X (monotone submodular)."""
+    n = len(covers)
+    cov = np.zeros(1 << n, dtype=np.int64)
+    for i, items in enumerate(covers):
+        cov[1 << i: 2 << i] = cov[: 1 << i] | set_to_mask(items)
+    vals = [sum(w for j, w in enumerate(weights) if (c >> j) & 1) for c in cov.tolist()]
+    return SetFunction(np.array(vals, dtype=object if exact else float))
+
+
+def facility_location(W):
+    """f(X) = sum_j max_{i in X} W[i, j] (0 for the empty set): monotone submodular for W >= 0."""
+    W = np.asarray(W, dtype=float)
+    n = W.shape[0]
+    best = np.zeros((1 << n, W.shape[1]))
+    for i in range(n):
+        best[1 << i: 2 << i] = np.maximum(best[: 1 << i], W[i])
+    return SetFunction(best.sum(axis=1))
+
+
+def concave_of_modular(w):
+    """f(X) = sqrt(sum_{i in X} w_i): monotone submodular, values with rounding."""
+    n = len(w)
+    s = np.zeros(1 << n)
+    for i in range(n):
+        s[1 << i: 2 << i] = s[: 1 << i] + w[i]
+    return SetFunction(np.sqrt(s))
+
+
+def from_fn(fn, n, exact=True):
+    return SetFunction.from_callable(lambda X: Fraction(fn(X)) if exact else fn(X), n, exact=exact)
+
+
+def cut_function(n, edges):
+    return from_fn(lambda X: sum((u in X) != (v in X) for u, v in edges), n)
+
+
+def naive_dr_violation(f):
+    """Reference: max over X ⊆ Y, e ∉ Y of Δ(e|Y) − Δ(e|X), by plain loops."""
+    n, t, worst = f.n, f.table, None
+    for Y in range(1 << n):
+        for X in range(1 << n):
+            if X & ~Y:
+                continue
+            for e in range(n):
+                if (Y >> e) & 1:
+                    continue
+                v = (t[Y | 1 << e] - t[Y]) - (t[X | 1 << e] - t[X])
+                worst = v if worst is None or v > worst else worst
+    return worst
+
+
+def assert_dr_witness(f, w):
+    """A diminishing-returns witness must be a real violated inequality with the stated numbers."""
+    X, Y, e = set_to_mask(w.X), set_to_mask(w.Y), w.e
+    assert X & ~Y == 0 and not (Y >> e) & 1
+    gx, gy = f.marginal_gain(e, w.X), f.marginal_gain(e, w.Y)
+    assert (w.numbers["gain_X"], w.numbers["gain_Y"], w.numbers["violation"]) == (gx, gy, gy - gx)
+    assert gy > gx
+
+
+covers_st = st.integers(2, 6).flatmap(lambda n: st.tuples(
+    st.lists(st.lists(st.integers(0, 7), max_size=4), min_size=n, max_size=n),
+    st.lists(st.integers(0, 5), min_size=8, max_size=8)))
+def with_rounding_noise(f, seed):
+    """Relative noise 1e-13, far below the default tolerance 1e-10: exact ties become near-ties."""
+    noise = np.random.default_rng(seed).uniform(-1e-13, 1e-13, f.table.size) * f.scale()
+    return SetFunction(f.table + noise)
+
+
+monotone_submodular_st = st.one_of(
+    covers_st.map(lambda cw: coverage(*cw)),
+    st.tuples(covers_st, st.integers(0, 2 ** 32)).map(lambda a: with_rounding_noise(coverage(*a[0]), a[1])),
+    st.integers(2, 6).flatmap(lambda n: st.lists(st.lists(st.integers(0, 9), min_size=3, max_size=3),
+                                                 min_size=n, max_size=n)).map(facility_location),
+    st.lists(st.integers(0, 9), min_size=2, max_size=7).map(concave_of_modular),
+)
+
+
+# --------------------------------------------------------------------------- masks and construction
+
+@given(st.sets(st.integers(0, 19)))
+def test_mask_round_trip(s):
+    assert mask_to_set(set_to_mask(s)) == tuple(sorted(s))
+    assert set_to_mask(sorted(s)) == sum(1 << i for i in s)
+
+
+def test_popcounts_match_bin():
+    assert popcounts(7).tolist() == [bin(m).count("1") for m in range(128)]
+
+
+def test_constructors_agree_and_validate():
+    fn = lambda X: float(len(X)) ** 0.5 + (0 in X)  # noqa: E731
+    a = SetFunction.from_callable(fn, 3)
+    b = SetFunction.from_dict({frozenset(X): fn(X) for X in (mask_to_set(m) for m in range(8))}, 3)
+    c = SetFunction.from_array([fn(mask_to_set(m)) for m in range(8)])
+    assert np.array_equal(a.table, b.table) and np.array_equal(a.table, c.table)
+    assert a((2, 0)) == a(frozenset({0, 2})) == a(0b101) == fn((0, 2))
+    assert a.marginal_gain(1, (0,)) == fn((0, 1)) - fn((0,))
+    d = SetFunction.from_dict({(): 0, (0,): 1}, 2, default=Fraction(1, 2))
+    assert d.exact and d((0, 1)) == Fraction(1, 2)
+    with pytest.raises(ValueError, match="missing"):
+        SetFunction.from_dict({(): 0.0}, 2)
+    with pytest.raises(ValueError, match="2\\*\\*N"):
+        SetFunction(np.zeros(6))
+    assert a.to_dict()[(0, 2)] == fn((0, 2))
+
+
+# --------------------------------------------------------------------------- submodularity
+
+@pytest.mark.parametrize("n", [2, 4, 6])
+def test_supermodular_square_is_flagged_with_witness(n):
+    f = from_fn(lambda X: len(X) ** 2, n)
+    r = check_submodular(f)
+    assert r.verdict == "violated" and r.tol == 0
+    # worst: e = 0 against X = ∅ and Y = everything else: gains 1 and 2n - 1
+    assert (r.witness.X, r.witness.Y, r.witness.e) == ((), tuple(range(1, n)), 0)
+    assert r.figures["max_violation"] == 2 * n - 2
+    assert_dr_witness(f, r.witness)
+    loc = check_submodular_local(f)
+    assert loc.verdict == "violated" and loc.figures["max_violation"] == 2
+    assert (loc.witness.X, loc.witness.Y, loc.witness.e) == ((), (1,), 0)
+
+
+def test_coverage_and_cut_are_submodular():
+    f = coverage([[0, 1], [1, 2], [3], [0, 3]], [1, 2, 3, 4], exact=True)
+    for check in (check_submodular, check_submodular_local):
+        r = check(f)
+        assert r.verdict == "holds" and r.witness is None
+    assert check_submodular(cut_function(4, [(0, 1), (1, 2), (2, 3), (3, 0)])).verdict == "holds"
+
+
+@settings(max_examples=60)
+@given(covers_st, st.integers(0, 63), st.integers(-6, 6), st.booleans())
+def test_local_and_global_checks_agree_and_match_reference(cw, T, bump, exact):
+    """Coverage plus a bump at one set: sometimes still submodular, sometimes not."""
+    g = coverage(*cw, exact=exact)
+    table = g.table.copy()
+    table[T % table.size] += bump
+    f = SetFunction(table)
+    dr, loc = check_submodular(f), check_submodular_local(f)
+    assert dr.verdict == loc.verdict
+    assert dr.figures["max_violation"] == naive_dr_violation(f)
+    assert loc.figures["max_violation"] <= dr.figures["max_violation"]
+    if dr.verdict == "violated":
+        assert_dr_witness(f, dr.witness)
+
+
+def test_size_restriction_and_feasible_predicate():
+    n = 4  # submodular on sets of size <= 3, a jump at the full set breaks it
+    f = from_fn(lambda X: min(len(X), 2) + 10 * (len(X) == 4), n)
+    assert check_submodular(f, max_size=3).verdict == "holds"
+    r = check_submodular(f)
+    assert r.verdict == "violated" and len(r.witness.Y) == 3 and r.figures["max_violation"] == 10
+    pred = lambda X: len(X) <= 3  # noqa: E731
+    assert check_submodular(f, feasible=pred).figures == check_submodular(f, max_size=3).figures
+    sq = from_fn(lambda X: len(X) ** 2, n)
+    assert check_submodular(sq, max_size=1).verdict == "holds"
+    r2 = check_submodular(sq, max_size=2)
+    assert r2.verdict == "violated" and len(r2.witness.Y) + 1 <= 2 and r2.figures["max_violation"] == 2
+
+
+def test_float_tolerance_is_relative_and_exact_mode_is_strict():
+    g = coverage([[0, 1], [1, 2], [2]], [1.0, 1.0, 1.0])
+    noisy = SetFunction(g.table * 1e6 + np.random.default_rng(3).uniform(-1e-9, 1e-9, 8))
+    assert check_submodular(noisy).verdict == "holds"  # 1e-9 noise against tol 1e-10 * 2e6
+    r = check_submodular(noisy, tol=0)
+    assert r.verdict == "violated" and r.figures["max_violation"] < 1e-8
+    tiny = coverage([[0, 1], [1, 2], [2]], [1, 1, 1], exact=True).table.copy()
+    tiny[0b011] -= Fraction(1, 10 ** 30)
+    assert check_submodular(SetFunction(tiny)).verdict == "violated"
+
+
+# --------------------------------------------------------------------------- monotonicity and ε
+
+def test_cut_function_is_not_monotone_with_witness():
+    f = cut_function(3, [(0, 1), (1, 2), (0, 2)])
+    r = check_monotone(f)
+    assert r.verdict == "violated" and r.figures["max_violation"] == 2
+    w = r.witness
+    assert len(w.X) == 2 and w.Y == (0, 1, 2) and w.e not in w.X
+    assert (w.numbers["f(X)"], w.numbers["f(X+e)"]) == (2, 0) == (f(w.X), f(w.Y))
+    assert check_monotone(coverage([[0], [0, 1]], [1, 1])).verdict == "holds"
+
+
+def test_epsilon_of_perturbed_coverage_is_exact():
+    g = coverage([[0, 1], [1, 2], [3], [4]], [1, 1, 1, 1, 1], exact=True)
+    eps, T = Fraction(1, 3), set_to_mask((0,))
+    table = g.table.copy()
+    table[T] += eps
+    f = SetFunction(table)
+    r = epsilon_submodularity(f)
+    assert r.figures["epsilon"] == eps and r.verdict == "violated"
+    w = r.witness
+    assert set_to_mask(w.X) == T or set_to_mask(w.Y) | (1 << w.e) == T
+    assert w.numbers["violation"] == eps
+    assert_dr_witness(f, w)
+    assert epsilon_submodularity(f, claimed=eps).verdict == "holds"
+    assert epsilon_submodularity(f, claimed=eps - Fraction(1, 10 ** 9)).verdict == "violated"
+    assert epsilon_submodularity(g).figures["epsilon"] == 0
+
+
+@settings(max_examples=50)
+@given(st.integers(3, 6).flatmap(lambda n: st.tuples(
+    st.just(n), st.lists(st.lists(st.integers(0, 5), max_size=3), min_size=n - 2, max_size=n - 2),
+    st.integers(0, (1 << (n - 2)) - 1), st.fractions(Fraction(1, 100), 5))))
+def test_epsilon_equals_known_perturbation(args):
+    """Elements n-2, n-1 cover private items: (X=T, Y=T+{n-2}, e=n-1) has zero slack, so ε is exact."""
+    n, covers, T, eps = args
+    covers = covers + [[6], [7]]
+    table = coverage(covers, [1, 2, 1, 3, 1, 1, 1, 1], exact=True).table.copy()
+    table[T] += eps
+    r = epsilon_submodularity(SetFunction(table))
+    assert r.figures["epsilon"] == eps
+
+
+# --------------------------------------------------------------------------- ratio and curvature
+
+@pytest.mark.parametrize("k", [2, 3, 4])
+def test_submodularity_ratio_of_square_is_one_over_k(k):
+    f = from_fn(lambda X: len(X) ** 2, 5)
+    r = submodularity_ratio(f, k)
+    assert r.figures["gamma"] == Fraction(1, k) and r.verdict == "violated"
+    assert r.witness.X == () and len(r.witness.Y) == k
+    # ratio (2|L|+1)/(2|L|+|S|): restricting L to U = {} keeps the minimum; k = 1 gives 1
+    assert submodularity_ratio(f, k, U=()).figures["gamma"] == Fraction(1, k)
+    assert submodularity_ratio(f, 1).figures["gamma"] == 1
+
+
+def test_submodularity_ratio_is_one_for_submodular():
+    f = coverage([[0, 1], [1, 2], [2, 3], [0]], [1, 1, 1, 1], exact=True)
+    r = submodularity_ratio(f, 3)
+    assert r.verdict == "holds" and r.figures["gamma"] == 1
+
+
+def test_total_curvature_hand_values():
+    n = 4
+    assert total_curvature(from_fn(lambda X: sum(i + 1 for i in X), n)).figures["curvature"] == 0
+    assert total_curvature(from_fn(lambda X: min(len(X), 1), n)).figures["curvature"] == 1
+    c = total_curvature(SetFunction.from_callable(lambda X: math.sqrt(len(X)), n)).figures["curvature"]
+    assert c == pytest.approx(1 - (2 - math.sqrt(3)))
+    r = total_curvature(cut_function(3, [(0, 1), (1, 2), (0, 2)]))
+    assert r.verdict == "violated" and r.figures["curvature"] == 2 and r.witness.Y == (0, 1, 2)
+    assert total_curvature(from_fn(lambda X: 0, 3)).verdict == "vacuous"
+
+
+# --------------------------------------------------------------------------- maximization
+
+def test_greedy_breaks_ties_toward_lowest_index_and_counts_evaluations():
+    f = from_fn(lambda X: len(X), 5)
+    for run in (greedy_argmax, lazy_greedy_argmax):
+        r = run(f, 3)
+        assert r.selected == (0, 1, 2) and r.order == (0, 1, 2) and r.gains == (1, 1, 1)
+    assert greedy_argmax(f, 3).evaluations == 1 + 5 + 4 + 3
+    assert lazy_greedy_argmax(f, 3).evaluations == 1 + 5 + 1 + 1
+
+
+@settings(max_examples=80)
+@given(monotone_submodular_st, st.integers(1, 4))
+def test_greedy_meets_nemhauser_and_online_bound_dominates_opt(f, K):
+    K = min(K, f.n)
+    g = greedy_argmax(f, K)
+    opt = exhaustive_argmax(f, K).value
+    assert g.value >= BETA * opt - 1e-9
+    assert g.value >= (1 - (1 - 1 / K) ** K) * opt - 1e-9
+    assert g.value == f(g.selected) and len(g.selected) == K
+    assert sum(g.gains) == pytest.approx(g.value - f(()))
+    b = online_upper_bound(f, g)
+    assert b.bound >= opt - 1e-9 and b.bound >= g.value - 1e-9
+    if opt > 0:
+        assert b.certified_ratio <= g.value / opt + 1e-9
+    assert b.evaluations == f.n - K  # only the final set's gains are new
+
+
+@settings(max_examples=150)
+@given(monotone_submodular_st, st.integers(1, 5))
+def test_lazy_greedy_equals_greedy_on_submodular(f, K):
+    """Includes near-ties from rounding noise, where plain Minoux can pick another element."""
+    K = min(K, f.n)
+    assert check_submodular(f).verdict == "holds"
+    g, lz = greedy_argmax(f, K), lazy_greedy_argmax(f, K)
+    assert (lz.selected, lz.order, lz.gains, lz.value) == (g.selected, g.order, g.gains, g.value)
+    assert lz.evaluations <= g.evaluations
+    assert online_upper_bound(f, lz).bound == pytest.approx(online_upper_bound(f, g).bound)
+
+
+def test_lazy_greedy_differs_on_non_submodular_function():
+    # f({0,2}) jumps: Δ(2|{0}) = 100 > Δ(2|∅) = 4, so the stale bound of 2 hides it from lazy greedy
+    f = SetFunction.from_dict({(): 0, (0,): 10, (1,): 5, (2,): 4, (0, 1): 14.5, (0, 2): 110,
+                               (1, 2): 9, (0, 1, 2): 120}, 3)
+    assert check_submodular(f).verdict == "violated"
+    assert greedy_argmax(f, 2).selected == (0, 2)
+    assert lazy_greedy_argmax(f, 2).selected == (0, 1)
+
+
+def test_online_bound_needs_submodularity():
+    f = from_fn(lambda X: len(X) ** 2, 4)
+    b = online_upper_bound(f, greedy_argmax(f, 3))
+    # chain ∅, {0}, {0,1}, {0,1,2}: 0 + 3*1, 1 + 3*3, 4 + 2*5, 9 + 7; the minimum 3 is below OPT = 9
+    assert b.per_step == (3, 10, 14, 16) and (b.bound, b.step) == (3, 0)
+    assert b.bound < exhaustive_argmax(f, 3).value
+
+
+def test_exhaustive_modes():
+    f = from_fn(lambda X: len(X) * (4 - len(X)), 4)  # peaks at |X| = 2
+    assert exhaustive_argmax(f, 3).value == 4 and len(exhaustive_argmax(f, 3).selected) == 2
+    r = exhaustive_argmax(f, 3, mode="exactly")
+    assert r.value == 3 and r.selected == (0, 1, 2) and r.n_candidates == 4
+    with pytest.raises(ValueError, match="mode"):
+        exhaustive_argmax(f, 2, mode="some")
+
+
+@settings(max_examples=60)
+@given(monotone_submodular_st, st.integers(1, 3), st.booleans())
+def test_partition_matroid_greedy_half_of_opt(f, K, lazy):
+    """Section 6.4: sensors 0..n-3 (capacity K) plus movements n-2, n-1 (capacity 1)."""
+    n = f.n
+    assume(n >= 3)
+    blocks, caps = [0] * (n - 2) + [1, 1], [min(K, n - 2), 1]
+    r = greedy_argmax_partition_matroid(f, blocks, caps, lazy=lazy)
+    chosen = np.array(blocks)[list(r.selected)]
+    assert (chosen == 0).sum() == caps[0] and (chosen == 1).sum() == 1
+    opt = exhaustive_argmax(f, n, feasible=partition_matroid(blocks, caps)).value
+    assert r.value >= 0.5 * opt - 1e-9
+    # Minoux's bound uses the gains of all elements, also those the matroid excluded from the run
+    assert online_upper_bound(f, r).bound >= opt - 1e-9
+    assert r.selected == greedy_argmax_partition_matroid(f, blocks, caps, lazy=not lazy).selected
+
+
+def test_partition_matroid_tight_half_example_and_bound():
+    # blocks {0, 1} and {2}, capacity 1 each; 0 and 2 cover x, 1 covers y: greedy takes 0 (lowest
+    # index among tied gains), then only 2 is feasible and adds nothing: 1 = OPT / 2 with OPT = {1, 2}
+    f = coverage([[0], [1], [0]], [1, 1], exact=True)
+    blocks, caps = [0, 0, 1], [1, 1]
+    r = greedy_argmax_partition_matroid(f, blocks, caps)
+    opt = exhaustive_argmax(f, 3, feasible=partition_matroid(blocks, caps))
+    assert (r.selected, r.value, opt.selected, opt.value) == ((0, 2), 1, (1, 2), 2)
+    b = online_upper_bound(f, r)
+    assert b.per_step == (2, 2, 2) and b.bound == opt.value  # element 1's gain counts after step 1
+
+
+def test_vectorised_checks_scale_to_sixteen_elements():
+    rng = np.random.default_rng(7)
+    f = facility_location(rng.integers(0, 10, size=(16, 5)))
+    assert check_submodular(f).verdict == "holds" and check_monotone(f).verdict == "holds"
+    assert check_submodular_local(f).figures["n_inequalities"] == 120 * 2 ** 14
