@@ -181,3 +181,6 @@ def from_spec(text: str):
     """Build the model named by a generator spec."""
     name, kwargs = parse_spec(text)
     return GENERATORS[name](**kwargs)
+
+
+import apverify.variants  # noqa: E402,F401  (registers budget, important, robot, mall, multi)

@@ -1,0 +1,358 @@
+"""Seeded trajectories of a policy in a model: cumulative reward, predictions, belief traces.
+
+One episode of ``steps`` steps (the paper: 100 episodes of 50 steps)::
+
+    s_0 ~ b_0
+    for t = 0 .. steps-1:
+        a_t     = policy(b_t)
+        s_{t+1} ~ T[a_t, s_t, ·]
+        z_t     ~ O[a_t, s_{t+1}, ·]
+        b_{t+1} = Bayes update of b_t with (a_t, z_t)
+        record ρ(b_{t+1}), the prediction of s_{t+1} from b_{t+1}, max b_{t+1}
+
+Per step, the *prediction* is the argmax of the marginal of b_{t+1} over the model's feature of
+interest (``model.feature_of_state``, the state itself by default; ties to the lowest index) and
+it is correct when it equals the feature of s_{t+1}. The *prediction reward* is the POMDP-IR
+reward of the best prediction action: for a PWLC ρ = max_α b·α it is α*(s_{t+1}) with α* the
+maximising vector at b_{t+1} (for the unit vectors α_i(s) = [s = i] that is +1 for a correct
+prediction, and 0 for the zero vector "no prediction" of the important-cells model); otherwise
+it is 1 for a correct prediction. ρ(b_0) is recorded apart (``initial_reward``), so
+``cumulative_reward`` sums the ``steps`` rewards after decisions, undiscounted.
+
+Randomness: ``numpy.random.SeedSequence(seed)`` spawns one stream for the environment, from
+which every uniform variate is drawn up front (per episode, step and person; states and
+observations are sampled by inverse CDF), and one stream per episode for the policy (given to
+``policy.reset(rng)``). So the same seed gives the same trajectories, and two policies simulated
+with the same seed face the same random numbers (common random numbers). Policies without
+``reset`` are taken to depend on the belief only and are evaluated for all episodes at once
+(``policy.batch``); stateful ones episode by episode.
+
+Multiple people (:class:`~apverify.variants.MultiPersonModel`): every person moves and is
+observed independently by the chosen sensors; the policy sees the factored belief (P, S); the
+belief reward and the prediction reward are summed over persons, and ``correct`` counts each
+person's prediction.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from apverify.model import ActivePerceptionPOMDP
+from apverify.results import AlphaVectorPolicy, SolveResult
+from apverify.rewards import PWLCReward
+from apverify.variants import MultiPersonModel, multi_person
+
+__all__ = ["SimulationResult", "simulate", "simulate_multi", "summary_stats"]
+
+
+def summary_stats(x) -> dict:
+    """mean, std (ddof 1), stderr, min, max of per-episode values."""
+    x = np.asarray(x, dtype=float).reshape(-1)
+    n = x.size
+    std = float(x.std(ddof=1)) if n > 1 else 0.0
+    return {"mean": float(x.mean()) if n else float("nan"), "std": std,
+            "stderr": std / np.sqrt(n) if n else float("nan"),
+            "min": float(x.min()) if n else float("nan"), "max": float(x.max()) if n else float("nan"),
+            "n": int(n)}
+
+
+@dataclass
+class SimulationResult:
+    """Trajectories of ``episodes`` episodes of ``steps`` steps.
+
+    Arrays have a trailing person axis of length ``people`` for a multi-person model and none
+    otherwise. ``action_list[action_index[e, t]]`` is the action of step t of episode e.
+
+    Attributes
+    ----------
+    states : int array (E, steps+1[, P])
+        s_0 .. s_steps.
+    action_index : int array (E, steps)
+    observations : int array (E, steps[, P])
+        Observation index (column of the action's observation matrix).
+    belief_reward : float array (E, steps)
+        ρ(b_{t+1}), summed over persons.
+    prediction_reward : float array (E, steps)
+        The POMDP-IR reward of the best prediction, summed over persons.
+    correct : bool array (E, steps[, P])
+        Whether argmax of the feature marginal of b_{t+1} is the feature of s_{t+1}.
+    belief_max : float array (E, steps+1[, P])
+        max of the feature marginal of b_t (the paper's belief traces).
+    covered : bool array (E, steps[, P]) or None
+        Whether the chosen sensors detect the person in s_{t+1} with probability >= 1/2 (the
+        paper's blue lines); None when the model has no coverage table.
+    initial_reward : float array (E,)
+        ρ(b_0), summed over persons.
+    beliefs : float array (E, steps+1[, P], S) or None
+        With ``record_beliefs=True``.
+    """
+
+    model: str
+    policy: str
+    seed: object
+    episodes: int
+    steps: int
+    people: int
+    multi: bool
+    action_list: list
+    states: np.ndarray
+    action_index: np.ndarray
+    observations: np.ndarray
+    belief_reward: np.ndarray
+    prediction_reward: np.ndarray
+    correct: np.ndarray
+    belief_max: np.ndarray
+    initial_reward: np.ndarray
+    covered: np.ndarray | None = None
+    beliefs: np.ndarray | None = None
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def cumulative_reward(self) -> np.ndarray:
+        """Σ_t ρ(b_{t+1}) per episode (undiscounted)."""
+        return self.belief_reward.sum(axis=1)
+
+    @property
+    def cumulative_prediction_reward(self) -> np.ndarray:
+        return self.prediction_reward.sum(axis=1)
+
+    @property
+    def correct_predictions(self) -> np.ndarray:
+        """Number of correct predictions per episode (over steps and persons)."""
+        return self.correct.reshape(self.episodes, -1).sum(axis=1)
+
+    def actions(self, episode: int) -> list:
+        """The actions of one episode."""
+        return [self.action_list[i] for i in self.action_index[episode]]
+
+    def summary(self) -> dict:
+        """Mean / std / stderr over episodes of the per-episode totals."""
+        out = {"cumulative_reward": summary_stats(self.cumulative_reward),
+               "correct_predictions": summary_stats(self.correct_predictions),
+               "prediction_reward": summary_stats(self.cumulative_prediction_reward),
+               "mean_belief_max": summary_stats(self.belief_max[:, 1:].reshape(self.episodes, -1).mean(1))}
+        if self.covered is not None:
+            out["covered_fraction"] = summary_stats(self.covered.reshape(self.episodes, -1).mean(1))
+        return out
+
+    def to_json(self, per_episode: bool = True) -> dict:
+        out = {"model": self.model, "policy": self.policy, "seed": self.seed,
+               "episodes": self.episodes, "steps": self.steps, "people": self.people,
+               "summary": self.summary(), "stats": self.stats}
+        if per_episode:
+            out["per_episode"] = {"cumulative_reward": self.cumulative_reward.tolist(),
+                                  "correct_predictions": self.correct_predictions.tolist(),
+                                  "prediction_reward": self.cumulative_prediction_reward.tolist()}
+        return out
+
+
+def _inverse_cdf(cum: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Index drawn from rows of cumulative sums ``cum[..., K]`` with uniforms ``u[...]``.
+
+    Returns the first j with cum[j] > u · cum[-1], which always has positive probability.
+    """
+    x = u[..., None] * cum[..., -1:]
+    return np.minimum((x >= cum).sum(axis=-1), cum.shape[-1] - 1)
+
+
+def _action_key(model, a):
+    if isinstance(model, ActivePerceptionPOMDP):
+        key = tuple(sorted(int(e) for e in a))
+        if model.has_movements and not any(e >= model.n_sensors for e in key):
+            key = key + (model.n_sensors + model.default_movement,)
+        return key
+    return int(a)
+
+
+def _choose(policy, B) -> list:
+    if isinstance(policy, AlphaVectorPolicy) and B.ndim == 2:
+        return [policy.actions[i] for i in policy.best(B)]
+    if hasattr(policy, "batch"):
+        return list(policy.batch(B))
+    return [policy(b) for b in B]
+
+
+def _coverage(model):
+    from solvers.baselines import coverage_matrix
+
+    try:
+        return coverage_matrix(model)
+    except ValueError:
+        return None
+
+
+def _seed_sequence(seed):
+    if isinstance(seed, np.random.Generator):
+        seed = int(seed.integers(2 ** 63))
+    return np.random.SeedSequence(seed), seed
+
+
+def simulate(model, policy, episodes: int = 100, steps: int = 50, seed=0, *, b0=None,
+             record_beliefs: bool = False) -> SimulationResult:
+    """Simulate ``policy`` in ``model`` for ``episodes`` seeded episodes of ``steps`` steps.
+
+    Parameters
+    ----------
+    model : ActivePerceptionPOMDP, POMDP or MultiPersonModel
+    policy : callable or SolveResult
+        ``policy(b) -> action`` (see :mod:`solvers.baselines` for the protocol), an
+        :class:`~apverify.results.AlphaVectorPolicy`, or a :class:`SolveResult` (turned into a
+        policy by :func:`solvers.baselines.policy_from_result`).
+    episodes, steps : int
+    seed : int, None or numpy.random.Generator
+        Recorded in the result (a Generator is first turned into an int seed).
+    b0 : array_like, optional
+        Initial belief (and distribution of s_0); the model's by default.
+    record_beliefs : bool
+        Keep every belief (memory E · (steps+1) · P · S floats).
+    """
+    if isinstance(policy, SolveResult):
+        from solvers.baselines import policy_from_result
+
+        policy = policy_from_result(model, policy)
+    if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"episodes: expected an integer >= 1, found {episodes!r}")
+    if isinstance(steps, bool) or int(steps) != steps or steps < 0:
+        raise ValueError(f"steps: expected an integer >= 0, found {steps!r}")
+    return _simulate(model, policy, int(episodes), int(steps), seed, b0, record_beliefs)
+
+
+def simulate_multi(model, policy, people: int | None = None, episodes: int = 100, steps: int = 50,
+                   seed=0, *, b0=None, record_beliefs: bool = False) -> SimulationResult:
+    """Simulate several independent people (see :func:`simulate`).
+
+    ``model`` is a :class:`~apverify.variants.MultiPersonModel`, or a single-person model and
+    ``people``. The policy receives factored beliefs of shape (people, S).
+    """
+    if not isinstance(model, MultiPersonModel) or (people is not None and people != model.people):
+        base = model.base if isinstance(model, MultiPersonModel) else model
+        if people is None:
+            raise ValueError("people: required when the model is a single-person model")
+        model = multi_person(base, people)
+    return simulate(model, policy, episodes, steps, seed, b0=b0, record_beliefs=record_beliefs)
+
+
+def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationResult:
+    t_start = time.perf_counter()
+    multi = isinstance(model, MultiPersonModel)
+    P = model.people if multi else 1
+    S = model.n_states
+    acts = model.action_list()
+    index = {_action_key(model, a): i for i, a in enumerate(acts)}
+    b0 = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
+    if b0.shape != (S,):
+        raise ValueError(f"b0: expected {S} entries, found shape {b0.shape}")
+    feature = np.asarray(getattr(model, "feature_of_state", np.arange(S)), dtype=int)
+    onehot = np.zeros((S, feature.max() + 1))
+    onehot[np.arange(S), feature] = 1.0
+    rho = model.belief_reward
+    pwlc = np.asarray(rho.vectors, float) if isinstance(rho, PWLCReward) else None
+    C = _coverage(model)
+
+    ss, seed_used = _seed_sequence(seed)
+    env_ss, pol_ss = ss.spawn(2)
+    env = np.random.default_rng(env_ss)
+    u0, ut, uz = env.random((E, P)), env.random((E, steps, P)), env.random((E, steps, P))
+
+    states = np.zeros((E, steps + 1, P), dtype=int)
+    action_index = np.zeros((E, steps), dtype=int)
+    obs = np.zeros((E, steps, P), dtype=int)
+    belief_reward = np.zeros((E, steps))
+    prediction_reward = np.zeros((E, steps))
+    correct = np.zeros((E, steps, P), dtype=bool)
+    belief_max = np.zeros((E, steps + 1, P))
+    covered = None if C is None else np.zeros((E, steps, P), dtype=bool)
+    beliefs = np.zeros((E, steps + 1, P, S)) if record_beliefs else None
+    initial_reward = np.zeros(E)
+    tables: dict[int, tuple] = {}
+    zero_prob = 0
+
+    def table(ai):
+        if ai not in tables:
+            a = acts[ai]
+            T = np.asarray(model.transition(a), float)
+            O = np.asarray(model.observation(a), float)
+            tables[ai] = (T, O, np.cumsum(T, axis=1), np.cumsum(O, axis=1))
+        return tables[ai]
+
+    def value(B):
+        return np.zeros(B.shape[:-1]) if rho is None else np.asarray(rho.value(B), float)
+
+    def record(rows, t, B, s):
+        M = B @ onehot
+        belief_max[rows, t] = M.max(axis=-1)
+        if beliefs is not None:
+            beliefs[rows, t] = B
+        if t == 0:
+            initial_reward[rows] = value(B).sum(axis=1)
+            return
+        hit = M.argmax(axis=-1) == feature[s]
+        correct[rows, t - 1] = hit
+        belief_reward[rows, t - 1] = value(B).sum(axis=1)
+        if pwlc is None:
+            prediction_reward[rows, t - 1] = hit.sum(axis=1)
+        else:
+            best = (B @ pwlc.T).argmax(axis=-1)
+            prediction_reward[rows, t - 1] = pwlc[best, s].sum(axis=1)
+
+    def run(rows):
+        nonlocal zero_prob
+        rows = np.asarray(rows)
+        n = rows.size
+        B = np.tile(b0, (n, P, 1))
+        s = _inverse_cdf(np.broadcast_to(np.cumsum(b0), (n, P, S)), u0[rows])
+        states[rows, 0] = s
+        record(rows, 0, B, s)
+        for t in range(steps):
+            view = B if multi else B[:, 0]
+            chosen = _choose(policy, view)
+            try:
+                ai = np.array([index[_action_key(model, a)] for a in chosen], dtype=int)
+            except (KeyError, TypeError):
+                bad = next(a for a in chosen if _safe_key(model, a) not in index)
+                raise ValueError(f"policy returned {bad!r}, which is not an action of {model.name}") from None
+            action_index[rows, t] = ai
+            for a_idx in np.unique(ai):
+                sel = np.flatnonzero(ai == a_idx)
+                T, O, cT, cO = table(int(a_idx))
+                s_next = _inverse_cdf(cT[s[sel]], ut[rows[sel], t])
+                z = _inverse_cdf(cO[s_next], uz[rows[sel], t])
+                pred = B[sel] @ T
+                u = pred * O.T[z]
+                norm = u.sum(axis=-1, keepdims=True)
+                zero_prob += int((norm <= 0).sum())
+                B[sel] = np.where(norm > 0, u / np.where(norm > 0, norm, 1.0), pred)
+                s[sel] = s_next
+                obs[rows[sel], t] = z
+                if covered is not None:
+                    covered[rows[sel], t] = C[s_next, a_idx] >= 0.5
+            states[rows, t + 1] = s
+            record(rows, t + 1, B, s)
+
+    if hasattr(policy, "reset"):
+        for e, child in enumerate(pol_ss.spawn(E)):
+            policy.reset(np.random.default_rng(child))
+            run([e])
+    else:
+        run(np.arange(E))
+
+    squeeze = (lambda x: x) if multi else (lambda x: None if x is None else x[..., 0] if x.ndim != 4 else x[:, :, 0])
+    name = getattr(policy, "label", "") or type(policy).__name__
+    return SimulationResult(
+        model=model.name, policy=name, seed=seed_used, episodes=E, steps=steps, people=P,
+        multi=multi, action_list=acts, states=squeeze(states), action_index=action_index,
+        observations=squeeze(obs), belief_reward=belief_reward, prediction_reward=prediction_reward,
+        correct=squeeze(correct), belief_max=squeeze(belief_max), initial_reward=initial_reward,
+        covered=squeeze(covered), beliefs=squeeze(beliefs),
+        stats={"seconds": time.perf_counter() - t_start, "zero_probability_updates": zero_prob,
+               "lockstep": not hasattr(policy, "reset")})
+
+
+def _safe_key(model, a):
+    try:
+        return _action_key(model, a)
+    except (TypeError, ValueError):
+        return None
