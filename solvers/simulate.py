@@ -54,7 +54,7 @@ def summary_stats(x) -> dict:
     n = x.size
     std = float(x.std(ddof=1)) if n > 1 else 0.0
     return {"mean": float(x.mean()) if n else float("nan"), "std": std,
-            "stderr": std / np.sqrt(n) if n else float("nan"),
+            "stderr": std / float(np.sqrt(n)) if n else float("nan"),
             "min": float(x.min()) if n else float("nan"), "max": float(x.max()) if n else float("nan"),
             "n": int(n)}
 
@@ -133,8 +133,9 @@ class SimulationResult:
         out = {"cumulative_reward": summary_stats(self.cumulative_reward),
                "correct_predictions": summary_stats(self.correct_predictions),
                "prediction_reward": summary_stats(self.cumulative_prediction_reward),
-               "mean_belief_max": summary_stats(self.belief_max[:, 1:].reshape(self.episodes, -1).mean(1))}
-        if self.covered is not None:
+               "mean_belief_max": summary_stats(self.belief_max[:, 1 if self.steps else 0:]
+                                                .reshape(self.episodes, -1).mean(1))}
+        if self.covered is not None and self.steps:
             out["covered_fraction"] = summary_stats(self.covered.reshape(self.episodes, -1).mean(1))
         return out
 

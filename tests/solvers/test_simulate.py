@@ -224,3 +224,10 @@ def test_myopic_spends_the_budget_first():
     uses = m.uses_of_state[r.states]
     np.testing.assert_array_equal(uses[:, 15], 0)
     np.testing.assert_array_equal(uses[:, :16], np.tile(np.arange(15, -1, -1), (4, 1)))
+
+
+def test_zero_steps():
+    m = ring_tracking(cells=3, k=1)
+    r = simulate(m, MyopicExhaustive(m), episodes=3, steps=0, seed=0)
+    assert r.cumulative_reward.tolist() == [0.0, 0.0, 0.0] and r.states.shape == (3, 1)
+    assert r.summary()["mean_belief_max"]["mean"] == pytest.approx(1 / 3)
