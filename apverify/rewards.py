@@ -1,4 +1,4 @@
-"""Belief rewards ρ(b) (paper Section 4).
+"""Belief rewards ρ(b) (paper Section 3.1).
 
 A :class:`BeliefReward` has a value and a gradient, both vectorised over any leading axes of a
 belief array ``B[..., S]``. Logarithms are natural and ``0 ln 0 = 0``.
@@ -7,6 +7,11 @@ belief array ``B[..., S]``. Logarithms are natural and ``0 ln 0 = 0``.
   paper's Theorem 6 uses ``log(1/|S|)``).
 * :class:`PWLCReward` — ρ(b) = max_{α ∈ Γρ} b·α (a ρPOMDP's piecewise-linear convex reward,
   e.g. tangents of −H, or the paper's unit vectors α_i(s) = [s = i]).
+* :class:`StateReward` — a state reward R[s] lifted to beliefs, ρ(b) = b·R (Eq. ``immRew``);
+  PWLC with the single vector R.
+* :class:`ExpressionReward` — a user's ρ given as a sympy expression (or a string) in
+  b1..bn; e.g. the quadratic −Σ b(1−b), Tsallis / Rényi-type entropies, max-belief.
+  Its gradient and Hessian are derived symbolically; :mod:`apverify.tangents` uses them.
 
 Rewards serialise to JSON objects with a ``"kind"`` key; :func:`reward_from_json` dispatches on
 it through :data:`REWARD_KINDS`, to which other modules add their kinds.
@@ -14,6 +19,7 @@ it through :data:`REWARD_KINDS`, to which other modules add their kinds.
 
 from __future__ import annotations
 
+import re
 from abc import ABC, abstractmethod
 from fractions import Fraction
 from typing import Callable
@@ -24,6 +30,13 @@ __all__ = [
     "BeliefReward",
     "NegativeEntropy",
     "PWLCReward",
+    "StateReward",
+    "ExpressionReward",
+    "parse_reward_expression",
+    "quadratic_reward",
+    "tsallis_reward",
+    "renyi_reward",
+    "max_belief_reward",
     "REWARD_KINDS",
     "register_reward_kind",
     "reward_from_json",
@@ -146,6 +159,321 @@ class PWLCReward(BeliefReward):
         return f"PWLCReward({self.n_vectors} vectors over {self.vectors.shape[1]} states)"
 
 
+class StateReward(PWLCReward):
+    """A state reward R[s] lifted to beliefs: ρ(b) = Σ_s b(s) R(s) (Eq. ``immRew``).
+
+    Linear, hence PWLC with the single vector Γρ = {R}; it is a :class:`PWLCReward` and can be
+    used wherever one is expected.
+
+    Parameters
+    ----------
+    R : array_like, shape (S,)
+        The reward of each state (``Fraction`` entries are kept for exact evaluation).
+    """
+
+    kind = "state"
+
+    def __init__(self, R):
+        R = np.asarray(R)
+        if R.ndim != 1 or R.shape[0] == 0:
+            raise ValueError(f"StateReward.R: expected shape (S,) with S >= 1, found {R.shape}")
+        super().__init__(R[None, :])
+
+    @property
+    def R(self) -> np.ndarray:
+        return self.vectors[0]
+
+    def to_json(self) -> dict:
+        return {"kind": self.kind, "R": _to_jsonable(self.vectors)[0]}
+
+    def __repr__(self):
+        return f"StateReward({self.vectors.shape[1]} states)"
+
+
+#: Functions of the vector shorthand ``b`` inside an expression string: ``sum(f(b))`` means
+#: Σ_s f(b_s), ``max(b)`` means max_s b_s, and so on.
+_VECTOR_FUNCTIONS = ("sum", "prod", "max", "min")
+_INDEXED_NAME = re.compile(r"\bb_?(\d+)\b")
+
+
+def _state_symbols(n_states: int):
+    import sympy as sp
+
+    return tuple(sp.Symbol(f"b{i}", positive=True) for i in range(1, n_states + 1))
+
+
+def parse_reward_expression(text: str, n_states: int | None = None):
+    """Parse ``text`` into a sympy expression in the state symbols b1..bn.
+
+    Parameters
+    ----------
+    text : str
+        A sympy expression. States are named ``b1..bn`` or ``b_1..b_n`` (1-based); ``^`` is a
+        power, ``ln`` is ``log`` (natural), decimals are read as exact rationals. The vector
+        shorthand ``b`` may be used inside ``sum``, ``prod``, ``max`` and ``min``:
+        ``sum(b*log(b))`` is Σ_s b_s ln b_s (negative entropy), ``-sum(b*(1-b))`` the quadratic
+        reward, ``max(b)`` the max-belief reward, ``log(sum(b**2))`` a Rényi-type reward.
+        The text is evaluated by :func:`sympy.parse_expr` (Python ``eval``); parse only
+        expressions you trust.
+    n_states : int, optional
+        Number of states; required when only the shorthand ``b`` is used, otherwise the
+        largest index found.
+
+    Returns
+    -------
+    expr : sympy.Expr
+    symbols : tuple of sympy.Symbol
+        ``(b1, ..., bn)`` (positive symbols).
+
+    Raises
+    ------
+    ValueError
+        When the text does not parse, names an index above ``n_states``, uses ``b`` outside a
+        vector function, or contains other free symbols.
+    """
+    import sympy as sp
+    from sympy.parsing.sympy_parser import (convert_xor, parse_expr, rationalize,
+                                            standard_transformations)
+
+    if not isinstance(text, str) or not text.strip():
+        raise ValueError(f"reward expression: expected a non-empty string, found {text!r}")
+    indices = [int(m) for m in _INDEXED_NAME.findall(text)]
+    if any(i == 0 for i in indices):
+        raise ValueError(f"reward expression {text!r}: states are numbered from 1 (b1..bn), found b0")
+    top = max(indices, default=0)
+    if n_states is None:
+        if top == 0:
+            raise ValueError(f"reward expression {text!r}: give n_states (no indexed b1..bn in the text)")
+        n_states = top
+    if top > n_states:
+        raise ValueError(f"reward expression {text!r}: expected states b1..b{n_states}, found b{top}")
+    syms = _state_symbols(n_states)
+    vec = sp.Symbol("b")
+
+    def vector_function(name, combine):
+        def apply(*args):
+            if len(args) == 1 and isinstance(args[0], (list, tuple)):
+                args = tuple(args[0])
+            if len(args) != 1:
+                return combine(*args)
+            arg = sp.sympify(args[0])
+            return combine(*[arg.subs(vec, s) for s in syms])
+        apply.__name__ = name
+        return apply
+
+    local = {f"b{i}": s for i, s in enumerate(syms, 1)}
+    local.update({f"b_{i}": s for i, s in enumerate(syms, 1)})
+    local.update(b=vec, ln=sp.log, sum=vector_function("sum", sp.Add), prod=vector_function("prod", sp.Mul),
+                 max=vector_function("max", sp.Max), min=vector_function("min", sp.Min))
+    try:
+        expr = parse_expr(text, local_dict=local,
+                          transformations=standard_transformations + (convert_xor, rationalize))
+    except Exception as exc:  # sympy raises many types (SyntaxError, TypeError, TokenError, ...)
+        raise ValueError(f"reward expression {text!r} does not parse: {exc}") from None
+    if not isinstance(expr, sp.Expr):
+        raise ValueError(f"reward expression {text!r}: expected a scalar expression, found {type(expr).__name__}")
+    extra = expr.free_symbols - set(syms)
+    if vec in extra:
+        raise ValueError(f"reward expression {text!r}: the vector b may only appear inside "
+                         f"{', '.join(_VECTOR_FUNCTIONS)}(...); name single states b1..b{n_states}")
+    if extra:
+        raise ValueError(f"reward expression {text!r}: unknown symbols {sorted(map(str, extra))}; "
+                         f"expected only b1..b{n_states}")
+    return expr, syms
+
+
+def _xlogx_safe(expr):
+    """Rewrite x·ln x as ``XLogX(x)`` so that numeric evaluation gives 0 ln 0 = 0."""
+    import sympy as sp
+
+    class XLogX(sp.Function):
+        nargs = 1
+
+    def is_target(e):
+        return e.is_Mul and any(isinstance(f, sp.log) and f.args[0] in e.args for f in e.args)
+
+    def rewrite(e):
+        args = list(e.args)
+        for f in args:
+            if isinstance(f, sp.log) and f.args[0] in args:
+                args.remove(f)
+                args.remove(f.args[0])
+                return sp.Mul(XLogX(f.args[0]), *args)
+        return e  # pragma: no cover (is_target guarantees a match)
+
+    return expr.replace(is_target, rewrite)
+
+
+def _xlogx_numpy(x):
+    from scipy.special import xlogy
+
+    return xlogy(x, x)
+
+
+def _heaviside_numpy(x, h0=0.5):
+    return np.heaviside(x, h0)
+
+
+def _lambdify(symbols, exprs):
+    """Compile sympy ``exprs`` for numpy: x ln x with 0 ln 0 = 0, Heaviside without Piecewise."""
+    import sympy as sp
+
+    class NpHeaviside(sp.Function):
+        pass
+
+    exprs = [_xlogx_safe(e).replace(sp.Heaviside, lambda *a: NpHeaviside(*a)) for e in exprs]
+    namespace = {"XLogX": _xlogx_numpy, "NpHeaviside": _heaviside_numpy}
+    return sp.lambdify(symbols, exprs, modules=[namespace, "numpy", "scipy"])
+
+
+class ExpressionReward(BeliefReward):
+    """A user-defined ρ(b) given as a sympy expression in b1..bn (paper Section 3.1).
+
+    Examples: the quadratic reward ``-sum(b*(1-b))`` = Σ_s b_s² − 1 on the simplex, Tsallis-type
+    ``(sum(b**q) - 1)/(q - 1)``, Rényi-type ``log(sum(b**q))/(q - 1)``, max-belief ``max(b)``
+    (see :func:`parse_reward_expression` for the syntax). ``x ln x`` is evaluated with
+    0 ln 0 = 0. Value, gradient and Hessian are vectorised over leading axes of ``B[..., S]``
+    (compiled with :func:`sympy.lambdify`); the expression is taken as given on the simplex, so
+    convexity is checked there (:func:`apverify.tangents.check_convexity`), not assumed.
+
+    Parameters
+    ----------
+    expr : str or sympy.Expr
+        The expression; a sympy expression must use symbols named ``b1..bn``.
+    n_states : int, optional
+        Number of states (defaults to the largest index in ``expr``).
+    """
+
+    kind = "expr"
+    is_pwlc = False
+
+    def __init__(self, expr, n_states: int | None = None):
+        import sympy as sp
+
+        if isinstance(expr, str):
+            self.text = expr
+            self.expr, self.symbols = parse_reward_expression(expr, n_states)
+        elif isinstance(expr, sp.Expr):
+            names = {s.name for s in expr.free_symbols}
+            top = max((int(m) for m in _INDEXED_NAME.findall(" ".join(names))), default=0)
+            n = top if n_states is None else int(n_states)
+            syms = _state_symbols(max(n, 1))
+            by_name = {s.name: s for s in syms} | {f"b_{i}": s for i, s in enumerate(syms, 1)}
+            unknown = sorted(nm for nm in names if nm not in by_name)
+            if unknown or n < 1:
+                raise ValueError(f"ExpressionReward.expr: expected symbols b1..b{n}, found {unknown or names}")
+            self.expr = expr.xreplace({s: by_name[s.name] for s in expr.free_symbols})
+            self.symbols = syms
+            self.text = str(self.expr)
+        else:
+            raise ValueError(f"ExpressionReward.expr: expected a string or sympy expression, "
+                             f"found {type(expr).__name__}")
+        self._value_fn = self._gradient_fn = self._hessian_fn = None
+
+    @property
+    def n_states(self) -> int:
+        return len(self.symbols)
+
+    @property
+    def sympy_gradient(self):
+        """∇ρ as a sympy column vector."""
+        import sympy as sp
+
+        return sp.Matrix([self.expr.diff(s) for s in self.symbols])
+
+    @property
+    def sympy_hessian(self):
+        """∇²ρ as a sympy matrix."""
+        import sympy as sp
+
+        return sp.hessian(self.expr, self.symbols)
+
+    @property
+    def is_smooth(self) -> bool:
+        """False when ρ contains max/min/abs/piecewise parts (its Hessian has Dirac terms)."""
+        import sympy as sp
+
+        return not self.expr.has(sp.Max, sp.Min, sp.Abs, sp.Piecewise, sp.Heaviside, sp.sign)
+
+    def _compile(self, exprs):
+        return _lambdify(self.symbols, exprs)
+
+    def _evaluate(self, fn, B, count: int) -> np.ndarray:
+        B = np.asarray(B, dtype=float)
+        if B.shape[-1:] != (self.n_states,):
+            raise ValueError(f"{self!r}: expected beliefs of shape (..., {self.n_states}), found {B.shape}")
+        with np.errstate(all="ignore"):
+            parts = fn(*np.moveaxis(B, -1, 0))
+        shape = B.shape[:-1]
+        return np.stack([np.broadcast_to(np.asarray(p, dtype=float), shape) for p in parts][:count], axis=-1)
+
+    def value(self, B) -> np.ndarray:
+        if self._value_fn is None:
+            self._value_fn = self._compile([self.expr])
+        return self._evaluate(self._value_fn, B, 1)[..., 0]
+
+    def gradient(self, B) -> np.ndarray:
+        """∇ρ at each belief, shape ``B.shape`` (±inf where a derivative diverges, e.g. ln 0)."""
+        if self._gradient_fn is None:
+            self._gradient_fn = self._compile(list(self.sympy_gradient))
+        return self._evaluate(self._gradient_fn, B, self.n_states)
+
+    def hessian(self, B) -> np.ndarray:
+        """∇²ρ at each belief, shape ``B.shape + (S,)`` (smooth expressions only)."""
+        if not self.is_smooth:
+            raise ValueError(f"{self!r}: the Hessian of a non-smooth expression has Dirac terms")
+        if self._hessian_fn is None:
+            self._hessian_fn = self._compile(list(self.sympy_hessian))
+        H = self._evaluate(self._hessian_fn, B, self.n_states ** 2)
+        return H.reshape(H.shape[:-1] + (self.n_states, self.n_states))
+
+    def latex(self) -> str:
+        import sympy as sp
+
+        return sp.latex(self.expr)
+
+    def to_json(self) -> dict:
+        return {"kind": self.kind, "expr": self.text, "n_states": self.n_states}
+
+    def __eq__(self, other):
+        return (isinstance(other, ExpressionReward) and other.n_states == self.n_states
+                and (other.expr - self.expr).expand() == 0)
+
+    def __hash__(self):
+        return hash((self.kind, self.n_states, self.text))
+
+    def __repr__(self):
+        return f"ExpressionReward({self.text!r}, n_states={self.n_states})"
+
+
+def quadratic_reward(n_states: int) -> ExpressionReward:
+    """ρ(b) = −Σ_s b(s)(1 − b(s)) (= Σ_s b(s)² − 1 on the simplex; convex)."""
+    return ExpressionReward("-sum(b*(1-b))", n_states)
+
+
+def tsallis_reward(n_states: int, q: float = 2.0) -> ExpressionReward:
+    """Negative Tsallis entropy ρ(b) = (Σ_s b(s)^q − 1)/(q − 1), q > 0, q ≠ 1 (convex)."""
+    if q <= 0 or q == 1:
+        raise ValueError(f"tsallis_reward.q: expected q > 0 and q != 1, found {q}")
+    return ExpressionReward(f"(sum(b**({q})) - 1)/(({q}) - 1)", n_states)
+
+
+def renyi_reward(n_states: int, q: float = 0.5) -> ExpressionReward:
+    """Negative Rényi entropy ρ(b) = ln(Σ_s b(s)^q)/(q − 1), q > 0, q ≠ 1.
+
+    Convex for 0 < q < 1 (the Rényi entropy is concave there); for q > 1 convexity depends on
+    q and |S|, so :func:`apverify.tangents.check_convexity` decides numerically.
+    """
+    if q <= 0 or q == 1:
+        raise ValueError(f"renyi_reward.q: expected q > 0 and q != 1, found {q}")
+    return ExpressionReward(f"log(sum(b**({q})))/(({q}) - 1)", n_states)
+
+
+def max_belief_reward(n_states: int) -> ExpressionReward:
+    """ρ(b) = max_s b(s) (convex, PWLC; as an expression for tests of the symbolic path)."""
+    return ExpressionReward("max(b)", n_states)
+
+
 def _to_jsonable(arr: np.ndarray):
     if arr.dtype == object:
         return [[str(v) if isinstance(v, Fraction) else v for v in row] for row in arr.tolist()]
@@ -163,6 +491,8 @@ def _pwlc_from_json(d: dict) -> PWLCReward:
 REWARD_KINDS: dict[str, Callable[[dict], BeliefReward]] = {
     NegativeEntropy.kind: lambda d: NegativeEntropy(d.get("offset", 0.0)),
     PWLCReward.kind: _pwlc_from_json,
+    StateReward.kind: lambda d: StateReward(_pwlc_from_json({"vectors": [d["R"]]}).vectors[0]),
+    ExpressionReward.kind: lambda d: ExpressionReward(d["expr"], d.get("n_states")),
 }
 
 
