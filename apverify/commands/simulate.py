@@ -30,7 +30,7 @@ def configure(parser) -> None:
     parser.add_argument("--solver-horizon", type=int, default=10, metavar="H",
                         help="planning horizon of a solver policy (default 10, as the paper)")
     parser.add_argument("--solver-option", action="append", default=[], metavar="KEY=VALUE",
-                        help="extra solver parameter, e.g. maximizer=greedy (repeatable)")
+                        help="extra solver parameter, e.g. maximizer=greedy or tangents=per-state:3 (repeatable)")
     parser.add_argument("--episodes", type=int, default=100, help="number of episodes (default 100)")
     parser.add_argument("--steps", type=int, default=50, help="steps per episode (default 50)")
     parser.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
@@ -84,7 +84,10 @@ def build_policy(model, args):
         except TypeError as exc:
             raise UsageError(f"solver {name}: bad parameters {params}: {exc}") from None
         progress(f"solving {model.name} with {name} (horizon {args.solver_horizon}) ...")
-        return solver.solve(getattr(model, "base", model)), params
+        try:
+            return solver.solve(getattr(model, "base", model)), params
+        except ValueError as exc:  # the solver rejects this model or these parameters
+            raise UsageError(f"solver {name}: {exc}") from None
     known = registry.available("policy") + registry.available("solver")
     raise UsageError(f"unknown policy {name!r}; known policies and solvers: {', '.join(known) or 'none'}")
 

@@ -187,10 +187,14 @@ def test_summary_stats():
 def test_pbvi_policy_simulates():
     from solvers.pbvi import PBVISolver
 
-    m = ring_tracking(cells=4, k=1)
-    res = PBVISolver(2).solve(m)
-    r = simulate(m, res, episodes=10, steps=10, seed=0)
-    assert r.correct_predictions.shape == (10,)
+    m = ring_tracking(cells=5, k=1)
+    res = PBVISolver(4, tangents="per-state:3", n_beliefs=40).solve(m)
+    r = simulate(m, res, episodes=100, steps=50, seed=0)
+    rot = simulate(m, RotatePolicy(m), episodes=100, steps=50, seed=0)
+    assert r.correct_predictions.shape == (100,)
+    assert r.correct_predictions.mean() > rot.correct_predictions.mean()
+    multi = simulate(multi_person(m, 2), res, episodes=5, steps=10, seed=0)
+    assert multi.correct.shape == (5, 10, 2)
 
 
 # command -----------------------------------------------------------------------------------------
@@ -231,3 +235,32 @@ def test_zero_steps():
     r = simulate(m, MyopicExhaustive(m), episodes=3, steps=0, seed=0)
     assert r.cumulative_reward.tolist() == [0.0, 0.0, 0.0] and r.states.shape == (3, 1)
     assert r.summary()["mean_belief_max"]["mean"] == pytest.approx(1 / 3)
+
+
+def test_cli_simulate_solver_policy(capsys):
+    from apverify import registry
+
+    class FakeSolver:
+        def __init__(self, horizon, seed=0, fail=False):
+            self.horizon, self.fail = horizon, fail
+
+        def solve(self, model):
+            if self.fail:
+                raise ValueError("this model is not supported")
+            n = model.n_states
+            pols = [AlphaVectorPolicy(np.eye(n), [(i,) for i in range(n)], horizon=t)
+                    for t in range(self.horizon + 1)]
+            return SolveResult("fake", {"horizon": self.horizon}, policies=pols)
+
+    registry.register("solver", "fake-test-solver", FakeSolver)
+    try:
+        assert main(["simulate", "ring:cells=3,k=1", "--policy", "fake-test-solver", "--solver-horizon", "2",
+                     "--episodes", "4", "--steps", "3", "--json"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        assert d["solver"]["params"] == {"horizon": 2, "seed": 0}
+        assert main(["simulate", "ring:cells=3,k=1", "--policy", "fake-test-solver",
+                     "--solver-option", "fail=true"]) == 2
+        assert "not supported" in capsys.readouterr().err
+        assert main(["simulate", "ring:cells=3", "--policy", "fake-test-solver", "--solver-option", "x"]) == 2
+    finally:
+        registry._extra["solver"].pop("fake-test-solver", None)
