@@ -1,0 +1,484 @@
+r"""Machinery shared by the claim checks of Section 6 and its appendix.
+
+* **Belief sets** (:func:`belief_set`): the model's initial belief plus ``n`` beliefs reached by
+  random walks of at most ``depth`` decisions (:func:`apverify.beliefs.sample_reachable`), seeded.
+* **Policy sets** (:func:`policy_set`): the optimal and greedy value functions the proofs use, and
+  policies ``π`` for the "for all π" of Theorems 4-7: *open-loop* ones (a fixed action for each
+  number of steps to go, whatever was observed) and *adaptive* ones (functions of the belief, hence
+  of the observations: the myopic entropy policy and random linear classifiers of the belief).
+* **Cases** (:func:`q_cases`): one Q function :math:`Q_t(b, \cdot)` over the sensor lattice per
+  (horizon t, belief b, value function, movement), from the exhaustive tree solver
+  (:func:`solvers.tree.q_table`). For a mobile-robot model the sensor lattice is taken with each
+  movement fixed.
+* **Shifts** (:func:`shift_amount`): a constant c added to ρ adds :math:`c\sum_{k=0}^{t}\gamma^k` to
+  :math:`V_t` and to every :math:`Q_t` and changes no maximiser (greedy included), so every shift is
+  evaluated on one tree computation (:func:`shift_weight`). ``"paper"`` is Theorem 6's
+  :math:`\rho = -H + \log(1/|S|)`; ``"corrected"`` is the smallest shift making ρ ≥ 0 on the simplex
+  (:math:`+\log|S|` for :math:`-H`).
+* **Verdicts per case** (:func:`per_case_verdict`): a claim "hypotheses ⇒ conclusion" quantified
+  over cases is violated by a case whose hypotheses hold and whose conclusion fails.
+* **Witnesses** (:func:`case_witness`): belief, t, which Q (and the policy), the sets and numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from apverify import setfun
+from apverify.beliefs import as_rng, sample_reachable, update
+from apverify.claims import Hypothesis
+from apverify.errors import UsageError
+from apverify.rewards import NegativeEntropy, PWLCReward
+from solvers.tree import q_table, values as tree_values
+
+import proofs_checks.instances  # noqa: F401,E402  (registers the 'parity' generator spec)
+
+__all__ = [
+    "PolicySpec", "OpenLoopPolicy", "LinearBeliefPolicy", "MyopicPolicy", "policy_set", "family_option",
+    "belief_set",
+    "Case", "q_rows", "q_cases", "sensor_lattices", "shift_weight", "reward_floor", "shift_amount",
+    "SHIFTS", "lattice_check", "Record", "per_case_verdict", "case_witness", "policy_values",
+    "midpoint_convexity", "jensen_chord", "element_names", "fl", "parse_choice", "FAMILIES", "PROOF_FAMILIES",
+]
+
+#: Value functions / policy classes a check can measure.
+FAMILIES = ("optimal", "greedy", "open-loop", "adaptive")
+#: The value functions the appendix proofs actually use (V* and V^G).
+PROOF_FAMILIES = ("optimal", "greedy")
+SHIFTS = ("none", "paper", "corrected")
+
+
+def fl(x, digits: int = 12):
+    """A JSON-friendly float (rounded), or the input unchanged when it is not a number."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return x
+    return round(v, digits) if math.isfinite(v) else v
+
+
+def parse_choice(name: str, value, allowed: Sequence[str]):
+    """Validate a string option against ``allowed`` (a number passes through for shifts)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if value not in allowed:
+        raise UsageError(f"option {name}: expected one of {', '.join(allowed)} or a number, found {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------- policies
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A value function to measure: ``kind`` is the tree solver's ("optimal", "greedy", "policy")."""
+
+    name: str
+    kind: str
+    family: str
+    description: str
+    fn: Callable | None = None
+
+    @property
+    def q_label(self) -> str:
+        return {"optimal": "Q*", "greedy": "QG"}.get(self.kind, f"Qpi[{self.name}]")
+
+    @property
+    def v_label(self) -> str:
+        return {"optimal": "V*", "greedy": "VG"}.get(self.kind, f"Vpi[{self.name}]")
+
+
+class OpenLoopPolicy:
+    """π(b, k) = ``sequence[k]``: the action with k steps to go, whatever the belief (non-adaptive)."""
+
+    def __init__(self, sequence: dict):
+        self.sequence = dict(sequence)
+
+    def __call__(self, belief, steps_to_go):
+        return self.sequence[int(steps_to_go)]
+
+
+class LinearBeliefPolicy:
+    r"""An adaptive policy: :math:`\pi(b, k) = \text{actions}[\arg\max_j (W_k b)_j]` with random
+    :math:`W_k` — a deterministic function of the belief, so of the observations received."""
+
+    def __init__(self, actions, weights):
+        self.actions = list(actions)
+        self.weights = np.asarray(weights, float)
+
+    def __call__(self, belief, steps_to_go):
+        W = self.weights[int(steps_to_go) % len(self.weights)]
+        return self.actions[int(np.argmax(W @ np.asarray(belief, float)))]
+
+
+class MyopicPolicy:
+    r"""The adaptive one-step policy :math:`\pi(b) = \arg\max_{\mathfrak a} \mathbb E_{\mathbf z}\,
+    \rho(b^{\mathfrak a,\mathbf z})` (ties to the first action)."""
+
+    def __init__(self, model):
+        self.model = model
+        self.actions = model.action_list()
+
+    def __call__(self, belief, steps_to_go):
+        b = np.asarray(belief, float)[None]
+        best, arg = -np.inf, self.actions[0]
+        for a in self.actions:
+            post, probs = update(b, np.asarray(self.model.transition(a), float),
+                                 np.asarray(self.model.observation(a), float))
+            v = float((probs[0] * np.asarray(self.model.belief_reward.value(post[0]), float)).sum())
+            if v > best + 1e-12:
+                best, arg = v, a
+        return arg
+
+
+def family_option(policies) -> tuple[str, ...]:
+    """The ``policies`` option: ``"all"``, ``"proof"`` (V*, V^G), families joined by ``+``, or a list."""
+    if policies == "all":
+        return FAMILIES
+    if policies == "proof":
+        return PROOF_FAMILIES
+    if isinstance(policies, str):
+        return tuple(p.strip() for p in policies.split("+"))
+    return tuple(policies)
+
+
+def policy_set(model, horizon: int, seed=0, *, families: Iterable[str] = FAMILIES, n_open_loop: int = 2,
+               n_adaptive: int = 2) -> list[PolicySpec]:
+    """The value functions a check measures: V*, V^G, open-loop and adaptive policies.
+
+    Open-loop policies draw one feasible action per step to go; adaptive ones are the myopic
+    policy and ``n_adaptive - 1`` random linear classifiers of the belief. Seeded by ``seed``.
+    """
+    families = tuple(families)
+    bad = [f for f in families if f not in FAMILIES]
+    if bad:
+        raise UsageError(f"option policies: unknown family {bad[0]!r}; known: {', '.join(FAMILIES)}")
+    rng = as_rng(seed)
+    acts = model.action_list()
+    out = []
+    if "optimal" in families:
+        out.append(PolicySpec("optimal", "optimal", "optimal", "V*: exhaustive max in every backup"))
+    if "greedy" in families:
+        out.append(PolicySpec("greedy", "greedy", "greedy", "VG: greedy-argmax (Algorithm 1) in every backup"))
+    if "open-loop" in families:
+        for j in range(n_open_loop):
+            seq = {k: acts[int(rng.integers(len(acts)))] for k in range(1, horizon + 1)}
+            desc = "open-loop: " + ", ".join(f"{k} to go -> {model.action_name(seq[k])}"
+                                             for k in sorted(seq, reverse=True))
+            out.append(PolicySpec(f"open-loop-{j}", "policy", "open-loop", desc, OpenLoopPolicy(seq)))
+    if "adaptive" in families and n_adaptive > 0:
+        out.append(PolicySpec("myopic", "policy", "adaptive",
+                              "adaptive: myopic, argmax_a E_z rho(b^{a,z})", MyopicPolicy(model)))
+        for j in range(n_adaptive - 1):
+            s = int(rng.integers(2**31))
+            W = np.random.default_rng(s).normal(size=(horizon + 1, len(acts), model.n_states))
+            out.append(PolicySpec(f"adaptive-{j}", "policy", "adaptive",
+                                  f"adaptive: argmax_j (W_k b)_j over the actions, W_k ~ N(0,1) with seed {s}",
+                                  LinearBeliefPolicy(acts, W)))
+    return out
+
+
+# --------------------------------------------------------------------------- beliefs
+
+def belief_set(model, n: int, depth: int, seed=0) -> np.ndarray:
+    """The initial belief, then up to ``n`` distinct beliefs reachable in ≤ ``depth`` decisions."""
+    b0 = np.asarray(model.initial_belief, float)
+    rows = [b0]
+    if n > 0:
+        rows.extend(sample_reachable(model, int(n), max(int(depth), 0), seed=seed))
+    seen, out = set(), []
+    for b in rows:
+        key = tuple(np.round(b, 12))
+        if key not in seen:
+            seen.add(key)
+            out.append(b)
+    return np.array(out)
+
+
+# --------------------------------------------------------------------------- Q tables as cases
+
+@dataclass
+class Case:
+    """One set function :math:`\\mathfrak a \\mapsto Q_t(b, \\mathfrak a)` over the sensor lattice."""
+
+    t: int
+    index: int
+    belief: np.ndarray
+    policy: PolicySpec
+    values: np.ndarray
+    movement: int | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        mv = "" if self.movement is None else f", movement {self.movement}"
+        return f"{self.policy.q_label}_{self.t}(b{self.index}{mv})"
+
+
+def element_names(model, full: bool = False) -> list[str]:
+    """Names of the lattice elements: the sensors (and, with ``full``, the movements)."""
+    names = list(model.sensor_names)
+    if full and getattr(model, "has_movements", False):
+        names += [f"move:{m}" for m in model.movement_names]
+    return names
+
+
+def q_rows(model, beliefs, t: int, spec: PolicySpec, *, terminal=None, inject=None, name: str = "Q"):
+    """Q_t(b, ·) over every subset at each belief (float array (n, 2^n_elements); NaN = undefined)."""
+    tab = q_table(model, beliefs, t, spec.kind, policy=spec.fn, terminal=terminal)
+    vals = np.asarray(tab.values, dtype=float)
+    if inject is not None:
+        vals = np.asarray(inject(name, t, spec.name, vals), dtype=float)
+    return vals, np.asarray(tab.feasible, bool)
+
+
+def sensor_lattices(model, row):
+    """``(movement, values over the 2^N sensor subsets)``: the row itself for a sensor model, one
+    restriction per movement (sensor set ∪ {movement}) for a mobile-robot model."""
+    if not getattr(model, "has_movements", False):
+        yield None, row
+        return
+    N = model.n_sensors
+    masks = np.arange(1 << N)
+    for m in range(model.n_movements):
+        yield m, row[masks | (1 << (N + m))]
+
+
+def q_cases(model, beliefs, horizon: int, policies: Sequence[PolicySpec], *, terminal=None, inject=None,
+            name: str = "Q", t_values=None) -> list[Case]:
+    """Every case (t = 1..horizon, belief, policy, movement) of Q_t on the sensor lattice."""
+    cases = []
+    for t in (range(1, horizon + 1) if t_values is None else t_values):
+        for spec in policies:
+            rows, _ = q_rows(model, beliefs, t, spec, terminal=terminal, inject=inject, name=name)
+            for i, row in enumerate(rows):
+                for m, vals in sensor_lattices(model, row):
+                    cases.append(Case(t, i, np.asarray(beliefs[i], float), spec, vals, m))
+    return cases
+
+
+def policy_values(model, beliefs, t: int, spec: PolicySpec, *, terminal=None) -> np.ndarray:
+    """V_t at each belief for the value function of ``spec``."""
+    return np.asarray(tree_values(model, beliefs, t, spec.kind, policy=spec.fn, terminal=terminal), float)
+
+
+# --------------------------------------------------------------------------- shifts
+
+def shift_weight(model, t: int, terminal=None) -> float:
+    r""":math:`\sum_k \gamma^k` over the rewards of :math:`V_t`: t + 1 of them with V_0 = ρ
+    (``DESIGN.md`` §2), t with V_0 = 0. A shift c of ρ adds c times this to V_t and to Q_t."""
+    g = float(model.discount)
+    n = t if terminal == "zero" else t + 1
+    return float(sum(g ** k for k in range(n)))
+
+
+def reward_floor(reward, n_states: int) -> float:
+    r""":math:`\min_{b \in \Delta(S)} \rho(b)`: :math:`\text{offset} - \log|S|` for :math:`-H`,
+    a linear program for a PWLC ρ, ``offset - log F`` for the negative entropy of F features."""
+    from scipy.optimize import linprog
+
+    if isinstance(reward, NegativeEntropy):
+        return reward.offset - math.log(n_states)
+    if isinstance(reward, PWLCReward):
+        V = np.asarray(reward.vectors, float)
+        m, S = V.shape
+        # min τ  s.t.  V b − τ ≤ 0,  Σ b = 1,  b ≥ 0
+        c = np.r_[np.zeros(S), 1.0]
+        A = np.hstack([V, -np.ones((m, 1))])
+        res = linprog(c, A_ub=A, b_ub=np.zeros(m), A_eq=np.r_[np.ones(S), 0.0][None], b_eq=[1.0],
+                      bounds=[(0, None)] * S + [(None, None)], method="highs")
+        if not res.success:  # pragma: no cover - a bounded feasible LP
+            raise RuntimeError(f"reward floor LP failed: {res.message}")
+        return float(res.fun)
+    if hasattr(reward, "n_features") and hasattr(reward, "offset"):
+        return float(reward.offset) - math.log(reward.n_features)
+    raise UsageError(f"shift: cannot compute the minimum of {type(reward).__name__} on the simplex")
+
+
+def shift_amount(model, mode) -> float:
+    """The constant added to the model's ρ by shift ``mode`` (module docstring)."""
+    mode = parse_choice("shift", mode, SHIFTS)
+    if isinstance(mode, float):
+        return mode
+    if mode == "none":
+        return 0.0
+    S = model.n_states
+    rho = model.belief_reward
+    if mode == "paper":
+        base = rho.offset if isinstance(rho, NegativeEntropy) else 0.0
+        return math.log(1.0 / S) - base
+    return -reward_floor(rho, S)
+
+
+# --------------------------------------------------------------------------- lattice checks
+
+def lattice_check(values, prop: str, *, shift: float = 0.0, tol=None, max_size=None, claimed=0, family=None):
+    """A :mod:`apverify.setfun` check of ``values + shift`` over the lattice (NaN sets excluded);
+    ``family`` (bool array over masks) restricts the sets that may appear in an inequality."""
+    vals = np.asarray(values, float)
+    defined = ~np.isnan(vals)
+    if family is not None:
+        defined &= np.asarray(family, bool)
+    f = setfun.SetFunction(np.where(defined, vals + shift, 0.0))
+    feas = None if defined.all() else defined
+    if prop == "submodular":
+        return setfun.check_submodular(f, tol=tol, feasible=feas, max_size=max_size)
+    if prop == "monotone":
+        return setfun.check_monotone(f, tol=tol, feasible=feas, max_size=max_size)
+    if prop == "epsilon":
+        return setfun.epsilon_submodularity(f, claimed=claimed, tol=tol, feasible=feas, max_size=max_size)
+    raise ValueError(f"lattice_check.prop: unknown {prop!r}")
+
+
+# --------------------------------------------------------------------------- verdicts
+
+@dataclass
+class Record:
+    """One case of a claim quantified over cases: hypotheses, conclusion, slack, witness."""
+
+    hypotheses: dict
+    conclusion: bool
+    margin: float
+    witness: dict
+    group: str = ""
+
+
+def per_case_verdict(records: Sequence[Record], names: Sequence[str], *, assume: Iterable[str] = (),
+                     reasons: dict | None = None):
+    """Hypotheses, conclusion and witness of "for every case: hypotheses ⇒ conclusion".
+
+    The conclusion is judged on the cases whose hypotheses all hold (names in ``assume`` are taken
+    as given); with none, every hypothesis that fails somewhere is reported failed (vacuous) and
+    the conclusion is reported over all cases. The witness is the failing case of smallest margin.
+
+    Returns ``(hypotheses, conclusion, witness, figures)``.
+    """
+    assume = set(assume)
+    reasons = reasons or {}
+    n = len(records)
+    if n == 0:
+        return [Hypothesis("cases", False, "no case was measured")], None, None, {"n_cases": 0}
+    ok = [all(r.hypotheses.get(k, True) or k in assume for k in names) for r in records]
+    judged = [r for r, o in zip(records, ok) if o]
+    counts = {k: sum(bool(r.hypotheses.get(k, True)) for r in records) for k in names}
+    hyps = []
+    for k in names:
+        extra = f"; {reasons[k]}" if k in reasons else ""
+        if k in assume:
+            hyps.append(Hypothesis(k, True, f"assumed by the caller (measured: holds on {counts[k]}/{n} cases){extra}"))
+        elif judged:
+            note = "" if counts[k] == n else f"; the conclusion is judged on the {len(judged)} cases where every hypothesis holds"
+            hyps.append(Hypothesis(k, True, f"holds on {counts[k]}/{n} cases{note}{extra}"))
+        else:
+            hyps.append(Hypothesis(k, counts[k] == n, f"holds on {counts[k]}/{n} cases{extra}"))
+    pool = judged if judged else list(records)
+    conclusion = all(r.conclusion for r in pool)
+    failing = [r for r in pool if not r.conclusion]
+    witness = min(failing, key=lambda r: r.margin).witness if failing else None
+    figures = {"n_cases": n, "n_cases_hypotheses_hold": len(judged),
+               "conclusion_on_all_cases": all(r.conclusion for r in records),
+               "n_conclusion_failures_all_cases": sum(not r.conclusion for r in records),
+               "worst_margin_judged": fl(min(r.margin for r in judged)) if judged else None,
+               "worst_margin_all_cases": fl(min(r.margin for r in records))}
+    fails_outside = [r for r, o in zip(records, ok) if not o and not r.conclusion]
+    if fails_outside:
+        figures["failure_where_hypotheses_fail"] = min(fails_outside, key=lambda r: r.margin).witness
+    return hyps, conclusion, witness, figures
+
+
+def case_witness(model, case: Case, lattice=None, **numbers) -> dict:
+    """A JSON-ready witness: the belief, t, which Q (with the policy), the sets and the numbers."""
+    names = element_names(model, full=False)
+    w = {"t": case.t, "belief_index": case.index, "belief": [fl(x) for x in case.belief],
+         "q": case.policy.q_label, "policy": case.policy.description}
+    if case.movement is not None:
+        w["movement"] = model.movement_names[case.movement]
+    if lattice is not None:
+        w["X"] = list(lattice.X)
+        w["Y"] = list(lattice.Y)
+        w["X_names"] = [names[i] for i in lattice.X]
+        w["Y_names"] = [names[i] for i in lattice.Y]
+        if lattice.e is not None:
+            w["e"] = int(lattice.e)
+            w["e_name"] = names[lattice.e]
+        w["numbers"] = {k: fl(v) for k, v in lattice.numbers.items()}
+    for k, v in numbers.items():
+        w[k] = fl(v) if not isinstance(v, (list, tuple, dict, str)) else v
+    return w
+
+
+# --------------------------------------------------------------------------- convexity
+
+def jensen_chord(model, belief, X, e: int, value_fn, movement: int | None = None, tol: float = 1e-9) -> dict:
+    r"""The chord the proof of Lemma ``lem:mono`` uses: for each reading :math:`\mathbf z_X` of the
+    sensors X, the posterior :math:`b^{X,\mathbf z_X}` is the average of the posteriors
+    :math:`b^{X+e,(\mathbf z_X, z_e)}` weighted by :math:`\Pr(z_e \mid \mathbf z_X)`; convexity of
+    V requires :math:`V(b^{X,\mathbf z_X}) \le \sum_{z_e} \Pr(z_e|\mathbf z_X)\, V(b^{X+e,\cdot})`.
+
+    ``value_fn(B)`` evaluates V at beliefs ``B``. Returns ``holds`` and the largest gap (a positive
+    gap refutes convexity of V exactly where a failure of monotonicity of Q at (b, X, X+e) needs it).
+    """
+    extra = () if movement is None else (model.n_sensors + movement,)
+    aX, aN = tuple(sorted(X)) + extra, tuple(sorted(set(X) | {e})) + extra
+    b = np.asarray(belief, float)[None]
+    post_X, pX = update(b, np.asarray(model.transition(aX), float), np.asarray(model.observation_matrix(aX), float))
+    post_N, pN = update(b, np.asarray(model.transition(aN), float), np.asarray(model.observation_matrix(aN), float))
+    sensors_N = [i for i in aN if i < model.n_sensors]
+    pos = sensors_N.index(e)
+    labels_X = {lab: j for j, lab in enumerate(model.observation_labels(aX))}
+    groups: dict = {}
+    for j, lab in enumerate(model.observation_labels(aN)):
+        groups.setdefault(labels_X[lab[:pos] + lab[pos + 1:]], []).append(j)
+    pts, mix, wts, owner = [], [], [], []
+    for jx, members in groups.items():
+        if pX[0, jx] <= 0:
+            continue
+        w = pN[0, members] / pX[0, jx]
+        keep = w > 0
+        pts.append(post_N[0, members][keep])
+        wts.append(w[keep])
+        mix.append(post_X[0, jx])
+        owner.append(len(pts) - 1)
+    if not pts:
+        return {"holds": True, "max_gap": 0.0}
+    allp = np.vstack(pts + [np.array(mix)])
+    V = np.asarray(value_fn(allp), float)
+    off, gaps = 0, []
+    for k, P in enumerate(pts):
+        gaps.append(float(V[len(allp) - len(mix) + k] - wts[k] @ V[off:off + len(P)]))
+        off += len(P)
+    k = int(np.argmax(gaps))
+    scale = 1.0 + float(np.max(np.abs(V)))
+    return {"holds": bool(gaps[k] <= tol * scale), "max_gap": fl(gaps[k]), "points": int(len(pts[k])),
+            "mixture": [fl(x) for x in mix[k]], "weights": [fl(x) for x in wts[k]],
+            "V(mixture)": fl(V[len(allp) - len(mix) + k]), "chord": fl(V[len(allp) - len(mix) + k] - gaps[k])}
+
+
+def midpoint_convexity(value_fn, pool, n_pairs: int, seed=0, tol: float = 1e-9) -> dict:
+    r"""Sampled test of convexity: :math:`V(\lambda b_1 + (1-\lambda) b_2) \le \lambda V(b_1) +
+    (1-\lambda) V(b_2)` on ``n_pairs`` random pairs of ``pool`` ∪ Dirichlet(1) beliefs.
+
+    A failure refutes convexity; success only fails to refute it. Returns ``holds``, the largest
+    gap (positive = non-convex) and the worst pair.
+    """
+    rng = as_rng(seed)
+    pool = np.asarray(pool, float)
+    S = pool.shape[1]
+    P = np.vstack([pool, rng.dirichlet(np.ones(S), size=max(n_pairs, 1))])
+    i = rng.integers(len(P), size=n_pairs)
+    j = (i + 1 + rng.integers(len(P) - 1, size=n_pairs)) % len(P)  # j != i
+    lam = rng.uniform(0.1, 0.9, size=n_pairs)
+    B1, B2 = P[i], P[j]
+    M = lam[:, None] * B1 + (1 - lam[:, None]) * B2
+    V = np.asarray(value_fn(np.vstack([B1, B2, M])), float)
+    v1, v2, vm = V[:n_pairs], V[n_pairs:2 * n_pairs], V[2 * n_pairs:]
+    gap = vm - (lam * v1 + (1 - lam) * v2)
+    k = int(np.argmax(gap))
+    scale = 1.0 + float(np.max(np.abs(V)))
+    return {"holds": bool(gap[k] <= tol * scale), "max_gap": fl(gap[k]), "pairs": int(n_pairs),
+            "worst": {"b1": [fl(x) for x in B1[k]], "b2": [fl(x) for x in B2[k]], "lambda": fl(lam[k]),
+                      "V(b1)": fl(v1[k]), "V(b2)": fl(v2[k]), "V(mix)": fl(vm[k]),
+                      "chord": fl(lam[k] * v1[k] + (1 - lam[k]) * v2[k])}}

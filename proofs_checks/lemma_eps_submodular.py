@@ -1,0 +1,142 @@
+r"""Lemma 8 (``etasubmod``, appendix results of Section 6.3): tangent approximations are
+ε'-submodular.
+
+    *If* :math:`\|V^\pi_{t-1} - \tilde V^\pi_{t-1}\|_\infty \le \eta` *and* :math:`Q^\pi_t(b,\mathfrak a)`
+    *is submodular in* :math:`\mathfrak a`, *then* :math:`\tilde Q^\pi_t(b,\mathfrak a)` *is*
+    ε'-*submodular in* :math:`\mathfrak a` *for all b, where* :math:`\varepsilon' = 4(\gamma+1)\eta`:
+
+    .. math:: \tilde Q(b, a_e \cup \mathfrak a_M) - \tilde Q(b, \mathfrak a_M) \ \ge\
+              \tilde Q(b, a_e \cup \mathfrak a_N) - \tilde Q(b, \mathfrak a_N) - \varepsilon'.
+
+:math:`\tilde Q` uses :math:`\tilde\rho`, tangents of ρ (``tangents="per-state:2"``). Each case is
+(π, t, b) for V*/Ṽ*, V^G/Ṽ^G and fixed open-loop and adaptive π. Hypotheses per case:
+
+* :math:`Q^\pi_t(b,\cdot)` submodular (exhaustive on the lattice);
+* :math:`|\rho - \tilde\rho| \le \eta` (the proof also uses it) — η_ρ is certified;
+* :math:`|V^\pi_{t-1} - \tilde V^\pi_{t-1}| \le \eta` where the proof needs it, at the posteriors
+  :math:`b^{\mathfrak a,\mathbf z}` of every set: from the tables,
+  :math:`\mathbb E_{\mathbf z}[V - \tilde V](b^{\mathfrak a,\mathbf z}) = [(Q - \tilde Q)(b,\mathfrak a)
+  - (\rho - \tilde\rho)(b)]/\gamma`; a value above η refutes the sup-norm hypothesis.
+
+Conclusion per case: the smallest ε of :math:`\tilde Q^\pi_t(b,\cdot)` (``eps_found``) is at most
+``eps_allowed`` = 4(γ+1)η. η is the reward error η_ρ by default (``eta="reward"``, "η from the
+tangents"); since the value error accumulates over the horizon, the value hypothesis then fails for
+t ≥ 2, and ``eta="horizon"`` (η_ρ Σ_{k<t} γ^k) or ``"paper"`` (η_ρ/(1−γ)) bound it (see
+:mod:`proofs_checks._approx`). ``by_eta_mode`` reports all three.
+
+Also measured: the appendix lemma before Lemma 8 claims :math:`\|V^G - \tilde V^G\|_\infty \le
+C\delta^\alpha/(1-\gamma)` because "the greedy Bellman operator is a contraction"; greedy
+maximisation is not non-expansive, and ``greedy_value_error`` compares the measured error of V^G
+with the fixed-policy bound η_ρ Σ γ^k.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from apverify.bounds import eps_prime
+from apverify.claims import Claim
+from proofs_checks._approx import ETA_MODES, approximate, eta_for
+from proofs_checks._common import (Case, Record, belief_set, case_witness, family_option, fl, lattice_check,
+                                   per_case_verdict, policy_set, q_rows, sensor_lattices)
+
+__all__ = ["LemmaEpsSubmodular", "HYPOTHESES", "paired_cases"]
+
+HYPOTHESES = ("Q^pi_t submodular", "|rho - rho~| <= eta", "|V^pi_{t-1} - V~^pi_{t-1}| <= eta")
+
+
+def paired_cases(model, approx, beliefs, horizon, specs, *, terminal=None, inject=None):
+    """Yield (spec, t, i, movement, Q row, Q~ row, posterior value error) over the sensor lattice."""
+    g = float(model.discount)
+    drho = (np.asarray(model.belief_reward.value(beliefs), float)
+            - np.asarray(approx.belief_reward.value(beliefs), float))
+    for t in range(1, horizon + 1):
+        for spec in specs:
+            Q, _ = q_rows(model, beliefs, t, spec, terminal=terminal, inject=inject, name="Q")
+            Qt, _ = q_rows(approx, beliefs, t, spec, terminal=terminal, inject=inject, name="Qtilde")
+            for i in range(len(beliefs)):
+                post_err = np.abs((Q[i] - Qt[i]) - drho[i]) / g
+                for (m, q), (_, qt) in zip(sensor_lattices(model, Q[i]), sensor_lattices(model, Qt[i])):
+                    yield spec, t, i, m, q, qt, float(np.nanmax(post_err)), float(drho[i])
+
+
+class LemmaEpsSubmodular(Claim):
+    """Lemma 8: ‖V^π − Ṽ^π‖ ≤ η and Q^π submodular ⇒ Q̃^π is 4(γ+1)η-submodular."""
+
+    id = "lemma-eps-submodular"
+    title = "Tangent-approximated Q is 4(gamma+1)eta-submodular (Lemma etasubmod)"
+    statement = ("If ||V^pi_{t-1} - V~^pi_{t-1}||_inf <= eta and Q^pi_t(b, a) is submodular in a, then "
+                 "Q~^pi_t(b, a) is eps'-submodular in a for all b, where eps' = 4(gamma + 1) eta "
+                 "(Lemma etasubmod)")
+    reference = "Appendix, results from subsection 6.3, Lemma etasubmod (Lemma 8)"
+
+    def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eta="reward",
+              policies="all", n_open_loop=2, n_adaptive=2, tol=None, terminal=None, assume=(), inject=None,
+              **options):
+        """Measure ε of Q̃^π_t against ε' = 4(γ+1)η on every case.
+
+        Parameters
+        ----------
+        tangents : str
+            Tangent strategy ``NAME:COUNT`` of :data:`apverify.tangents.STRATEGIES`.
+        eta : {"reward", "horizon", "paper"} or float
+            How η is obtained from the certified reward error (module docstring).
+        assume : list of str
+            Hypotheses taken as given (names of :data:`HYPOTHESES`).
+        inject : callable, optional
+            ``inject(name, t, policy, table) -> table`` for ``"Q"`` and ``"Qtilde"`` (negative controls).
+        """
+        if options:
+            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        approx, gamma, eres = approximate(model, tangents, seed)
+        eta_rho = float(eres.bound)
+        g = float(model.discount)
+        B = belief_set(model, beliefs, horizon, seed)
+        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
+                           n_adaptive=n_adaptive)
+        records, by_t, by_mode, greedy_err = [], {}, {m: {"violations": 0, "value_hypothesis_refuted": 0}
+                                                      for m in ETA_MODES}, {}
+        for spec, t, i, m, q, qt, post_err, drho in paired_cases(model, approx, B, horizon, specs,
+                                                                  terminal=terminal, inject=inject):
+            e = eta_for(eta, eta_rho, g, t)
+            allowed = eps_prime(g, e)
+            sub = lattice_check(q, "submodular", tol=tol)
+            eps = lattice_check(qt, "epsilon", tol=tol, claimed=allowed)
+            found = float(eps.figures["epsilon"])
+            scale = 1e-10 * max(1.0, float(np.nanmax(np.abs(qt))))
+            hyp = {HYPOTHESES[0]: sub.verdict == "holds", HYPOTHESES[1]: abs(drho) <= e + scale and eta_rho <= e + scale,
+                   HYPOTHESES[2]: post_err <= e + scale}
+            case = Case(t, i, B[i], spec, qt, m)
+            w = case_witness(model, case, eps.witness, eps_found=found, eps_allowed=allowed, eta=e,
+                             eta_reward=eta_rho, value_error_at_posteriors=post_err,
+                             Q_submodular=sub.verdict)
+            records.append(Record(hyp, found <= allowed + scale, allowed - found, w, spec.family))
+            row = by_t.setdefault(str(t), {"eps_found": 0.0, "eps_allowed": allowed, "value_error": 0.0})
+            row["eps_found"] = fl(max(row["eps_found"], found))
+            row["value_error"] = fl(max(row["value_error"], post_err))
+            if spec.kind == "greedy":
+                greedy_err[str(t)] = fl(max(greedy_err.get(str(t), 0.0), post_err))
+            for mode in ETA_MODES:
+                em = eta_for(mode, eta_rho, g, t)
+                by_mode[mode]["violations"] += int(hyp[HYPOTHESES[0]] and found > eps_prime(g, em) + scale)
+                by_mode[mode]["value_hypothesis_refuted"] += int(post_err > em + scale)
+        hyps, conclusion, witness, figs = per_case_verdict(records, HYPOTHESES, assume=assume)
+        judged = [r for r in records if all(r.hypotheses[k] or k in assume for k in HYPOTHESES)] or records
+        worst = max(judged, key=lambda r: r.witness["eps_found"] / max(r.witness["eps_allowed"], 1e-300))
+        for mode in ETA_MODES:
+            by_mode[mode]["eta_t1"] = fl(eta_for(mode, eta_rho, g, 1))
+            by_mode[mode][f"eta_t{horizon}"] = fl(eta_for(mode, eta_rho, g, horizon))
+        figures = {"eps_found": worst.witness["eps_found"], "eps_allowed": worst.witness["eps_allowed"],
+                   "eps_by_t": by_t, "eta_reward": fl(eta_rho), "eta_reward_attained": fl(eres.value),
+                   "eta_mode": eta, "n_tangents": int(np.asarray(gamma.vectors).shape[0]),
+                   "by_eta_mode": by_mode,
+                   "greedy_value_error": {"measured_at_posteriors": greedy_err,
+                                          "fixed_policy_bound": {str(t): fl(eta_for("horizon", eta_rho, g, t))
+                                                                 for t in range(1, horizon + 1)}},
+                   **figs, "beliefs": len(B), "policies": [s.name for s in specs]}
+        notes = [f"rho~ = max of {figures['n_tangents']} tangents ({tangents}); eta_rho = sup|rho - rho~| = "
+                 f"{eta_rho:.6g} certified ({eres.method})",
+                 f"eta = {eta!r}: eps' = 4(gamma+1) eta per t; the value hypothesis is measured at the posteriors "
+                 "b^{a,z} (where the proof uses it), a lower bound on the sup norm"]
+        return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures,
+                           witness=witness, notes=notes, beliefs=len(B))

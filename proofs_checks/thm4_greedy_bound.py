@@ -1,0 +1,191 @@
+r"""Theorem 4 (``th:bound``, Section 6.1 and appendix): greedy Bellman backups against the optimum.
+
+    *If for all policies* π, :math:`Q^\pi_t(b, \mathfrak a)` *is non-negative, monotone and
+    submodular in* :math:`\mathfrak a`, *then for all b* (eq. ``bound``)
+
+    .. math:: V^G_t(b) \ \ge\ (1 - e^{-1})^{2t}\, V^*_t(b).
+
+Measured: :math:`V^*_t` and :math:`V^G_t` (exhaustive tree, Algorithm 1 in every backup of V^G) at
+every belief of the set, t = 1..h; ``ratio_by_t`` is the smallest :math:`V^G_t / V^*_t` per t, drawn
+against :math:`(1-e^{-1})^{2t}` and against the tighter :math:`(1-e^{-1})^t` (not claimed), always
+with the corrected shift (the only one under which the ratio is meaningful; the verdict's shift is
+in ``ratio_by_t_verdict_shift`` and ``by_shift``).
+
+**Which values.** With :math:`\rho = -H` every value is ≤ 0 and :math:`V^G \le V^* \le 0`, so
+:math:`(1-e^{-1})^{2t} V^* > V^*` ≥ :math:`V^G` whenever :math:`V^* < 0`: the inequality fails for the
+trivial reason that the bound multiplies a negative number by a factor below 1, and
+:math:`V^G/V^*` ≥ 1 measures the loss inverted. The theorem needs non-negative values; the paper's
+Section 6.2 adds a constant to −H "to guarantee non-negativity". The meaningful comparison, and this
+check's default (``shift="corrected"``), adds :math:`+\log|S|` (the smallest constant making ρ ≥ 0);
+equivalently it measures :math:`(V^G_t - V^{\min}_t)/(V^*_t - V^{\min}_t)` with the worst possible
+value :math:`V^{\min}_t = -\log|S|\sum_{k\le t}\gamma^k`. The figures ``by_shift`` report the same
+numbers with no shift and with the paper's shift :math:`\log(1/|S|)` (Theorem 6).
+
+**Hypotheses.** Non-negativity for all π follows exactly from ρ + shift ≥ 0 on the simplex. "For
+all π" monotone and submodular cannot be enumerated; the proof (Lemma ``eoptimal2`` with
+:math:`V^\pi = V^G_{t-1}` and Corollary ``Lemma1`` with :math:`V^*_{t-1}`) uses only :math:`Q^G_t` and
+:math:`Q^*_t`, so ``policies="proof"`` (default) tests those, ``policies="all"`` adds sampled
+open-loop and adaptive policies, at every belief of the set and t = 1..h.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from apverify.bounds import conjectured_greedy_bellman_ratio, greedy_bellman_ratio
+from apverify.claims import Claim, Hypothesis
+from proofs_checks._common import (SHIFTS, PolicySpec, belief_set, family_option, fl, lattice_check,
+                                   policy_set, policy_values, q_cases, reward_floor, shift_amount,
+                                   shift_weight)
+
+__all__ = ["Theorem4GreedyBound", "greedy_bound_table", "shifted_comparison", "q_hypotheses", "plot_ratios"]
+
+_OPT = PolicySpec("optimal", "optimal", "optimal", "V*: exhaustive max in every backup")
+_GRD = PolicySpec("greedy", "greedy", "greedy", "VG: greedy-argmax (Algorithm 1) in every backup")
+
+
+def greedy_bound_table(model, beliefs, horizon: int, *, terminal=None, inject=None) -> dict:
+    """``{t: (V*_t, V^G_t)}`` at the beliefs for t = 1..horizon (unshifted ρ)."""
+    out = {}
+    for t in range(1, horizon + 1):
+        vs = policy_values(model, beliefs, t, _OPT, terminal=terminal)
+        vg = policy_values(model, beliefs, t, _GRD, terminal=terminal)
+        if inject is not None:
+            vs = np.asarray(inject("V", t, "optimal", vs), float)
+            vg = np.asarray(inject("V", t, "greedy", vg), float)
+        out[t] = (vs, vg)
+    return out
+
+
+def shifted_comparison(model, beliefs, table: dict, shift: float, *, terminal=None) -> dict:
+    r"""Eq. ``bound`` for ρ + ``shift``: per t the smallest ratio :math:`V^G/V^*` over beliefs with
+    :math:`V^* > 0` (``ratio_by_t``), the largest over beliefs with :math:`V^* < 0`
+    (``loss_factor_negative_by_t``, ≥ 1: there the loss shows as a ratio above 1), whether
+    :math:`V^G \ge (1-e^{-1})^{2t} V^*` (and :math:`(1-e^{-1})^t`) held at every belief, and the worst
+    belief (smallest margin :math:`V^G - (1-e^{-1})^{2t}V^*`)."""
+    ratio_by_t, neg_by_t, held_by_t, tight_by_t, worst = {}, {}, {}, {}, None
+    min_value = math.inf
+    for t, (vs, vg) in table.items():
+        s = shift * shift_weight(model, t, terminal)
+        a, g = vs + s, vg + s
+        min_value = min(min_value, float(a.min()), float(g.min()))
+        bound, tight = greedy_bellman_ratio(t), conjectured_greedy_bellman_ratio(t)
+        tol = 1e-10 * np.maximum(1.0, np.abs(a))
+        margin = g - bound * a
+        held_by_t[str(t)] = bool(np.all(margin >= -tol))
+        tight_by_t[str(t)] = bool(np.all(g - tight * a >= -tol))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(a != 0, g / np.where(a != 0, a, 1.0), np.nan)
+        ratio_by_t[str(t)] = fl(np.min(r[a > 0])) if np.any(a > 0) else None
+        neg_by_t[str(t)] = fl(np.max(r[a < 0])) if np.any(a < 0) else None
+        i = int(np.argmin(margin))
+        if worst is None or margin[i] < worst["margin"]:
+            worst = {"t": t, "belief_index": i, "belief": [fl(x) for x in beliefs[i]], "V*": fl(a[i]),
+                     "VG": fl(g[i]), "bound": fl(bound), "bound_times_V*": fl(bound * a[i]),
+                     "ratio": fl(r[i]), "margin": fl(margin[i]), "shift": fl(shift)}
+    return {"shift": fl(shift), "ratio_by_t": ratio_by_t, "loss_factor_negative_by_t": neg_by_t,
+            "held_by_t": held_by_t,
+            "held": all(held_by_t.values()), "tighter_held_by_t": tight_by_t,
+            "tighter_held": all(tight_by_t.values()), "min_value": fl(min_value),
+            "values_nonnegative": bool(min_value >= 0), "worst": worst}
+
+
+def plot_ratios(comparison: dict) -> dict:
+    """``ratio_by_t`` without the horizons where no belief had V* > 0 (for the suite plots)."""
+    return {t: v for t, v in comparison["ratio_by_t"].items() if v is not None}
+
+
+def q_hypotheses(model, beliefs, horizon, specs, *, shift, tol=None, terminal=None, inject=None):
+    """Non-negativity, monotonicity and submodularity of Q^π_t(b, ·) for the given value functions."""
+    floor = reward_floor(model.belief_reward, model.n_states) + shift
+    cases = q_cases(model, beliefs, horizon, specs, terminal=terminal, inject=inject)
+    bad = {"monotone": [], "submodular": []}
+    min_q, max_q = math.inf, -math.inf
+    for c in cases:
+        s = shift * shift_weight(model, c.t, terminal)
+        min_q = min(min_q, float(np.nanmin(c.values)) + s)
+        max_q = max(max_q, float(np.nanmax(c.values)) + s)
+        for prop in bad:
+            r = lattice_check(c.values, prop, tol=tol)
+            if r.verdict == "violated":
+                bad[prop].append((float(r.figures["max_violation"]), c))
+    names = ", ".join(s.v_label for s in specs)
+    where = f"{len(cases)} cases ({names}; {len(beliefs)} beliefs; t = 1..{horizon})"
+    if floor >= -1e-12:
+        nonneg = Hypothesis("non-negative", True, f"min_b rho(b) + shift = {floor:.6g} >= 0, so Q^pi >= 0 for every pi")
+    else:
+        nonneg = Hypothesis("non-negative", bool(min_q >= 0),
+                            f"min_b rho(b) + shift = {floor:.6g} < 0; smallest Q over {where}: {min_q:.6g}")
+    hyps = [nonneg]
+    for prop, items in bad.items():
+        if items:
+            v, c = max(items, key=lambda x: x[0])
+            hyps.append(Hypothesis(prop, False, f"fails on {len(items)}/{len(cases)} cases; worst "
+                                                f"{v:.4g} at {c.label}, t={c.t}"))
+        else:
+            hyps.append(Hypothesis(prop, True, f"holds on all {where}"))
+    return hyps, {"min_Q": fl(min_q), "max_Q": fl(max_q), "n_cases": len(cases),
+                  **{f"n_not_{p}": len(v) for p, v in bad.items()}}
+
+
+class Theorem4GreedyBound(Claim):
+    """Theorem 4: V^G_t ≥ (1 − 1/e)^{2t} V*_t when every Q^π_t is non-negative, monotone, submodular."""
+
+    id = "thm4-greedy-bound"
+    title = "Greedy Bellman backups: V^G_t >= (1 - 1/e)^{2t} V*_t (Theorem 4)"
+    statement = ("If for all policies pi, Q^pi_t(b, a) is non-negative, monotone and submodular in a, "
+                 "then for all b V^G_t(b) >= (1 - e^-1)^{2t} V*_t(b) (Theorem 4, eq. bound)")
+    reference = "Section 6.1, Theorem 4 (th:bound); appendix Lemma eoptimal2 and Corollary Lemma1"
+
+    def default_instances(self):
+        return [f"ring:cells={n},k={k}" for n in (3, 4, 5) for k in (1, 2, 3) if k <= n]
+
+    def check(self, model, *, horizon=2, seed=0, beliefs=3, shift="corrected", policies="proof",
+              n_open_loop=2, n_adaptive=2, tol=None, terminal=None, assume=(), inject=None, **options):
+        """Measure eq. ``bound`` at every belief of the set and t = 1..horizon.
+
+        Parameters
+        ----------
+        shift : {"corrected", "none", "paper"} or float
+            Constant added to ρ for the verdict (module docstring); all three are in ``by_shift``.
+        policies : {"proof", "all"} or families joined by "+"
+            Value functions whose Q tables test the hypotheses.
+        assume : list of str
+            Hypotheses taken as given ("non-negative", "monotone", "submodular").
+        inject : callable, optional
+            ``inject(name, t, kind, array) -> array`` for name "V" (V*, V^G) and "Q" (negative controls).
+        """
+        if options:
+            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        c = shift_amount(model, shift)
+        B = belief_set(model, beliefs, horizon, seed)
+        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
+                           n_adaptive=n_adaptive)
+        hyps, hfig = q_hypotheses(model, B, horizon, specs, shift=c, tol=tol, terminal=terminal, inject=inject)
+        hyps = [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})")
+                if h.name in set(assume) else h for h in hyps]
+        table = greedy_bound_table(model, B, horizon, terminal=terminal, inject=inject)
+        chosen = shifted_comparison(model, B, table, c, terminal=terminal)
+        by_shift = {m: shifted_comparison(model, B, table, shift_amount(model, m), terminal=terminal)
+                    for m in SHIFTS}
+        gaps = {str(t): fl(float(np.max(vs - vg))) for t, (vs, vg) in table.items()}
+        figures = {"ratio_by_t": plot_ratios(by_shift["corrected"]), "ratio_by_t_shift": "corrected",
+                   "held_by_t": chosen["held_by_t"], "ratio_by_t_verdict_shift": chosen["ratio_by_t"],
+                   "bound_by_t": {str(t): fl(greedy_bellman_ratio(t)) for t in table},
+                   "tighter_bound_by_t": {str(t): fl(conjectured_greedy_bellman_ratio(t)) for t in table},
+                   "tighter_held_by_t": chosen["tighter_held_by_t"],
+                   "tighter_held": chosen["tighter_held"], "gap_by_t": gaps, "shift": fl(c),
+                   "values_nonnegative": chosen["values_nonnegative"], "by_shift": by_shift,
+                   "hypothesis_cases": hfig, "beliefs": len(B), "policies": [s.name for s in specs]}
+        witness = None if chosen["held"] else dict(chosen["worst"], q_hypotheses=[
+            {"name": h.name, "holds": h.holds} for h in hyps])
+        notes = [f"V*_t and V^G_t by exhaustive expectimax at {len(B)} beliefs (the initial one and "
+                 f"{len(B) - 1} reachable, seed {seed}), t = 1..{horizon}",
+                 f"verdict for rho + {c:.6g} (shift={shift!r}); gap_by_t = max (V* - V^G) does not depend on the shift"]
+        if not chosen["values_nonnegative"]:
+            notes.append("values are negative under this shift: V^G <= V* < 0 makes the bound fail for any "
+                         "factor below 1, and V^G/V* >= 1 (see the module docstring)")
+        return self.result(model, hyps, chosen["held"], horizon=horizon, seed=seed, figures=figures,
+                           witness=witness, notes=notes, beliefs=len(B))

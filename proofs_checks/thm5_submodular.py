@@ -1,0 +1,162 @@
+r"""Theorem 5 (``th:submod``, Section 6.2 and appendix): submodularity of :math:`Q^\pi_t` under
+conditionally independent sensors and :math:`\rho = -H`.
+
+    *If* :math:`\mathfrak z^{t:k}` *is conditionally independent given* :math:`s^k` *and*
+    :math:`\rho(b) = -H_b(s)`, *then* :math:`Q^\pi_t(b, \mathfrak a)` *is submodular in*
+    :math:`\mathfrak a` *for all* :math:`\pi`:
+
+    .. math:: Q^\pi_t(b, \mathfrak a_M \cup \{e\}) - Q^\pi_t(b, \mathfrak a_M)
+              \ \ge\ Q^\pi_t(b, \mathfrak a_N \cup \{e\}) - Q^\pi_t(b, \mathfrak a_N),
+              \qquad \mathfrak a_M \subseteq \mathfrak a_N,\ e \notin \mathfrak a_N.
+
+The hypothesis is tested as the model states it: sensors conditionally independent given the
+state (eq. 16, :meth:`~apverify.model.ActivePerceptionPOMDP.is_conditionally_independent`) and
+ρ the negative entropy (a constant offset changes no marginal gain). The conclusion is measured
+exhaustively over the whole lattice of sensor subsets, for :math:`Q^*_t`, :math:`Q^G_t` and
+:math:`Q^\pi_t` of open-loop and adaptive policies, at every belief of the set and t = 1..h.
+
+What the proof does. Lemma ``lem:GcondEnt`` writes the k-steps-to-go term as a conditional
+entropy :math:`H(s^k \mid \mathbf z^{t:k})`; Lemma ``Lemma2`` then treats the observations of
+:math:`\mathfrak a_M \cup \mathfrak a_N` over t..k as the union of those of :math:`\mathfrak a_M` and
+:math:`\mathfrak a_N`, and applies Lemma ``Lemma4`` (supermodularity of :math:`H(s \mid \mathfrak z)`
+for observations conditionally independent given *s*). Neither step survives t ≥ 2: the later
+observation sets depend on π and on the earlier observations, and the first-step readings are
+conditionally independent given :math:`s^t`, not given :math:`s^k`. At t = 1,
+:math:`Q_1(b, \mathfrak a) = \rho(b) - \gamma H(s' \mid \mathbf z_{\mathfrak a})` and Lemma 4 applies;
+this check reports t = 1 separately. The instance ``parity:`` (:mod:`proofs_checks.instances`)
+violates the theorem at t = 2 with deterministic, conditionally independent sensors.
+
+Lemma 4's own proof writes :math:`H(\mathfrak z_M \cup \mathfrak z_N \mid s) = H(\mathfrak z_M \mid s) +
+H(\mathfrak z_N \mid s)`, which double counts :math:`\mathfrak z_M \cap \mathfrak z_N`; its "positive
+term" :math:`H(\mathfrak z_M \cap \mathfrak z_N \mid s)` is spurious (the inequality still follows from
+the submodularity of entropy). :func:`lemma4_terms` evaluates both identities.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from apverify.claims import Claim, Hypothesis
+from apverify.rewards import NegativeEntropy
+from proofs_checks._common import (belief_set, case_witness, family_option, fl, lattice_check, policy_set,
+                                   q_cases)
+
+__all__ = ["Theorem5Submodular", "lemma4_terms"]
+
+
+def _entropy(P, axis=-1):
+    P = np.asarray(P, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -np.where(P > 0, P * np.log(np.where(P > 0, P, 1.0)), 0.0).sum(axis=axis)
+
+
+def lemma4_terms(model, belief, M, N) -> dict:
+    r"""Both sides of Lemma 4 at the predicted belief :math:`b' = bT` for sensor sets M, N.
+
+    Returns :math:`H(s|\mathfrak z_{M\cup N}) + H(s|\mathfrak z_{M\cap N})` (``lhs``), the right-hand
+    side as the paper's proof writes it (``paper_rhs``, with its extra :math:`H(\mathfrak z_{M\cap N}|s)`)
+    and as it is (``true_rhs`` = :math:`H(s|\mathfrak z_M) + H(s|\mathfrak z_N)` plus the entropy
+    submodularity bracket), and ``inequality_holds``: lhs ≥ :math:`H(s|\mathfrak z_M) + H(s|\mathfrak z_N)`.
+    """
+    p = np.asarray(belief, float) @ np.asarray(model.transition(()), float)
+
+    def terms(A):
+        O = np.asarray(model.observation_matrix(tuple(sorted(A))), float)
+        H_z_s = float(p @ _entropy(O))
+        H_z = float(_entropy(p @ O))
+        H_s = float(_entropy(p))
+        return H_s + H_z_s - H_z, H_z_s, H_z  # H(s|z), H(z|s), H(z)
+
+    M, N = set(M), set(N)
+    hu, _, Hzu = terms(M | N)
+    hi, Hzi_s, Hzi = terms(M & N)
+    hm, _, Hzm = terms(M)
+    hn, _, Hzn = terms(N)
+    bracket = Hzm + Hzn - Hzu - Hzi
+    lhs = hu + hi
+    return {"M": sorted(M), "N": sorted(N), "lhs": fl(lhs), "rhs": fl(hm + hn),
+            "paper_rhs": fl(hm + hn + Hzi_s + bracket), "true_rhs": fl(hm + hn + bracket),
+            "paper_identity_error": fl(lhs - (hm + hn + Hzi_s + bracket)),
+            "true_identity_error": fl(lhs - (hm + hn + bracket)),
+            "inequality_holds": bool(lhs >= hm + hn - 1e-12)}
+
+
+class Theorem5Submodular(Claim):
+    """Theorem 5: conditionally independent sensors and ρ = −H ⇒ Q^π_t(b, ·) submodular for all π."""
+
+    id = "thm5-submodular"
+    title = "Q^pi_t is submodular under conditional independence and rho = -H (Theorem 5)"
+    statement = ("If z^{t:k} is conditionally independent given s^k and rho(b) = -H_b(s), then "
+                 "Q^pi_t(b, a) is submodular in a for all pi: Q(b, a_M + e) - Q(b, a_M) >= "
+                 "Q(b, a_N + e) - Q(b, a_N) for a_M ⊆ a_N, e ∉ a_N (Theorem 5, Section 6.2)")
+    reference = "Section 6.2, Theorem 5 (th:submod); appendix Lemmas lem:GcondEnt, Lemma4, Lemma2"
+
+    def default_instances(self):
+        return ["ring:cells=3,k=1", "ring:cells=4,k=2", "parity:k=1", "xor:states=2,k=2"]
+
+    def check(self, model, *, horizon=2, seed=0, beliefs=3, policies="all", n_open_loop=2, n_adaptive=2,
+              tol=None, terminal=None, inject=None, **options):
+        """Measure submodularity of every Q^π_t(b, ·), t = 1..horizon, at ``beliefs`` + 1 beliefs.
+
+        Parameters
+        ----------
+        beliefs : int
+            Reachable beliefs sampled (with ``seed``) besides the initial belief.
+        policies : str or list
+            ``"all"`` (V*, V^G, open-loop, adaptive), ``"proof"`` or families joined by ``+``.
+        n_open_loop, n_adaptive : int
+            Sampled open-loop and adaptive policies.
+        tol : float, optional
+            Relative tolerance of :func:`apverify.setfun.check_submodular` (1e-10 by default).
+        inject : callable, optional
+            ``inject(name, t, policy, Q) -> Q`` transforms the Q tables before the lattice checks
+            (negative controls).
+        """
+        if options:
+            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        ci, ci_reason = model.is_conditionally_independent()
+        rho = model.belief_reward
+        is_h = isinstance(rho, NegativeEntropy)
+        hyps = [Hypothesis("conditionally independent sensors", ci, ci_reason),
+                Hypothesis("rho = -H", is_h, f"belief reward is {rho!r}" + (
+                    " (a constant offset changes no marginal gain)" if is_h and rho.offset else ""))]
+        B = belief_set(model, beliefs, horizon, seed)
+        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
+                           n_adaptive=n_adaptive)
+        cases = q_cases(model, B, horizon, specs, terminal=terminal, inject=inject)
+        K = model.budget
+        worst, wcase, wres = -np.inf, None, None
+        by_family, by_t, bad_by_t, in_budget = {}, {}, {}, -np.inf
+        n_bad = 0
+        for c in cases:
+            r = lattice_check(c.values, "submodular", tol=tol)
+            v = float(r.figures.get("max_violation", 0.0))
+            by_family[c.policy.family] = max(by_family.get(c.policy.family, -np.inf), v)
+            by_t[c.t] = max(by_t.get(c.t, -np.inf), v)
+            if r.verdict == "violated":
+                n_bad += 1
+                bad_by_t[c.t] = bad_by_t.get(c.t, 0) + 1
+                rb = lattice_check(c.values, "submodular", tol=tol, max_size=K + 1)
+                in_budget = max(in_budget, float(rb.figures.get("max_violation", 0.0)))
+                if v > worst:
+                    worst, wcase, wres = v, c, r
+        conclusion = n_bad == 0
+        figures = {"max_violation": fl(max(0.0, worst)), "n_cases": len(cases), "n_violating_cases": n_bad,
+                   "max_violation_by_family": {k: fl(max(0.0, v)) for k, v in by_family.items()},
+                   "max_violation_by_t": {str(k): fl(max(0.0, v)) for k, v in sorted(by_t.items())},
+                   "n_violating_cases_by_t": {str(k): bad_by_t.get(k, 0) for k in sorted(by_t)},
+                   "t1_submodular": bad_by_t.get(1, 0) == 0,
+                   "max_violation_Y_within_budget": fl(max(0.0, in_budget)),
+                   "beliefs": len(B), "policies": [s.name for s in specs]}
+        if model.n_sensors >= 3 and ci and not getattr(model, "has_movements", False):
+            figures["lemma4_at_initial_belief"] = lemma4_terms(model, model.initial_belief, (0, 1), (1, 2))
+        witness = None
+        if wcase is not None:
+            witness = case_witness(model, wcase, wres.witness, violation=worst)
+        notes = [f"submodularity decided exhaustively on the 2^{model.n_sensors} sensor subsets of every "
+                 f"case ({len(cases)} cases: {len(B)} beliefs x t=1..{horizon} x {len(specs)} value functions"
+                 + (", each movement fixed" if getattr(model, "has_movements", False) else "") + ")",
+                 "t = 1 is Lemma 4 (Q_1 = rho - gamma H(s'|z)); for t >= 2 the proof's Lemma 2 does not apply "
+                 "(later observation sets depend on pi and on earlier readings)"]
+        return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures,
+                           witness=witness, notes=notes, beliefs=len(B))

@@ -1,0 +1,145 @@
+r"""Theorem 6 (``th:core``, Section 6.2 and appendix): the greedy bound for shifted negative entropy.
+
+    *If* :math:`\mathfrak z^{t:k}` *is conditionally independent given* :math:`s^k`,
+    :math:`V^\pi_t` *is convex over the belief space for all t, π, and*
+    :math:`\rho(b) = -H_b(s) + \log(\tfrac{1}{|S|})`, *then for all b*
+
+    .. math:: V^G_t(b) \ \ge\ (1 - e^{-1})^{2t}\, V^*_t(b).
+
+The proof invokes Theorem 4 and claims :math:`Q^G_t` is non-negative "as entropy is always positive
+and is maximum when b is uniform". But :math:`0 \le H_b \le \log|S|` gives
+:math:`-2\log|S| \le -H_b + \log(1/|S|) \le -\log|S| < 0`: the printed shift makes ρ, every
+:math:`Q^\pi_t` and every :math:`V_t` *negative*, and then :math:`V^G_t \le V^*_t < 0` contradicts the
+conclusion at every belief, for every instance with |S| ≥ 2. With the opposite sign, :math:`+\log|S|`,
+ρ ≥ 0 and the conclusion can be measured meaningfully.
+
+The check applies the shift itself (``shift="paper"`` by default; ``"corrected"`` for +log|S|;
+both are always in ``by_shift``). Hypotheses tested: conditional independence of the sensors,
+ρ = −H (before the shift), and convexity of :math:`V^\pi_t`, t = 0..h, by sampled chords (a
+violation refutes it; none found does not prove it) for π ∈ {*, G} (``policies="proof"``, the
+value functions the proof uses) or also sampled open-loop and adaptive policies
+(``policies="all"``, the literal "for all π" — adaptive policies have non-convex values, see
+``lemma-monotone``). Non-negativity is **not** a hypothesis of Theorem 6 but a step of its proof;
+it is reported in ``proof_steps`` with the other hypotheses of Theorem 4 (monotone and submodular
+:math:`Q^G_t`) as measured. ``ratio_by_t`` (for the suite plots) is the smallest :math:`V^G_t/V^*_t`
+with the corrected shift, the only shift under which that ratio compares like with like.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from apverify.bounds import entropy_shift, nonnegativity_shift
+from apverify.claims import Claim, Hypothesis
+from apverify.rewards import NegativeEntropy
+from proofs_checks._common import (SHIFTS, belief_set, family_option, fl, midpoint_convexity, policy_set,
+                                   policy_values, shift_amount)
+from proofs_checks.thm4_greedy_bound import greedy_bound_table, plot_ratios, q_hypotheses, shifted_comparison
+
+__all__ = ["Theorem6Nonnegative", "convexity_hypothesis"]
+
+
+def convexity_hypothesis(model, beliefs, horizon, specs, *, n_pairs, seed, terminal=None, t_values=None):
+    """Hypothesis "V^π_t convex" for each spec and t, by sampled chords; plus per-spec details."""
+    details, failures = {}, []
+    ts = range(0, horizon + 1) if t_values is None else t_values
+    for spec in specs:
+        for t in ts:
+            r = midpoint_convexity(lambda B, t=t, spec=spec: policy_values(model, B, t, spec, terminal=terminal),
+                                   beliefs, n_pairs, seed=seed + 7919 * t)
+            details[f"{spec.v_label}_{t}"] = {"holds": r["holds"], "max_gap": r["max_gap"]}
+            if not r["holds"]:
+                failures.append((spec, t, r))
+    names = ", ".join(s.v_label for s in specs)
+    if failures:
+        spec, t, r = max(failures, key=lambda x: x[2]["max_gap"])
+        hyp = Hypothesis("V^pi_t convex", False,
+                         f"refuted for {len(failures)} (pi, t) pairs; worst {spec.v_label}_{t}: value "
+                         f"{r['worst']['V(mix)']:.6g} above the chord {r['worst']['chord']:.6g}")
+    else:
+        hyp = Hypothesis("V^pi_t convex", True, f"no chord violation among {n_pairs} sampled pairs for each of "
+                                                f"{names}, t = {min(ts)}..{max(ts)} (sampling cannot prove convexity)")
+    return hyp, details, failures
+
+
+class Theorem6Nonnegative(Claim):
+    """Theorem 6: with ρ = −H + log(1/|S|), V^G_t ≥ (1 − 1/e)^{2t} V*_t (the shift has the wrong sign)."""
+
+    id = "thm6-nonnegative"
+    title = "Greedy bound for rho = -H + log(1/|S|) (Theorem 6)"
+    statement = ("If z^{t:k} is conditionally independent given s^k, V^pi_t is convex over the belief space "
+                 "for all t, pi, and rho(b) = -H_b(s) + log(1/|S|), then for all b "
+                 "V^G_t(b) >= (1 - e^-1)^{2t} V*_t(b) (Theorem 6, th:core)")
+    reference = "Section 6.2, Theorem 6 (th:core); appendix proof via Theorem 4, Theorem 5, Lemma lem:mono"
+
+    def default_instances(self):
+        return ["ring:cells=3,k=1", "ring:cells=4,k=2"]
+
+    def check(self, model, *, horizon=2, seed=0, beliefs=3, shift="paper", policies="proof", n_open_loop=2,
+              n_adaptive=2, n_pairs=40, tol=None, terminal=None, assume=(), inject=None, **options):
+        """Measure Theorem 6's conclusion under ``shift`` (default: the paper's log(1/|S|)).
+
+        Parameters
+        ----------
+        shift : {"paper", "corrected", "none"} or float
+            Constant added to the model's ρ (``"paper"`` replaces any offset of −H by log(1/|S|)).
+        policies : {"proof", "all"} or families joined by "+"
+            Value functions whose convexity is tested.
+        n_pairs : int
+            Sampled chords per value function and t.
+        assume : list of str
+            Hypotheses taken as given (e.g. ``["V^pi_t convex"]``).
+        inject : callable, optional
+            ``inject(name, t, kind, array) -> array`` (``"V"`` and ``"Q"``), for negative controls.
+        """
+        if options:
+            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        ci, ci_reason = model.is_conditionally_independent()
+        rho = model.belief_reward
+        is_h = isinstance(rho, NegativeEntropy)
+        B = belief_set(model, beliefs, horizon, seed)
+        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
+                           n_adaptive=n_adaptive)
+        conv, conv_details, _ = convexity_hypothesis(model, B, horizon, specs, n_pairs=n_pairs, seed=seed,
+                                                     terminal=terminal)
+        hyps = [Hypothesis("conditionally independent sensors", ci, ci_reason),
+                conv,
+                Hypothesis("rho = -H (shifted by the check)", is_h, f"belief reward is {rho!r}")]
+        hyps = [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})")
+                if h.name in set(assume) else h for h in hyps]
+        c = shift_amount(model, shift)
+        table = greedy_bound_table(model, B, horizon, terminal=terminal, inject=inject)
+        by_shift = {m: shifted_comparison(model, B, table, shift_amount(model, m), terminal=terminal)
+                    for m in SHIFTS if m != "none"}
+        chosen = shifted_comparison(model, B, table, c, terminal=terminal)
+        S = model.n_states
+        grd = [s for s in specs if s.kind == "greedy"] or policy_set(model, horizon, seed, families=("greedy",))
+        steps = {}
+        for mode in ("paper", "corrected"):
+            q_h, q_fig = q_hypotheses(model, B, horizon, grd, shift=shift_amount(model, mode), tol=tol,
+                                      terminal=terminal, inject=inject)
+            steps[mode] = {h.name: h.holds for h in q_h}
+            steps[mode]["min_QG"] = q_fig["min_Q"]
+            steps[mode]["max_QG"] = q_fig["max_Q"]
+            steps[mode]["reason_non_negative"] = q_h[0].reason
+        figures = {"held_by_t": chosen["held_by_t"], "proof_step_nonnegative": None,
+                   "ratio_by_t": plot_ratios(by_shift["corrected"]), "ratio_by_t_shift": "corrected",
+                   "tighter_held": chosen["tighter_held"], "values_nonnegative": chosen["values_nonnegative"],
+                   "shift": fl(c), "paper_shift": fl(entropy_shift(S)), "corrected_shift": fl(nonnegativity_shift(S)),
+                   "rho_range_paper_shift": [fl(-2 * np.log(S)), fl(-np.log(S))],
+                   "proof_steps": steps, "by_shift": by_shift, "convexity": conv_details,
+                   "beliefs": len(B), "policies": [s.name for s in specs]}
+        figures["proof_step_nonnegative"] = {"paper": steps["paper"]["non-negative"],
+                                             "corrected": steps["corrected"]["non-negative"]}
+        witness = None if chosen["held"] else dict(chosen["worst"], why=(
+            "V^G <= V* < 0 under this shift, so (1-1/e)^{2t} V* > V* >= V^G" if chosen["worst"]["V*"] < 0
+            else "V^G below the bound"))
+        notes = [f"the paper's shift log(1/|S|) = {entropy_shift(S):.6g} puts rho in "
+                 f"[{-2 * np.log(S):.6g}, {-np.log(S):.6g}]: the proof's step 'Q^G is non-negative' fails "
+                 f"(largest Q^G measured: {steps['paper']['max_QG']:.6g})",
+                 f"with the corrected shift +log|S| = {nonnegativity_shift(S):.6g} the bound "
+                 f"{'held' if by_shift['corrected']['held'] else 'FAILED'} (ratio_by_t "
+                 f"{by_shift['corrected']['ratio_by_t']})",
+                 f"verdict for shift={shift!r} ({c:.6g} added to rho)"]
+        return self.result(model, hyps, chosen["held"], horizon=horizon, seed=seed, figures=figures,
+                           witness=witness, notes=notes, beliefs=len(B))

@@ -1,0 +1,142 @@
+r"""Theorem 7 (``th:approx-bound``, Section 6.3 and appendix): greedy PBVI with tangents.
+
+    *For all beliefs, the error between* :math:`\tilde V^G_t(b)` *and* :math:`\tilde V^*_t(b)` *is
+    bounded, if* :math:`\rho(b) = -H_b(s)`, :math:`V^\pi_t` *is convex in the belief space for all
+    π, t, and if* :math:`\mathfrak z^{t:k}` *is conditionally independent given* :math:`s^k`.
+
+"Bounded" is vacuous on a finite instance, so this check measures the bound the appendix proof
+derives when written out (:func:`apverify.bounds.theorem7_bound`): with
+:math:`c_t = (1-e^{-1})^{2t}`, :math:`d_t = (1-e^{-1})\gamma d_{t-1} + 4\chi_K\varepsilon[1 +
+(1-e^{-1})c_{t-1}]`,
+
+.. math:: \tilde V^G_t(b) \ \ge\ c_t\,\tilde V^*_t(b) - d_t .
+
+ε is Lemma 8's :math:`\varepsilon' = 4(\gamma+1)\eta` (``eps="lemma"``, η by ``eta``, default the
+paper's :math:`\eta_\rho/(1-\gamma)`), or the largest ε measured on :math:`\tilde Q^*_s`,
+:math:`\tilde Q^G_s`, s ≤ t, at the belief set (``eps="measured"``); both are in ``by_eps_mode``.
+The affine bound is not shift-invariant and Lemma 9 needs :math:`\tilde Q \ge 0`, but tangents lie
+below −H ≤ 0: by default ρ̃ is shifted by minus its minimum on the simplex (``shift="corrected"``).
+
+Proof steps measured (``proof_steps``): the proof cites "Theorem 6" for the submodularity of
+:math:`Q^G_t` (it is Theorem 5, which fails for t ≥ 2 — ``thm5-submodular``), uses monotonicity of
+:math:`\tilde Q^G_t` and non-negativity of ρ̃ (false without a shift).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from apverify.bounds import eps_prime, theorem7_bound
+from apverify.claims import Claim, Hypothesis
+from apverify.errors import UsageError
+from apverify.rewards import NegativeEntropy
+from proofs_checks._approx import approximate, eta_for
+from proofs_checks._common import (belief_set, family_option, fl, lattice_check, policy_set, q_cases,
+                                   reward_floor, shift_amount, shift_weight)
+from proofs_checks.thm4_greedy_bound import greedy_bound_table
+from proofs_checks.thm6_nonnegative import convexity_hypothesis
+
+__all__ = ["Theorem7ApproxBound", "EPS_MODES"]
+
+EPS_MODES = ("lemma", "measured")
+
+
+def _compare(model, B, table, shift, eps_by_t, K, terminal):
+    """Per t: the affine bound, the margin Ṽ^G − (c_t Ṽ* − d_t) and the worst belief."""
+    g = float(model.discount)
+    out, worst, held = {}, None, True
+    for t, (vs, vg) in table.items():
+        s = shift * shift_weight(model, t, terminal)
+        a, gr = vs + s, vg + s
+        bnd = theorem7_bound(t, eps_by_t[t], K, g)
+        lower = bnd(a)
+        margin = gr - lower
+        i = int(np.argmin(margin))
+        ok = bool(np.all(margin >= -1e-10 * np.maximum(1.0, np.abs(a))))
+        held &= ok
+        out[str(t)] = {"c": fl(bnd.ratio), "d": fl(bnd.offset), "eps": fl(eps_by_t[t]), "held": ok,
+                       "min_margin": fl(margin[i]), "worst_ratio": fl(np.min(gr[a > 0] / a[a > 0]))
+                       if np.any(a > 0) else None}
+        if worst is None or margin[i] < worst["margin"]:
+            worst = {"t": t, "belief_index": i, "belief": [fl(x) for x in B[i]], "V~*": fl(a[i]), "V~G": fl(gr[i]),
+                     "c_t": fl(bnd.ratio), "d_t": fl(bnd.offset), "lower_bound": fl(lower[i]), "margin": fl(margin[i])}
+    return held, out, worst
+
+
+class Theorem7ApproxBound(Claim):
+    """Theorem 7: Ṽ^G_t ≥ c_t Ṽ*_t − d_t, the bound the appendix proof implies."""
+
+    id = "thm7-approx-bound"
+    title = "Greedy with tangent-approximated entropy has bounded error (Theorem 7)"
+    statement = ("For all beliefs, the error between V~G_t(b) and V~*_t(b) is bounded, if rho(b) = -H_b(s), "
+                 "V^pi_t is convex for all pi, t, and z^{t:k} is conditionally independent given s^k "
+                 "(Theorem 7); measured as V~G_t >= (1-1/e)^{2t} V~*_t - d_t (apverify.bounds.theorem7_bound)")
+    reference = "Section 6.3, Theorem 7 (th:approx-bound); appendix Lemmas etasubmod and oneappG"
+
+    def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eps="lemma", eta="paper",
+              shift="corrected", policies="proof", n_open_loop=2, n_adaptive=2, n_pairs=40, tol=None,
+              terminal=None, assume=(), inject=None, **options):
+        """Measure the explicit Theorem 7 bound at every belief of the set, t = 1..horizon.
+
+        Parameters
+        ----------
+        eps : {"lemma", "measured"}
+            ε of the bound (module docstring).
+        eta : {"paper", "horizon", "reward"} or float
+            η of ε' = 4(γ+1)η (:mod:`proofs_checks._approx`).
+        policies : {"proof", "all"} or families joined by "+"
+            Value functions of the approximated model whose convexity is tested.
+        inject : callable, optional
+            ``inject(name, t, kind, array) -> array`` for ``"V"`` (Ṽ*, Ṽ^G) and ``"Qtilde"``.
+        """
+        if options:
+            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        if eps not in EPS_MODES:
+            raise UsageError(f"option eps: expected one of {', '.join(EPS_MODES)}, found {eps!r}")
+        ci, ci_reason = model.is_conditionally_independent()
+        rho = model.belief_reward
+        approx, gamma, eres = approximate(model, tangents, seed)
+        eta_rho, g, K = float(eres.bound), float(model.discount), max(model.budget, 1)
+        c = shift_amount(approx, shift)
+        B = belief_set(model, beliefs, horizon, seed)
+        specs = policy_set(approx, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
+                           n_adaptive=n_adaptive)
+        conv, conv_details, _ = convexity_hypothesis(approx, B, horizon, specs, n_pairs=n_pairs, seed=seed,
+                                                     terminal=terminal)
+        hyps = [Hypothesis("rho = -H (approximated by tangents)", isinstance(rho, NegativeEntropy), f"belief reward is {rho!r}"),
+                conv, Hypothesis("conditionally independent sensors", ci, ci_reason)]
+        hyps = [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})")
+                if h.name in set(assume) else h for h in hyps]
+        table = greedy_bound_table(approx, B, horizon, terminal=terminal, inject=inject)
+        proof = [s for s in policy_set(approx, horizon, seed, families=("optimal", "greedy"))]
+        cases = q_cases(approx, B, horizon, proof, terminal=terminal, inject=inject, name="Qtilde")
+        measured, steps = {}, {"QG~ monotone": True, "QG~ eps-submodular within eps'": True}
+        for case in cases:
+            vals = case.values + c * shift_weight(model, case.t, terminal)
+            e = float(lattice_check(vals, "epsilon", tol=tol).figures["epsilon"])
+            measured[case.t] = max(measured.get(case.t, 0.0), e)
+            if case.policy.kind == "greedy":
+                steps["QG~ monotone"] &= lattice_check(vals, "monotone", tol=tol).verdict == "holds"
+                steps["QG~ eps-submodular within eps'"] &= e <= eps_prime(g, eta_for(eta, eta_rho, g, case.t)) + 1e-9
+        eps_t = {"lemma": {}, "measured": {}}
+        for t in table:
+            eps_t["lemma"][t] = max(eps_prime(g, eta_for(eta, eta_rho, g, s)) for s in range(1, t + 1))
+            eps_t["measured"][t] = max(measured.get(s, 0.0) for s in range(1, t + 1))
+        by_mode = {}
+        for mode in EPS_MODES:
+            held, per_t, worst = _compare(approx, B, table, c, eps_t[mode], K, terminal)
+            by_mode[mode] = {"held": held, "by_t": per_t, "worst": worst}
+        held, chosen = by_mode[eps]["held"], by_mode[eps]
+        steps["rho~ non-negative (unshifted)"] = reward_floor(approx.belief_reward, model.n_states) >= 0
+        ratio_by_t = {t: row["worst_ratio"] for t, row in chosen["by_t"].items() if row["worst_ratio"] is not None}
+        figures = {**({"ratio_by_t": ratio_by_t} if ratio_by_t else {}),
+                   "bound_held": {m: by_mode[m]["held"] for m in EPS_MODES}, "bound_by_t": chosen["by_t"], "eps_mode": eps, "eta_mode": eta,
+                   "eta_reward": fl(eta_rho), "shift": fl(c), "by_eps_mode": by_mode, "proof_steps": steps,
+                   "convexity": conv_details, "beliefs": len(B), "n_tangents": int(np.asarray(gamma.vectors).shape[0])}
+        notes = [f"rho~ = max of {figures['n_tangents']} tangents ({tangents}); eta_rho = {eta_rho:.6g} (certified); "
+                 f"rho~ shifted by {c:.6g}",
+                 f"eps={eps!r}: eps_t = max over s <= t of the eps of Q~_s; the bound is "
+                 f"{'held' if by_mode['measured']['held'] else 'FAILED'} with measured eps and "
+                 f"{'held' if by_mode['lemma']['held'] else 'FAILED'} with eps' of Lemma 8"]
+        return self.result(model, hyps, held, horizon=horizon, seed=seed, figures=figures,
+                           witness=None if held else chosen["worst"], notes=notes, beliefs=len(B))

@@ -1,0 +1,41 @@
+"""lemma-eps-submodular: Lemma 8 (tangent-approximated Q is 4(gamma+1)eta-submodular)."""
+
+import numpy as np
+import pytest
+
+from apverify.bounds import eps_prime
+from apverify.problems import from_spec
+from proofs_checks.lemma_eps_submodular import HYPOTHESES, LemmaEpsSubmodular
+
+CLAIM = LemmaEpsSubmodular()
+
+
+def test_holds_on_a_ring_and_reports_eps_found_against_allowed():
+    m = from_spec("ring:cells=3,k=1")
+    r = CLAIM.check(m, horizon=2, seed=0)
+    assert r.verdict == "holds", r.summary()
+    f = r.figures
+    assert 0 <= f["eps_found"] <= f["eps_allowed"]
+    assert f["eps_by_t"]["1"]["eps_allowed"] == pytest.approx(eps_prime(m.discount, f["eta_reward"]), rel=1e-9)
+
+
+def test_reward_error_does_not_bound_the_value_error():
+    """eta = the reward error refutes the value hypothesis for t >= 2; the horizon bound does not."""
+    r = CLAIM.check(from_spec("ring:cells=3,k=1"), horizon=3, seed=0)
+    modes = r.figures["by_eta_mode"]
+    assert modes["reward"]["value_hypothesis_refuted"] > 0
+    assert modes["horizon"]["value_hypothesis_refuted"] == 0
+    assert r.figures["eps_by_t"]["2"]["value_error"] > r.figures["eta_reward"]
+
+
+def test_negative_control_injected_bump_beyond_eps_prime():
+    def inject(name, t, policy, Q):
+        if name != "Qtilde":
+            return Q
+        masks = np.arange(Q.shape[1])
+        return Q + 100.0 * ((masks & 3) == 3)[None, :]  # supermodular bump on {0, 1}
+    r = CLAIM.check(from_spec("ring:cells=3,k=1"), horizon=1, seed=0, beliefs=0, policies="optimal",
+                    inject=inject, assume=[HYPOTHESES[2]])
+    assert r.verdict == "violated"
+    assert r.witness["eps_found"] > r.witness["eps_allowed"]
+    assert r.witness["e"] in (0, 1)
