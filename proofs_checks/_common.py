@@ -35,7 +35,6 @@ from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy, PWLCReward
 from solvers.tree import q_table, values as tree_values
 
-import proofs_checks.instances  # noqa: F401,E402  (registers the 'parity' generator spec)
 
 __all__ = [
     "PolicySpec", "OpenLoopPolicy", "LinearBeliefPolicy", "MyopicPolicy", "policy_set", "family_option",

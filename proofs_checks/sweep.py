@@ -152,7 +152,6 @@ def main(argv=None) -> int:
     p.add_argument("--beliefs", type=int, default=3)
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     a = p.parse_args(argv)
-    import proofs_checks.instances  # noqa: F401
     if a.what == "thm4":
         rows = theorem4_table(a.cells, a.k, max(a.horizons), a.seed, a.beliefs)
     elif a.what == "thm5-random":

@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 
-import proofs_checks.instances  # noqa: F401  (registers the 'parity' spec)
 from apverify.cli import main
 
 
