@@ -1,0 +1,509 @@
+r"""Point-based backups with a pluggable maximizer over sensor sets (paper Sections 3, 5, 6).
+
+For a belief b, a candidate action 𝔞 (a sensor set, possibly with a movement) and the vectors
+Γ_{t−1} (``DESIGN.md`` §5):
+
+.. math::
+
+    b' = b T_𝔞, \qquad u_𝐳 = b' ∘ O_𝔞[:, 𝐳], \qquad
+    Q(b, 𝔞) = ρ̃(b) + γ \sum_𝐳 \max_{α ∈ Γ_{t−1}} u_𝐳 · α,
+
+with ρ̃(b) = max_{α ∈ Γρ} b·α taken apart from the max over 𝔞 (*decomposed* maximization,
+Section 5) or jointly, every pair (𝔞, a_p) as its own action with reward vector α^{a_p}
+(*naive*: the future term is recomputed for every a_p). Both give the same values: fl(x + y) is
+non-decreasing in x, so max_p fl(r_p + y) = fl(max_p r_p + y) bit for bit.
+
+The winning vector of belief b (eq. ``pbvistep`` with the decomposition) is back-projected only
+for the chosen 𝔞:
+
+.. math:: α_b = α^ρ_{p^*} + γ\, T_𝔞 \sum_𝐳 O_𝔞[:, 𝐳] ∘ α_{𝐳}^*, \qquad
+          α_𝐳^* = \arg\max_{α ∈ Γ_{t−1}} u_𝐳·α.
+
+Maximizers: ``exhaustive`` (every feasible action; one BLAS product per block of candidates over
+all beliefs), ``greedy`` (Algorithm 1 / Section 6.4's partition matroid, the posteriors of 𝔞
+extended by one sensor's columns per step and reused across steps) and ``lazy`` (Minoux's lazy
+greedy, batched over beliefs). Sparse rows — posteriors with one non-zero entry (the state is
+known: max_α u·α = u(s)·max_α α(s)) or none (probability 0) — skip the matrix product when
+``sparse`` is on; this is generic (it applies to any model with deterministic readings) and is
+used identically by every maximizer. Ties go to the lowest element index (greedy, lazy) or to
+the first action of ``model.action_list()`` (exhaustive) among values within ``tol`` of the best.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+
+from apverify.model import POMDP, ActivePerceptionPOMDP
+
+__all__ = ["MAXIMIZERS", "BackupModel", "BackupResult", "pbvi_backup", "row_values"]
+
+MAXIMIZERS = ("exhaustive", "greedy", "lazy")
+_CACHE_FLOATS = 1 << 24      # compiled exhaustive blocks are kept when smaller than this (128 MB)
+_BLOCK_FLOATS = 1 << 22      # elements of one candidate block / one greedy evaluation chunk
+
+
+def _as_vectors(tangents, S: int) -> np.ndarray:
+    if isinstance(tangents, str):
+        from apverify.frameworks import tangent_set_from_spec
+        tangents = tangent_set_from_spec(tangents, S)
+    V = getattr(tangents, "vectors", tangents)
+    V = np.atleast_2d(np.asarray(V, dtype=float))
+    if V.ndim != 2 or V.shape[1] != S or V.shape[0] == 0 or not np.all(np.isfinite(V)):
+        raise ValueError(f"tangents: expected finite vectors of shape (m, {S}) with m >= 1, found "
+                         f"shape {V.shape}" + ("" if np.all(np.isfinite(V)) else " with non-finite entries"))
+    return V
+
+
+@dataclass
+class _Block:
+    """A block of candidates sharing a transition: their observation columns, classified."""
+
+    group: int          # transition index
+    start: int          # index of the first candidate in the action list
+    n: int
+    D: np.ndarray       # (S, nd) dense columns, candidate-major
+    with_dense: np.ndarray  # local indices of candidates that have dense columns
+    dstarts: np.ndarray     # start of each such candidate's columns in D
+    single: np.ndarray  # (S, n): Σ of each candidate's single-state columns
+    branches: np.ndarray    # (n,) joint observations per candidate
+
+
+class BackupModel:
+    """A float view of a model for backups: transitions, sensors, candidates, reward vectors.
+
+    Parameters
+    ----------
+    model : ActivePerceptionPOMDP, POMDP, RhoPOMDP or POMDPIR
+        A ``POMDPIR`` view gives Γρ = {R(·, a_p)} (its prediction actions) and its normal
+        rewards; a ``RhoPOMDP`` view its Γρ and state reward.
+    tangents : PWLCReward, array (m, S), "per-state:K" or None
+        Γρ. Required when ρ is not PWLC (negative entropy): PBVI needs a PWLC reward.
+    sparse : bool
+        Evaluate single-state posteriors in closed form and skip impossible observations.
+    """
+
+    def __init__(self, model, tangents=None, sparse: bool = True):
+        base, rho, state_R = model, None, None
+        if hasattr(model, "prediction_rewards") and hasattr(model, "model"):   # POMDPIR view
+            base = model.model
+            rho = np.asarray(model.as_float().prediction_rewards, float).T
+            state_R = np.asarray(model.as_float().normal_rewards, float)
+        elif hasattr(model, "gamma_rho") and hasattr(model, "model"):          # RhoPOMDP view
+            base, rho = model.model, model.rho
+            state_R = np.asarray(model.as_float().state_reward, float)
+        else:
+            rho = getattr(model, "belief_reward", None)
+            if isinstance(model, POMDP):
+                state_R = np.asarray(model.R, float)
+        if not isinstance(base, (POMDP, ActivePerceptionPOMDP)):
+            raise TypeError(f"model: expected a POMDP, ActivePerceptionPOMDP, RhoPOMDP or POMDPIR, "
+                            f"found {type(model).__name__}")
+        self.model, self.sparse, self.S = base, bool(sparse), base.n_states
+        if tangents is not None:
+            self.rho = _as_vectors(tangents, self.S)
+        elif rho is None:
+            self.rho = None
+        elif isinstance(rho, np.ndarray):
+            self.rho = _as_vectors(rho, self.S)
+        elif getattr(rho, "is_pwlc", False) and hasattr(rho, "vectors"):
+            self.rho = _as_vectors(rho.vectors, self.S)
+        else:
+            raise ValueError(f"belief reward {rho!r} is not PWLC: PBVI needs a tangent set Γρ; pass "
+                             "tangents= (e.g. apverify.tangents.tangent_set(NegativeEntropy(), "
+                             "per_state_points(S, 3)), an (m, S) array, or 'per-state:3')")
+        if state_R is not None and not np.any(state_R):
+            state_R = None
+        self.R = state_R
+        self.discount = float(base.discount)
+        self.active = isinstance(base, ActivePerceptionPOMDP)
+        if self.active:
+            if self.R is not None:
+                raise ValueError("state rewards on an active-perception model are not supported by PBVI; "
+                                 "flatten it with model.to_pomdp()")
+            self.T = np.asarray(base.T, float)
+            self.N, self.M, self.K = base.n_sensors, base.n_movements, base.budget
+            self.factored = base.joint_observation is None
+            self.sizes = np.array(base.sensor_sizes)
+            nz = int(self.sizes.max())
+            OS = np.zeros((self.N + 1, self.S, nz))
+            for i, o in enumerate(base.sensors):
+                OS[i, :, : o.shape[1]] = np.asarray(o, float)
+            OS[self.N, :, 0] = 1.0            # the identity "sensor": one certain reading
+            self.OS, self.OST = OS, np.ascontiguousarray(OS.transpose(0, 2, 1))
+            real = np.zeros((self.N + 1, nz), bool)
+            for i, n in enumerate(self.sizes):
+                real[i, :n] = True
+            real[self.N, 0] = True
+            self.real, self.n_real = real, real.sum(axis=1)
+            sizes = [self.K] if base.budget_mode == "exactly" else range(self.K + 1)
+            self.combos = [np.array(list(combinations(range(self.N), k)), dtype=np.intp).reshape(-1, k)
+                           if k else np.zeros((1, 0), np.intp) for k in sizes]
+            self.n_sets = sum(len(c) for c in self.combos)
+            self.n_candidates = self.n_sets * max(1, self.M)
+            self.default_movement = base.default_movement
+        else:
+            self.T = np.asarray(base.T, float)
+            self.O = np.asarray(base.O, float)
+            self.N, self.M, self.K, self.factored = 0, 0, 0, False
+            self.n_candidates = base.n_actions
+        self.n_elements = self.N + self.M
+        self._blocks = None
+
+    # candidates ------------------------------------------------------------------------------
+    def action(self, index: int):
+        """The action (as ``model.action_list()`` names it) of candidate ``index``."""
+        if not self.active:
+            return int(index)
+        m, i = divmod(int(index), self.n_sets)
+        for c in self.combos:
+            if i < len(c):
+                s = tuple(int(x) for x in c[i])
+                return s + ((self.N + m,) if self.M else ())
+            i -= len(c)
+        raise IndexError(index)
+
+    def _compile(self, combos: np.ndarray, start: int, group: int) -> _Block:
+        n, k = combos.shape
+        O = np.ones((n, self.S, 1))
+        real = np.ones((n, 1), bool)
+        for j in range(k):
+            O = (O[:, :, :, None] * self.OS[combos[:, j]][:, :, None, :]).reshape(n, self.S, -1)
+            real = (real[:, :, None] & self.real[combos[:, j]][:, None, :]).reshape(n, -1)
+        return self._classify(O, real, start, group)
+
+    def _classify(self, O, real, start, group) -> _Block:
+        """Split the columns of O (n, S, Z) into dense, single-state and impossible ones."""
+        nnz = np.count_nonzero(O, axis=1)
+        if self.sparse:
+            single, dense = nnz == 1, nnz >= 2
+        else:
+            single, dense = np.zeros_like(real), real
+        S1 = np.einsum("nsz,nz->sn", O, single.astype(float))
+        D = np.ascontiguousarray(O.transpose(0, 2, 1)[dense].T)
+        owner = np.nonzero(dense)[0]
+        with_dense, dstarts = np.unique(owner, return_index=True)
+        return _Block(group, start, O.shape[0], D, with_dense, dstarts, S1, real.sum(1))
+
+    def blocks(self):
+        """Compiled candidate blocks (cached when they fit in memory)."""
+        if self._blocks is not None:
+            yield from self._blocks
+            return
+        out, size = [], 0
+        if not self.active:
+            for a in range(self.n_candidates):
+                O = self.O[a][None]
+                out.append(self._classify(O, np.ones(O.shape[::2], bool), a, a))
+            self._blocks = out
+            yield from out
+            return
+        cache = True
+        for m in range(max(1, self.M)):
+            off = m * self.n_sets
+            for c in self.combos:
+                Z = self.OS.shape[2] ** c.shape[1]
+                per = max(1, _BLOCK_FLOATS // (self.S * Z))
+                for i in range(0, len(c), per):
+                    blk = self._compile(c[i:i + per], off + i, m)
+                    size += blk.D.size + blk.single.size
+                    cache = cache and size <= _CACHE_FLOATS
+                    if cache:
+                        out.append(blk)
+                    yield blk
+                off += len(c)
+        if cache:
+            self._blocks = out
+
+
+def row_values(U, Gamma, M=None, sparse: bool = True, best: bool = False, O_rows=None, stats=None):
+    """max_{α∈Γ} u·α for each row u of U (n, S); optionally the argmax (``best=True``).
+
+    Rows with one non-zero entry s are u(s)·max_α α(s) (bit-identical to the product, u ≥ 0);
+    rows of zeros are 0. For the argmax of a zero row (an observation of probability 0 at this
+    belief, whose back-projected term still matters elsewhere) the row of ``O_rows`` — the
+    observation likelihood — is used as the belief, else vector 0. The product is Γ Uᵀ, reduced
+    over its first axis (a vectorised max across contiguous rows).
+    """
+    n = U.shape[0]
+    if M is None:
+        M = Gamma.max(axis=0)
+    if sparse:
+        nnz = np.count_nonzero(U, axis=1)
+        dense = np.flatnonzero(nnz > 1)
+        n_single = int(np.count_nonzero(nnz == 1))
+    else:
+        dense, n_single = None, 0
+    nd = n if dense is None else dense.size
+    if stats is not None:
+        stats["dense_branches"] += nd
+        stats["single_branches"] += n_single
+        stats["flops"] += 2.0 * nd * U.shape[1] * len(Gamma)
+    if nd == n:
+        P = Gamma @ U.T
+        vals = P.max(axis=0) if n else np.zeros(0)
+        if not best:
+            return vals
+        arg = P.argmax(axis=0) if n else np.zeros(0, np.intp)
+        zero = ~U.any(axis=1) if n else np.zeros(0, bool)
+    else:
+        vals = U @ M
+        if nd:
+            P = Gamma @ U[dense].T
+            vals[dense] = P.max(axis=0)
+        if not best:
+            return vals
+        arg = Gamma.argmax(axis=0)[U.argmax(axis=1)]
+        if nd:
+            arg[dense] = P.argmax(axis=0)
+        zero = nnz == 0
+    if zero.any():
+        arg[zero] = (Gamma @ O_rows[zero].T).argmax(axis=0) if O_rows is not None else 0
+    return vals, arg
+
+
+def _max_products(W: np.ndarray, D: np.ndarray, nB: int, nG: int) -> np.ndarray:
+    """out[b, c] = max_α W[b·nG + α] · D[:, c], chunked so that the product stays in cache."""
+    nd = D.shape[1]
+    out = np.empty((nB, nd))
+    rb = max(1, 384 // nG)
+    cb = max(64, (1 << 19) // (rb * nG))
+    for b0 in range(0, nB, rb):
+        Wb = W[b0 * nG:(b0 + rb) * nG]
+        nb = Wb.shape[0] // nG
+        for c0 in range(0, nd, cb):
+            P = Wb @ D[:, c0:c0 + cb]
+            np.max(P.reshape(nb, nG, -1), axis=1, out=out[b0:b0 + nb, c0:c0 + cb])
+    return out
+
+
+def _exhaustive_future(bm: BackupModel, Bp, Gamma, M, stats, candidates=None) -> np.ndarray:
+    """F[b, c] = Σ_𝐳 max_α u_𝐳·α for every candidate c (or the listed ones; others NaN)."""
+    nB, nG = Bp.shape[1], Gamma.shape[0]
+    F = np.full((nB, bm.n_candidates), np.nan)
+    W = {}
+    keep = None if candidates is None else np.zeros(bm.n_candidates, bool)
+    if keep is not None:
+        keep[np.asarray(candidates, np.intp)] = True
+    for blk in bm.blocks():
+        if keep is not None and not keep[blk.start:blk.start + blk.n].any():
+            continue
+        g = blk.group
+        Fb = Bp[g] @ (M[:, None] * blk.single)
+        if blk.D.shape[1]:
+            if g not in W:
+                W[g] = (Bp[g][:, None, :] * Gamma[None]).reshape(nB * nG, -1)
+            vals = _max_products(W[g], blk.D, nB, nG)
+            Fb[:, blk.with_dense] += np.add.reduceat(vals, blk.dstarts, axis=1)
+        F[:, blk.start:blk.start + blk.n] = Fb
+        stats["dense_branches"] += nB * blk.D.shape[1]
+        stats["branches"] += nB * int(blk.branches.sum())
+        stats["candidate_evaluations"] += nB * blk.n
+        stats["flops"] += 2.0 * nB * nG * bm.S * blk.D.shape[1]
+    return F
+
+
+def _first_within(Q: np.ndarray, tol: float) -> np.ndarray:
+    """Per row, the first column within ``tol`` of the row's max (NaN/−inf columns never win)."""
+    Qn = np.where(np.isnan(Q), -np.inf, Q)
+    return np.argmax(Qn >= Qn.max(axis=1, keepdims=True) - tol, axis=1)
+
+
+@dataclass
+class BackupResult:
+    """One point-based backup at the beliefs B.
+
+    Attributes
+    ----------
+    vectors : ndarray (nB, S)
+        α_b, the back-projected vector of each belief's chosen action.
+    actions : list
+        The chosen action of each belief (as ``model.action_list()`` names it).
+    prediction : ndarray (nB,)
+        Index into Γρ of the reward vector in α_b (the prediction action a_p), −1 without Γρ.
+    q : ndarray (nB,)
+        Q(b, chosen) = b·α_b, the backed-up value at b.
+    stats : dict
+        ``time_s``, ``candidate_evaluations`` (Q(b, 𝔞) values computed; ×|Γρ| when naive),
+        ``branches`` (joint observations of those evaluations), ``dense_branches`` (posteriors
+        sent through the matrix product), ``single_branches``, ``flops`` of the products.
+    """
+
+    vectors: np.ndarray
+    actions: list
+    prediction: np.ndarray
+    q: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+
+def _new_stats() -> dict:
+    return {"candidate_evaluations": 0, "branches": 0, "dense_branches": 0, "single_branches": 0,
+            "flops": 0.0}
+
+
+def _exhaustive_posteriors(bm: BackupModel, Bp, choice):
+    """Posteriors of the chosen candidates, rebuilt one sensor at a time (factored models)."""
+    from solvers.greedy_backup import FactoredPosteriors
+
+    nB = len(choice)
+    m, i = np.divmod(choice, bm.n_sets)
+    sizes = np.cumsum([0] + [len(c) for c in bm.combos])
+    k = np.searchsorted(sizes, i, side="right") - 1
+    kmax = max((bm.combos[j].shape[1] for j in np.unique(k)), default=0)
+    slots = np.full((nB, kmax), bm.N, dtype=np.intp)
+    for j in np.unique(k):
+        sel = k == j
+        c = bm.combos[j]
+        slots[sel, : c.shape[1]] = c[i[sel] - sizes[j]]
+    post = FactoredPosteriors(bm, Bp)
+    if bm.M:
+        post.set_move(m)
+    for j in range(kmax):
+        post.extend(slots[:, j])
+    return post
+
+
+def _pomdp_groups(bm: BackupModel, Bp, choice):
+    for a in np.unique(choice):
+        idx = np.flatnonzero(choice == a)
+        OT = bm.O[a].T
+        U = Bp[a, idx][:, None, :] * OT[None]
+        yield idx, U, np.broadcast_to(OT, U.shape), np.full(len(idx), a)
+
+
+def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats):
+    """H_b = T (Σ_𝐳 O[:, 𝐳] ∘ α*_𝐳) and F_b = Σ_𝐳 max_α u_𝐳·α for the chosen actions."""
+    S = bm.S
+    H, F = np.zeros((nB, S)), np.zeros(nB)
+    for idx, U, Ob, trans in groups:
+        n, Z = U.shape[:2]
+        vals, best = row_values(U.reshape(-1, S), Gamma, M, bm.sparse, best=True,
+                                O_rows=np.asarray(Ob).reshape(-1, S))
+        F[idx] = vals.reshape(n, Z).sum(1)
+        G = (np.asarray(Ob) * Gamma[best].reshape(n, Z, S)).sum(1)
+        for g in np.unique(trans):
+            sel = trans == g
+            H[idx[sel]] = G[sel] @ bm.T[g].T
+    return H, F
+
+
+def _set_names(chosen: np.ndarray) -> list:
+    """Sorted element tuples of the rows of a boolean membership matrix (one per distinct row)."""
+    n = chosen.shape[1]
+    if n < 63:
+        codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
+        uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
+        rows = chosen[first]
+    else:
+        rows, inv = np.unique(chosen, axis=0, return_inverse=True)
+    r, c = np.nonzero(rows)
+    ends, c = np.cumsum(np.bincount(r, minlength=len(rows))).tolist(), c.tolist()
+    names = [tuple(c[a:b]) for a, b in zip([0] + ends[:-1], ends)]
+    return [names[j] for j in inv.reshape(-1)]
+
+
+def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", decomposed: bool = True,
+                discount: float | None = None, units=None, tie_tol: float = 1e-12,
+                candidates=None) -> BackupResult:
+    r"""One backup Γ_t = {α_b : b ∈ B} from Γ_{t−1} = ``Gamma`` (eqs. ``pbvistep``–``pbvifinstep``).
+
+    Parameters
+    ----------
+    bm : BackupModel
+    B : array (nB, S)
+    Gamma : array (n, S)
+        Γ_{t−1}.
+    maximizer : {"exhaustive", "greedy", "lazy"}
+        Plain POMDPs and (for "exhaustive") any model: the max over ``model.action_list()``.
+    decomposed : bool
+        Max over Γρ apart from the max over actions (Section 5) or over joint actions (naive).
+    discount : float, optional
+        γ (the model's by default).
+    units : array (nB,), optional
+        Sorted unit ids: beliefs of a unit share one action chosen for the sum of their Q.
+    tie_tol : float
+        Ties: values within ``tie_tol · (1 + max|r| + γ max|Γ|)`` of the best go to the lowest
+        element index / the first action. The default is far above the rounding of a Q value
+        (about |S|·|Z|·2⁻⁵² of that scale) and far below a difference that matters.
+    candidates : array of int, optional
+        Exhaustive only: restrict the max to these action indices (for timing a subset).
+    """
+    t0 = time.perf_counter()
+    if maximizer not in MAXIMIZERS:
+        raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {maximizer!r}")
+    gamma = bm.discount if discount is None else float(discount)
+    B = np.atleast_2d(np.asarray(B, float))
+    Gamma = np.atleast_2d(np.asarray(Gamma, float))
+    nB = B.shape[0]
+    Bp = np.stack([B @ T for T in bm.T])
+    M = Gamma.max(axis=0)
+    stats = _new_stats()
+    Rb = B @ bm.rho.T if bm.rho is not None else np.zeros((nB, 1))
+    r = Rb.max(axis=1)
+    naive = not decomposed and Rb.shape[1] > 1
+    R_state = B @ bm.R if bm.R is not None else None
+    tol = tie_tol * (1.0 + np.abs(Rb).max() + (0 if R_state is None else np.abs(R_state).max())
+                     + gamma * np.abs(Gamma).max())
+    units_ = None if units is None else np.asarray(units, np.intp)
+
+    def unit_sum(Q):
+        return Q if units_ is None else np.add.reduceat(Q, np.searchsorted(units_, np.arange(units_[-1] + 1)), axis=0)
+
+    if maximizer == "exhaustive" or not bm.active:
+        def q_all(F):
+            return F if R_state is None else R_state + F
+        if naive:
+            Q = np.full((nB, bm.n_candidates), -np.inf)
+            for p in range(Rb.shape[1]):       # every (𝔞, a_p) its own action: recompute F
+                F = _exhaustive_future(bm, Bp, Gamma, M, stats, candidates)
+                Q = np.fmax(Q, q_all(Rb[:, p, None] + gamma * F))
+        else:
+            F = _exhaustive_future(bm, Bp, Gamma, M, stats, candidates)
+            Q = q_all(r[:, None] + gamma * F)
+        choice = _first_within(unit_sum(Q), tol)
+        if units_ is not None:
+            choice = choice[units_]
+        if not bm.active:
+            groups = _pomdp_groups(bm, Bp, choice)
+        elif bm.factored:
+            groups = _exhaustive_posteriors(bm, Bp, choice).groups()
+        else:
+            from solvers.greedy_backup import DirectPosteriors
+            post = DirectPosteriors(bm, Bp)
+            post.sets = [bm.action(c)[: len(bm.action(c)) - (1 if bm.M else 0)] for c in choice]
+            post.move = np.divmod(choice, bm.n_sets)[0] if bm.M else post.move
+            groups = post.groups()
+        uniq, inv = np.unique(choice, return_inverse=True)
+        names = [bm.action(c) for c in uniq]
+        actions = [names[j] for j in inv]
+    else:
+        from solvers.greedy_backup import DirectPosteriors, FactoredPosteriors, greedy_select
+        post = (FactoredPosteriors if bm.factored else DirectPosteriors)(bm, Bp)
+
+        def q_fn(b, e):
+            if not naive:
+                return r[b] + gamma * post.future(b, e, Gamma, M, stats)
+            q = np.full(len(b), -np.inf)
+            for p in range(Rb.shape[1]):
+                q = np.fmax(q, Rb[b, p] + gamma * post.future(b, e, Gamma, M, stats))
+            return q
+
+        greedy_select(bm, post, q_fn, units_, maximizer == "lazy", tol, stats)
+        groups = post.groups()
+        actions = _set_names(post.chosen)
+        choice = None
+    H, F = _backproject(bm, groups, Gamma, M, nB, stats)
+    # the prediction a_p (the reward vector of α_b): first within tol of the best, in both forms
+    joint = Rb + gamma * F[:, None] if naive else Rb
+    pred = _first_within(joint, tol)
+    vectors = gamma * H
+    if bm.rho is not None:
+        vectors += bm.rho[pred]
+    if R_state is not None:
+        vectors += bm.R[:, choice].T
+    q = np.einsum("bs,bs->b", B, vectors)
+    stats["time_s"] = time.perf_counter() - t0
+    return BackupResult(vectors, actions, pred if bm.rho is not None else np.full(nB, -1), q, stats)

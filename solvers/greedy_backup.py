@@ -1,0 +1,273 @@
+r"""Greedy and lazy-greedy maximization of Q(b, ·) inside a point-based backup (paper Section 6).
+
+``greedy-argmax`` (Algorithm 1) builds, for every belief at once, the set 𝔞 one element at a time:
+
+.. math:: 𝔞 ← 𝔞 ∪ \{\arg\max_{e} Δ_Q(e \mid 𝔞)\}, \qquad Δ_Q(e \mid 𝔞) = Q(b, 𝔞 ∪ e) − Q(b, 𝔞),
+
+K times from ∅; with movements (Section 6.4) K + 1 times under the partition matroid "at most K
+sensors, exactly one movement" (each step adds a sensor while fewer than K are chosen, or the
+movement while none is). Ties go to the lowest element index among gains within ``tol`` of the
+best. For non-negative monotone submodular Q(b, ·), Q(b, 𝔞^G) ≥ (1 − 1/e) max_{|𝔞|≤K} Q(b, 𝔞)
+(Nemhauser et al. 1978; the paper's Theorem 3).
+
+Posteriors are reused across steps: with conditionally independent sensors the joint
+observation columns of 𝔞 ∪ {e} are those of 𝔞 times O_e's columns (a row-wise Kronecker
+product), so u^{𝔞∪e}_{(𝐳, z_e)} = u^𝔞_𝐳 ∘ O_e[:, z_e] — one broadcast multiply per step over all
+beliefs and candidates, then one BLAS product for the non-trivial rows. With ``sparse``, joint
+observations that are impossible in every state are dropped from the stored posteriors (generic:
+e.g. two cameras that can never both detect).
+
+Lazy greedy (Minoux 1978) keeps the marginal gains of earlier steps as upper bounds
+ρ_e ≥ Δ(e | 𝔞) — valid when Q(b, ·) is submodular — and re-evaluates, per belief, only the
+candidates whose bound reaches the best fresh value minus ``tol``; rounds are batched over beliefs:
+first each belief's top bound, then every candidate whose bound still reaches the best fresh value
+(so a step takes at most two rounds after the first, at a few more evaluations than one-at-a-time
+Minoux). On
+submodular Q it returns exactly greedy's set, ties included (an element left stale has a bound,
+hence a value, below best − tol, so it is not in greedy's tie set either). Where Q(b, ·) is **not**
+submodular a stale bound can be too low: lazy greedy may then stop on an element that plain
+greedy would not pick; its vector is still an exact backup of the set it picked (so PBVI stays a
+lower bound of V*), only the choice — and so the value — may differ from greedy's.
+
+A *unit* is a group of beliefs that share one set (the factored multi-person value,
+V_t(b) = Σ_i V^i_t(b^i)); every belief is its own unit in plain PBVI.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from solvers.backup import _BLOCK_FLOATS, row_values
+
+__all__ = ["FactoredPosteriors", "DirectPosteriors", "greedy_select"]
+
+
+class FactoredPosteriors:
+    """u_𝐳 = b' ∘ O_𝔞[:, 𝐳] and O_𝔞[:, 𝐳] of each belief's current set 𝔞_b, shape (n, Z, S).
+
+    Requires conditionally independent sensors (a factored model). Element ``e < N`` is sensor
+    e, ``e ≥ N`` movement ``e − N``; slot ``N`` of ``bm.OST`` is the identity sensor.
+    """
+
+    def __init__(self, bm, Bp: np.ndarray):
+        self.bm, self.Bp = bm, Bp
+        nB = Bp.shape[1]
+        self.idx = np.arange(nB)
+        self.move = np.full(nB, bm.default_movement if bm.M else 0, dtype=np.intp)
+        self.Ob = np.ones((nB, 1, bm.S))
+        self.real = np.ones((nB, 1), bool)
+        self.n_real = np.ones(nB, np.intp)
+        self.U = Bp[self.move, self.idx][:, None, :].copy()
+        self.chosen = np.zeros((nB, bm.n_elements), bool)
+        self.n_sensors = np.zeros(nB, np.intp)
+        self.has_move = np.zeros(nB, bool)
+
+    def future(self, b, e, Gamma, M, stats) -> np.ndarray:
+        """F(b, 𝔞_b ∪ {e}) = Σ_𝐳 max_α u_𝐳·α for pairs (b[i], e[i]); F(b, 𝔞_b) if e is None."""
+        bm, S = self.bm, self.bm.S
+        if e is None:
+            stats["candidate_evaluations"] += len(b)
+            stats["branches"] += int(self.n_real[b].sum())
+            return row_values(self.U[b].reshape(-1, S), Gamma, M, bm.sparse,
+                              stats=stats).reshape(len(b), -1).sum(1)
+        n, Z, nz = len(b), self.U.shape[1], bm.OST.shape[1]
+        is_move = e >= bm.N
+        slot = np.where(is_move, bm.N, e)
+        out = np.empty(n)
+        per = max(1, _BLOCK_FLOATS // (Z * nz * S))
+        for i in range(0, n, per):
+            bb, ss, mm = b[i:i + per], slot[i:i + per], is_move[i:i + per]
+            base = self.U[bb]
+            if mm.any():
+                base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
+            rows = (base[:, :, None, :] * bm.OST[ss][:, None, :, :]).reshape(-1, S)
+            out[i:i + per] = row_values(rows, Gamma, M, bm.sparse, stats=stats).reshape(len(bb), -1).sum(1)
+        stats["candidate_evaluations"] += n
+        stats["branches"] += int(np.dot(self.n_real[b], bm.n_real[slot]))
+        return out
+
+    def set_move(self, move) -> None:
+        move = np.asarray(move, np.intp)
+        changed = np.flatnonzero(move != self.move)
+        self.move = move.copy()
+        if changed.size:
+            self.U[changed] = self.Bp[move[changed], changed][:, None, :] * self.Ob[changed]
+
+    def extend(self, slot) -> None:
+        """Add sensor ``slot[b]`` (``N`` = identity) to every belief's set."""
+        bm = self.bm
+        O = bm.OST[slot][:, None, :, :]
+        n = len(slot)
+        self.Ob = (self.Ob[:, :, None, :] * O).reshape(n, -1, bm.S)
+        self.U = (self.U[:, :, None, :] * O).reshape(n, -1, bm.S)
+        self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
+        self.n_real = self.n_real * bm.n_real[slot]
+        keep = self.Ob.any(axis=(0, 2)) if bm.sparse else self.real.any(axis=0)
+        if not keep.all():
+            self.Ob, self.U, self.real = self.Ob[:, keep], self.U[:, keep], self.real[:, keep]
+
+    def commit(self, e) -> None:
+        """Add element ``e[b]`` (a sensor or a movement) to each belief's set."""
+        bm = self.bm
+        is_move = e >= bm.N
+        if is_move.any():
+            self.set_move(np.where(is_move, e - bm.N, self.move))
+            self.has_move |= is_move
+        self.n_sensors += ~is_move
+        self.chosen[self.idx, e] = True
+        self.extend(np.where(is_move, bm.N, e))
+
+    def groups(self):
+        """(beliefs, U, O_rows, transition) for the back-projection."""
+        yield self.idx, self.U, self.Ob, self.move
+
+
+class DirectPosteriors:
+    """The same interface for correlated sensors (a joint observation table): each candidate
+    set's observation matrix comes from ``model.observation_matrix`` (one product per set)."""
+
+    def __init__(self, bm, Bp: np.ndarray):
+        self.bm, self.Bp = bm, Bp
+        nB = Bp.shape[1]
+        self.idx = np.arange(nB)
+        self.sets = [()] * nB
+        self.move = np.full(nB, bm.default_movement if bm.M else 0, dtype=np.intp)
+        self.chosen = np.zeros((nB, bm.n_elements), bool)
+        self.n_sensors = np.zeros(nB, np.intp)
+        self.has_move = np.zeros(nB, bool)
+
+    def _key(self, b, e):
+        s, m = self.sets[b], self.move[b]
+        if e is None:
+            return s, int(m)
+        if e >= self.bm.N:
+            return s, int(e - self.bm.N)
+        return tuple(sorted(s + (int(e),))), int(m)
+
+    def _rows(self, keys):
+        groups: dict = {}
+        for i, k in enumerate(keys):
+            groups.setdefault(k, []).append(i)
+        for (sensors, m), rows in groups.items():
+            O = np.asarray(self.bm.model.observation_matrix(sensors), float)
+            yield np.array(rows), O, m
+
+    def future(self, b, e, Gamma, M, stats) -> np.ndarray:
+        out = np.empty(len(b))
+        es = [None] * len(b) if e is None else e.tolist()
+        for rows, O, m in self._rows([self._key(bi, ei) for bi, ei in zip(b.tolist(), es)]):
+            U = (self.Bp[m, b[rows]][:, None, :] * O.T[None]).reshape(-1, self.bm.S)
+            out[rows] = row_values(U, Gamma, M, self.bm.sparse, stats=stats).reshape(len(rows), -1).sum(1)
+            stats["branches"] += len(rows) * O.shape[1]
+        stats["candidate_evaluations"] += len(b)
+        return out
+
+    def commit(self, e) -> None:
+        for b, ei in enumerate(e.tolist()):
+            s, m = self._key(b, ei)
+            self.sets[b] = s
+            self.move[b] = m
+        is_move = e >= self.bm.N
+        self.has_move |= is_move
+        self.n_sensors += ~is_move
+        self.chosen[self.idx, e] = True
+
+    def groups(self):
+        for rows, O, m in self._rows([self._key(b, None) for b in range(len(self.sets))]):
+            idx = self.idx[rows]
+            U = self.Bp[m, idx][:, None, :] * O.T[None]
+            yield idx, U, np.broadcast_to(O.T, U.shape), np.full(len(idx), m)
+
+
+class _Units:
+    """Beliefs grouped into contiguous units that share one set."""
+
+    def __init__(self, units, nB: int):
+        if units is None:
+            self.trivial, self.n, self.start = True, nB, np.arange(nB)
+            self.of_belief = np.arange(nB)
+            return
+        u = np.asarray(units, np.intp)
+        if u.shape != (nB,) or np.any(np.diff(u) < 0) or u[0] != 0 or np.any(np.diff(u) > 1):
+            raise ValueError("units: expected sorted contiguous unit ids 0, 0, 1, ... per belief")
+        self.trivial = False
+        self.of_belief = u
+        self.n = int(u[-1]) + 1
+        self.start = np.searchsorted(u, np.arange(self.n))
+        self.count = np.bincount(u, minlength=self.n)
+
+    def expand(self, uu, ee):
+        """Belief-level pairs of unit-level pairs, and the pair id of each."""
+        if self.trivial:
+            return uu, ee, None
+        c = self.count[uu]
+        pair = np.repeat(np.arange(len(uu)), c)
+        first = np.repeat(np.cumsum(c) - c, c)
+        b = np.repeat(self.start[uu], c) + (np.arange(c.sum()) - first)
+        return b, np.repeat(ee, c), pair
+
+    def total(self, q, pair, n_pairs):
+        return q if pair is None else np.bincount(pair, weights=q, minlength=n_pairs)
+
+
+def _first_within(Q, tol):
+    return np.argmax(Q >= Q.max(axis=1, keepdims=True) - tol, axis=1)
+
+
+def greedy_select(bm, post, q_fn, units, lazy: bool, tol: float, stats) -> np.ndarray:
+    """Run Algorithm 1 (``lazy=False``) or lazy greedy on every unit; commits into ``post``.
+
+    ``q_fn(b, e)`` returns Q(b, 𝔞_b ∪ {e}) for belief-level pairs; ``post.chosen`` holds the
+    chosen sets afterwards. Returns Q of each unit's chosen set (a sum over the unit's beliefs).
+    """
+    nB = len(post.idx)
+    U = _Units(units, nB)
+    steps = bm.K + (1 if bm.M else 0)
+    n_el = bm.n_elements
+    if lazy:       # Q(b, ∅): the baseline of the first marginal gains
+        Qc = U.total(q_fn(np.arange(nB), None), U.of_belief if not U.trivial else None, U.n)
+    else:
+        Qc = np.zeros(U.n)
+    delta = np.full((U.n, n_el), np.inf)
+    rounds = 0
+    for _ in range(steps):
+        first = U.start
+        feas = ~post.chosen[first]
+        feas[:, :bm.N] &= (post.n_sensors[first] < bm.K)[:, None]
+        if bm.M:
+            feas[:, bm.N:] &= ~post.has_move[first][:, None]
+        fresh = np.zeros_like(feas)
+        Qf = np.full((U.n, n_el), -np.inf)
+        first_round = True
+        while True:
+            if lazy:
+                stale = feas & ~fresh
+                key = np.where(stale, Qc[:, None] + delta, -np.inf)
+                take = stale & (key >= Qf.max(axis=1)[:, None] - tol)
+                if not take.any():
+                    break
+                if first_round:      # the top bound of each unit (and every unknown gain) first
+                    top = np.zeros_like(take)
+                    top[np.arange(U.n), np.argmax(key, axis=1)] = True
+                    take &= top | np.isinf(key)
+            else:
+                take = feas
+            uu, ee = np.nonzero(take)
+            if uu.size == 0:
+                break
+            b, e, pair = U.expand(uu, ee)
+            q = U.total(q_fn(b, e), pair, len(uu))
+            Qf[uu, ee] = q
+            fresh[uu, ee] = True
+            delta[uu, ee] = q - Qc[uu]
+            rounds += 1
+            first_round = False
+            if not lazy:
+                break
+        if not fresh.any():
+            break
+        choice = _first_within(Qf, tol)
+        Qc = Qf[np.arange(U.n), choice]
+        post.commit(choice[U.of_belief])
+    stats["rounds"] = stats.get("rounds", 0) + rounds
+    return Qc

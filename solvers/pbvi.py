@@ -1,0 +1,289 @@
+r"""Finite-horizon point-based value iteration with a pluggable maximizer (paper Sections 3, 5, 6).
+
+PBVI keeps one vector per belief of a set B (eqs. ``gamma-az``–``pbvifinstep``):
+
+.. math::
+
+    Γ_0 = Γρ \;(\text{``terminal="rho"``: } V_0 = ρ̃) \quad\text{or}\quad Γ_0 = \{0\}
+    \;(\text{``terminal="zero"``}),\qquad
+    Γ_t = \{α_b : b ∈ B\},\quad α_b = α^{𝔞^*_b}_b,\quad
+    𝔞^*_b = \operatorname{argmax}_{𝔞} Q_t(b, 𝔞),
+
+    Q_t(b, 𝔞) = ρ̃(b) + γ \sum_𝐳 \max_{α ∈ Γ_{t−1}} \sum_{s'} (bT_𝔞)(s') O_𝔞(s', 𝐳) α(s'),
+
+so V_t(b) = max_{α∈Γ_t} b·α ≤ V*_t(b) for every belief (each vector is the value of a policy
+tree), with equality at b when B holds every belief reachable from b in fewer than t steps.
+The argmax over 𝔞 is ``exhaustive``, ``greedy`` (greedy PBVI, eq. ``pbvistep2`` replaced by
+``greedy-argmax``, Section 6) or ``lazy`` (:mod:`solvers.greedy_backup`); the max over the
+reward vectors is decomposed (Section 5) or naive (joint actions), :mod:`solvers.backup`.
+
+Belief sets: ``"reachable"`` — random walks of uniformly random actions from b0
+(:func:`apverify.beliefs.sample_reachable`), ``"simulate"`` — Pineau et al.'s (2003) stochastic
+simulation with explorative action: from every b ∈ B one simulated step per action, keeping the
+successor farthest (L1) from B, until |B| is reached; ``"fixed"`` — the user's beliefs
+(:mod:`solvers.belief_sets`).
+
+Factored multi-person value (Section 7.1.2): V_t(b) = Σ_i V^i_t(b^i), acting with
+:func:`factored_action` — one single-person solution, the set maximising Σ_i Q_t(b^i, 𝔞).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
+from solvers.backup import MAXIMIZERS, BackupModel, pbvi_backup
+from solvers.belief_sets import EXPANSIONS, belief_set
+
+__all__ = ["PBVISolver", "TERMINALS", "factored_action", "factored_value", "q_values",
+           "prune_vectors"]
+
+TERMINALS = ("rho", "zero")
+
+
+class PBVISolver:
+    """Finite-horizon PBVI; the maximizer over sensor sets is a parameter.
+
+    Parameters
+    ----------
+    horizon : int
+        h, the number of backups (decisions). The paper uses h = 10, γ = 0.99.
+    maximizer : {"exhaustive", "greedy", "lazy"}
+        The argmax over actions (plain POMDPs: exhaustive only).
+    beliefs : None, int or array (n, S)
+        An array is the fixed belief set; an int the number of beliefs to generate.
+    expansion : {"reachable", "simulate", "fixed"}
+    n_beliefs : int
+        |B| when ``beliefs`` is not given.
+    tangents : PWLCReward, array (m, S), "per-state:K" or None
+        Γρ (prediction vectors); required for a negative-entropy model.
+    terminal : {"rho", "zero"} or None
+        V_0 = ρ̃ (the paper; default with Γρ) or V_0 = 0 (default for state-reward POMDPs).
+    discount : float, optional
+        γ; the model's by default.
+    seed : int or Generator
+        Drives the belief expansion.
+    decomposed : bool
+        Decomposed maximization over Γρ (Section 5) or naive joint actions; same values.
+    sparse : bool
+        Closed form for single-state posteriors, skip impossible observations (all maximizers).
+    prune : bool
+        Drop duplicate and pointwise-dominated vectors of each Γ_t (the value is unchanged).
+    tie_tol : float
+        See :func:`solvers.backup.pbvi_backup`.
+
+    Greedy PBVI can exceed the tree's V^G (the greedy Bellman equation): a vector made at
+    another belief b₂ (for the set greedy chose at b₂) can beat, at b, the vector of greedy's
+    own set at b, and the max over Γ_t takes it. It never exceeds V*.
+    """
+
+    name = "pbvi"
+
+    def __init__(self, horizon: int, maximizer: str = "exhaustive", beliefs=None,
+                 expansion: str = "reachable", n_beliefs: int = 100, tangents=None, terminal=None,
+                 discount=None, seed=0, decomposed: bool = True, sparse: bool = True,
+                 prune: bool = True, tie_tol: float = 1e-12, max_expansion_actions: int = 64):
+        self.horizon = horizon
+        self.maximizer = maximizer
+        self.beliefs = beliefs
+        self.expansion = expansion
+        self.n_beliefs = n_beliefs
+        self.tangents = tangents
+        self.terminal = terminal
+        self.discount = discount
+        self.seed = seed
+        self.decomposed = decomposed
+        self.sparse = sparse
+        self.prune = prune
+        self.tie_tol = tie_tol
+        self.max_expansion_actions = max_expansion_actions
+
+    @classmethod
+    def from_cli(cls, args) -> "PBVISolver":
+        """Build from ``apverify solve`` arguments: ``horizon``, ``maximizer``, ``beliefs`` (a
+        count or a file of beliefs: ``.npy``, JSON list, or whitespace text), ``seed`` and, when
+        present, ``tangents``, ``terminal``, ``expansion``, ``discount``."""
+        beliefs = getattr(args, "beliefs", None)
+        if isinstance(beliefs, str):
+            beliefs = int(beliefs) if beliefs.strip().isdigit() else _read_beliefs(beliefs)
+        kw = {k: getattr(args, k) for k in ("tangents", "terminal", "expansion", "discount")
+              if getattr(args, k, None) is not None}
+        seed = getattr(args, "seed", None)
+        return cls(horizon=int(args.horizon), maximizer=getattr(args, "maximizer", None) or "exhaustive",
+                   beliefs=beliefs, seed=0 if seed is None else seed, **kw)
+
+    def _validate(self):
+        h = self.horizon
+        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
+            raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
+        if self.maximizer not in MAXIMIZERS:
+            raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {self.maximizer!r}")
+        if self.expansion not in EXPANSIONS:
+            raise ValueError(f"expansion: expected one of {', '.join(EXPANSIONS)}, found {self.expansion!r}")
+        if self.terminal is not None and not isinstance(self.terminal, np.ndarray) and self.terminal not in TERMINALS:
+            raise ValueError(f"terminal: expected 'rho', 'zero', an (m, S) array or None, found {self.terminal!r}")
+
+    def belief_set(self, model) -> np.ndarray:
+        """The belief set this solver uses on ``model``."""
+        fixed = self.beliefs if isinstance(self.beliefs, (np.ndarray, list, tuple)) else None
+        n = int(self.beliefs) if isinstance(self.beliefs, (int, np.integer)) else int(self.n_beliefs)
+        dyn = getattr(model, "model", model)
+        return belief_set(dyn, "fixed" if fixed is not None else self.expansion, n, int(self.horizon),
+                          self.seed, fixed, self.max_expansion_actions)
+
+    def terminal_vectors(self, bm: BackupModel) -> tuple[np.ndarray, str]:
+        term = self.terminal
+        if isinstance(term, np.ndarray):
+            V = np.atleast_2d(np.asarray(term, float))
+            if V.shape[1] != bm.S:
+                raise ValueError(f"terminal: expected vectors of shape (m, {bm.S}), found {V.shape}")
+            return V, "vectors"
+        if term is None:
+            term = "rho" if bm.rho is not None else "zero"
+        if term == "rho":
+            if bm.rho is None:
+                raise ValueError("terminal='rho' needs a belief reward (Γρ); this model has none")
+            return bm.rho.copy(), "rho"
+        return np.zeros((1, bm.S)), "zero"
+
+    def solve(self, model) -> SolveResult:
+        """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h."""
+        self._validate()
+        start = time.perf_counter()
+        bm = BackupModel(model, self.tangents, self.sparse)
+        if not bm.active and self.maximizer != "exhaustive":
+            raise ValueError(f"maximizer {self.maximizer!r} needs an active-perception model (sensor "
+                             "sets); a plain POMDP is solved with maximizer='exhaustive'")
+        gamma = bm.discount if self.discount is None else float(self.discount)
+        B = self.belief_set(model)
+        t_expand = time.perf_counter() - start
+        Gamma, term = self.terminal_vectors(bm)
+        policies = [AlphaVectorPolicy(Gamma, [None] * len(Gamma), horizon=0)]
+        values = [policies[0].values(B)]
+        backups = []
+        for t in range(1, int(self.horizon) + 1):
+            res = pbvi_backup(bm, B, Gamma, maximizer=self.maximizer, decomposed=self.decomposed,
+                              discount=gamma, tie_tol=self.tie_tol)
+            keep = prune_vectors(res.vectors) if self.prune else np.arange(len(B))
+            Gamma = res.vectors[keep]
+            policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
+            values.append(policies[-1].values(B))
+            res.stats.update(vectors=len(keep), vectors_before_pruning=len(B))
+            backups.append(res.stats)
+        b0 = np.asarray(getattr(model, "initial_belief", B[0]), float)
+        stats = {"backups": backups, "time_s": time.perf_counter() - start, "time_expansion_s": t_expand,
+                 "time_per_backup_s": [s["time_s"] for s in backups],
+                 "candidate_evaluations": [s["candidate_evaluations"] for s in backups],
+                 "branches": [s["branches"] for s in backups], "n_beliefs": len(B),
+                 "n_candidates": bm.n_candidates, "value_b0": [p.value(b0) for p in policies]}
+        params = {"horizon": int(self.horizon), "maximizer": self.maximizer, "expansion":
+                  "fixed" if isinstance(self.beliefs, (np.ndarray, list, tuple)) else self.expansion,
+                  "n_beliefs": len(B), "terminal": term, "discount": gamma, "decomposed": self.decomposed,
+                  "sparse": self.sparse, "prune": self.prune, "tie_tol": self.tie_tol,
+                  "n_reward_vectors": 0 if bm.rho is None else len(bm.rho)}
+        tables = {"V": ValueTable(beliefs=B, values=values, label="V_pbvi")}
+        if bm.rho is not None:
+            tables["reward_vectors"] = AlphaVectorPolicy(bm.rho, list(range(len(bm.rho))), horizon=0)
+        return SolveResult(solver=self.name, params=params, policies=policies, tables=tables,
+                           stats=stats, seed=self.seed if isinstance(self.seed, (int, np.integer)) else None)
+
+    def __repr__(self) -> str:
+        return (f"PBVISolver(horizon={self.horizon}, maximizer={self.maximizer!r}, "
+                f"expansion={self.expansion!r}, decomposed={self.decomposed})")
+
+
+def _read_beliefs(path: str) -> np.ndarray:
+    p = Path(path)
+    if p.suffix == ".npy":
+        return np.load(p)
+    if p.suffix == ".json":
+        import json
+        return np.asarray(json.loads(p.read_text()), float)
+    return np.loadtxt(p, ndmin=2)
+
+
+def factored_action(model, solution: SolveResult, person_beliefs, t: int | None = None, *,
+                    maximizer: str = "greedy", tangents=None, discount=None, tie_tol: float = 1e-12):
+    r"""The sensor set for several people tracked with one single-person solution (Section 7.1.2).
+
+    .. math:: 𝔞 = \operatorname{argmax}_𝔞 \sum_i Q_t(b^i, 𝔞),\qquad
+              Q_t(b^i, 𝔞) = ρ̃(b^i) + γ \sum_𝐳 \max_{α∈Γ_{t−1}} u^i_𝐳·α,
+
+    each person observed independently by the chosen sensors, Γ_{t−1} from ``solution``
+    (``policies[t − 1]``; t = its horizon by default). ``maximizer`` is "greedy", "lazy"
+    (Σ_i Q is submodular when each Q is) or "exhaustive".
+
+    Returns
+    -------
+    action : tuple
+        The chosen set.
+    value : float
+        Σ_i Q_t(b^i, action) = Σ_i b^i·α_i, the factored value V_t(b) = Σ_i V^i_t(b^i) of acting so.
+    per_person : ndarray
+        Q_t(b^i, action).
+    """
+    t = solution.horizon if t is None else int(t)
+    if t < 1:
+        raise ValueError(f"t: expected a horizon >= 1 (a decision), found {t}")
+    if tangents is None and "reward_vectors" in solution.tables:
+        tangents = solution.tables["reward_vectors"].vectors
+    bm = BackupModel(model, tangents, solution.params.get("sparse", True))
+    B = np.atleast_2d(np.asarray(person_beliefs, float))
+    gamma = solution.params.get("discount") if discount is None else discount
+    res = pbvi_backup(bm, B, solution.policies[t - 1].vectors, maximizer=maximizer, discount=gamma,
+                      units=np.zeros(len(B), np.intp), tie_tol=tie_tol)
+    return res.actions[0], float(res.q.sum()), res.q
+
+
+def factored_value(solution: SolveResult, person_beliefs, t: int | None = None) -> float:
+    """V_t(b) = Σ_i V_t(b^i) from one single-person solution."""
+    return float(solution.values(np.atleast_2d(np.asarray(person_beliefs, float)), t).sum())
+
+
+def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> np.ndarray:
+    """Q(b, 𝔞) = ρ̃(b) [+ b·R_𝔞] + γ Σ_𝐳 max_{α∈Γ} u_𝐳·α for each belief and listed action.
+
+    A direct reference implementation (one observation matrix per action from
+    ``model.observation_matrix``/``model.observation``, no sparsity, no reuse), for tests and
+    checks. ``actions`` may be any sensor sets, feasible or not (the action list by default).
+    """
+    bm = BackupModel(model, tangents, sparse=False)
+    B = np.atleast_2d(np.asarray(B, float))
+    Gamma = np.atleast_2d(np.asarray(Gamma, float))
+    gamma = bm.discount if discount is None else float(discount)
+    acts = bm.model.action_list() if actions is None else list(actions)
+    r = (B @ bm.rho.T).max(axis=1) if bm.rho is not None else np.zeros(len(B))
+    Q = np.empty((len(B), len(acts)))
+    for j, a in enumerate(acts):
+        T = np.asarray(bm.model.transition(a), float)
+        O = np.asarray(bm.model.observation(a), float)
+        U = (B @ T)[:, :, None] * O[None]                     # (nB, S, Z)
+        F = (np.einsum("bsz,gs->bzg", U, Gamma)).max(axis=2).sum(axis=1)
+        Q[:, j] = r + gamma * F + (B @ bm.R[:, a] if bm.R is not None else 0.0)
+    return Q
+
+
+def prune_vectors(V, tol: float = 0.0) -> np.ndarray:
+    """Indices of the vectors kept after removing duplicates and pointwise-dominated ones.
+
+    α_i is dropped when some α_j ≥ α_i − tol in every state (j < i for equal vectors). Beliefs
+    and posteriors are non-negative, so max_α u·α is unchanged for every u ≥ 0: the value function
+    is the same everywhere, only ties between equal vectors can change.
+    """
+    V = np.asarray(V, float)
+    _, first = np.unique(V, axis=0, return_index=True)
+    first = np.sort(first)                       # distinct vectors, first occurrences
+    U = V[first]
+    n = len(U)
+    keep = np.ones(n, bool)
+    order = np.arange(n)[None, :]
+    for i0 in range(0, n, 64):
+        blk = U[i0:i0 + 64]
+        ge = np.all(U[None, :, :] >= blk[:, None, :] - tol, axis=2)     # ge[i, j]: α_j ≥ α_i
+        le = np.all(U[None, :, :] <= blk[:, None, :] + tol, axis=2)
+        rows = np.arange(i0, i0 + len(blk))[:, None]
+        keep[rows[:, 0]] = ~((ge & ~le) | (ge & le & (order < rows))).any(axis=1)
+    return first[keep]
