@@ -62,7 +62,12 @@ def markdown(report: dict) -> str:
     s = report["summary"]
     lines = ["# apverify suite report", "",
              f"{s['total']} checks; " + ", ".join(f"{k}: {v}" for k, v in sorted(s["by_verdict"].items())), "",
-             "| claim | model | H | verdict | key figures | seconds |", "|---|---|---|---|---|---|"]
+             "| claim | holds | violated | vacuous | inconclusive | error |", "|---|---|---|---|---|---|"]
+    for claim, counts in s["by_claim"].items():
+        lines.append(f"| {claim} | " + " | ".join(str(counts.get(v, 0)) for v in
+                                                 ("holds", "violated", "vacuous", "inconclusive", "error")) + " |")
+    lines += ["", "## Every check", "",
+              "| claim | model | H | verdict | key figures | seconds |", "|---|---|---|---|---|---|"]
     for r in report["results"]:
         t = r["task"]
         figs = r.get("result", {}).get("figures", {})
@@ -89,15 +94,16 @@ def _plots(report: dict, out: Path) -> list[str]:
     import matplotlib.pyplot as plt
 
     made = []
-    ratio_rows = [(r["task"]["model"], r["result"]["figures"]["ratio_by_t"]) for r in report["results"]
-                  if "ratio_by_t" in r.get("result", {}).get("figures", {})]
+    ratio_rows = [(f'{r["task"]["claim"]} {r["task"]["model"]}', r["result"]["figures"]["ratio_by_t"])
+                  for r in report["results"] if r.get("result", {}).get("figures", {}).get("ratio_by_t")]
     if ratio_rows:
         fig, ax = plt.subplots(figsize=(6, 4))
         tmax = 1
         for model, by_t in ratio_rows:
             ts = sorted(int(t) for t in by_t)
             tmax = max(tmax, ts[-1])
-            ax.plot(ts, [by_t[str(t)] if str(t) in by_t else by_t[t] for t in ts], "o-", alpha=0.7, label=model)
+            ys = [by_t.get(str(t), by_t.get(t)) for t in ts]
+            ax.plot(ts, [float("nan") if y is None else y for y in ys], "o-", alpha=0.7, label=model)
         ts = list(range(1, tmax + 1))
         c = 1 - 1 / math.e
         ax.plot(ts, [c ** (2 * t) for t in ts], "k--", label="(1-1/e)^{2t} (Thm 4)")

@@ -31,8 +31,13 @@ __all__ = ["Task", "default_tasks", "run_task", "run_suite", "read_results", "RE
 RESULTS_FILE = "results.jsonl"
 
 #: The built-in instances of the default suite (small enough for exact checks).
-DEFAULT_MODELS = ("ring:cells=3,k=1", "ring:cells=4,k=2", "ring:cells=4,k=2,false_positive=0.1",
-                  "random:states=3,sensors=3,k=2,seed=1", "xor:states=2,k=2")
+DEFAULT_MODELS = ("ring:cells=3,k=1", "ring:cells=4,k=2", "ring:cells=5,k=2",
+                  "ring:cells=4,k=2,false_positive=0.1", "random:states=3,sensors=3,k=2,seed=1",
+                  "xor:states=2,k=2", "parity:k=1")
+
+#: Extra variants of a claim run by default: Theorem 1 needs a PWLC ρ, so besides the entropy
+#: model itself (vacuous) it is also checked with a tangent set in place of −H.
+DEFAULT_VARIANTS = {"thm1-rho-to-ir": [{"tangents": "per-state:2"}]}
 
 
 @dataclass(frozen=True)
@@ -57,15 +62,19 @@ class Task:
 
 
 def default_tasks(models: Iterable[str] | None = None, claims: Iterable[str] | None = None,
-                  horizon: int = 2, seed: int = 0) -> list[Task]:
-    """Every registered claim (or ``claims``) on every model (or :data:`DEFAULT_MODELS`)."""
+                  horizon: int = 3, seed: int = 0) -> list[Task]:
+    """Every registered claim (or ``claims``) on every model (or :data:`DEFAULT_MODELS`).
+
+    A claim listed in :data:`DEFAULT_VARIANTS` also runs once per extra option set.
+    """
     from apverify import registry
 
     claim_ids = list(claims) if claims else registry.available("check")
     for c in claim_ids:
         registry.get("check", c)  # unknown ids fail before anything runs
     models = list(models) if models else list(DEFAULT_MODELS)
-    return [Task(c, m, horizon, seed) for m in models for c in claim_ids]
+    return [Task(c, m, horizon, seed, opts) for m in models for c in claim_ids
+            for opts in [{}] + DEFAULT_VARIANTS.get(c, [])]
 
 
 def run_task(task: Task) -> dict:

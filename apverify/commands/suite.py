@@ -12,7 +12,7 @@ HELP = "run claim checks across models (default: every claim on the built-in mod
 def configure(parser) -> None:
     parser.add_argument("models", nargs="*", metavar="MODEL", help="model files or generator specs (default: built-in set)")
     parser.add_argument("--claims", help="comma-separated claim ids (default: every registered claim)")
-    parser.add_argument("--horizon", type=int, default=2, help="check t = 1..H (default 2)")
+    parser.add_argument("--horizon", type=int, default=3, help="check t = 1..H (default 3)")
     parser.add_argument("--seed", type=int, default=0)
     par = parser.add_mutually_exclusive_group()
     par.add_argument("--workers", type=int, help="local processes (default: all cores; 1 = in process)")
