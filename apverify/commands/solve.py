@@ -1,0 +1,129 @@
+"""``apverify solve MODEL --solver NAME --horizon H``: run a registered solver.
+
+Solvers are found through the registry (entry-point group ``apverify.solvers``), never imported
+by name. A solver class builds itself from the parsed arguments with the classmethod
+``from_cli(args)``, reading the options it understands among the generic ones offered here
+(``--horizon``, ``--terminal``, ``--maximizer``, ``--beliefs``, ``--seed``); a class without
+``from_cli`` is called with those of its constructor's keyword arguments that were given.
+
+``--out FILE`` writes the whole result as JSON (``"format": "apverify/solve-result@1"``): the
+solver, its parameters, V_t(b0) for t = 0..h, statistics, the seed, and each policy's
+α-vectors with their actions.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from apverify.commands import add_json_flag, add_model_argument, emit, progress, to_jsonable
+from apverify.errors import UsageError
+from apverify.io import load_model
+
+__all__ = ["NAME", "HELP", "configure", "run", "add_solver_options", "build_solver",
+           "result_to_json", "RESULT_FORMAT"]
+
+NAME = "solve"
+HELP = "solve a model with a registered solver (tree, exact-vi, pbvi, ...) for a finite horizon"
+RESULT_FORMAT = "apverify/solve-result@1"
+
+
+def add_solver_options(parser, default_solver: str | None = None) -> None:
+    """The generic solver options; each solver's ``from_cli`` reads the ones it needs."""
+    parser.add_argument("--solver", default=default_solver, required=default_solver is None,
+                        help="a registered solver, e.g. tree, exact-vi, pbvi"
+                        + ("" if default_solver is None else f" (default {default_solver})"))
+    parser.add_argument("--horizon", type=int, required=True, help="number of decisions h (>= 0)")
+    parser.add_argument("--terminal", choices=("rho", "zero"), default=None,
+                        help="V_0 = rho (the paper) or V_0 = 0 (pomdp-solve); default: rho for "
+                             "belief-reward models, zero for state-reward POMDPs")
+    parser.add_argument("--maximizer", choices=("exhaustive", "greedy", "lazy"), default=None,
+                        help="maximisation over sensor sets, for solvers that support a choice")
+    parser.add_argument("--beliefs", default=None, metavar="N|FILE",
+                        help="belief set of point-based solvers: a count or a file of beliefs")
+    parser.add_argument("--seed", type=int, default=None, help="seed of randomised solvers")
+
+
+def configure(parser) -> None:
+    add_model_argument(parser)
+    add_solver_options(parser)
+    parser.add_argument("--out", metavar="FILE", help="write the result (policies, params, stats) as JSON")
+    add_json_flag(parser)
+
+
+def build_solver(args):
+    """The solver named by ``args.solver``, built by its ``from_cli`` (or its constructor)."""
+    from apverify import registry
+
+    if args.horizon is None or args.horizon < 0:
+        raise UsageError(f"--horizon: expected an integer >= 0, found {args.horizon}")
+    cls = registry.get("solver", args.solver)
+    if hasattr(cls, "from_cli"):
+        return cls.from_cli(args)
+    params = inspect.signature(cls).parameters
+    kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed")
+          if k in params and getattr(args, k, None) is not None}
+    return cls(**kw)
+
+
+def _values_at_b0(result, model) -> list:
+    b0 = model.initial_belief
+    return [result.value(b0, t) for t in range(result.horizon + 1)]
+
+
+def result_to_json(result, model) -> dict:
+    """The ``apverify/solve-result@1`` object of a :class:`~apverify.results.SolveResult`."""
+    out = {"format": RESULT_FORMAT, "solver": result.solver, "model": model.name,
+           "params": result.params, "seed": result.seed, "stats": result.stats,
+           "initial_belief": np.asarray(model.initial_belief, float),
+           "values": _values_at_b0(result, model), "policies": []}
+    for t, pol in enumerate(result.policies):
+        out["policies"].append({"t": t, "vectors": np.asarray(pol.vectors, float),
+                                "actions": [list(a) if isinstance(a, tuple) else a for a in pol.actions]})
+    tables = {}
+    for name, table in result.tables.items():
+        if hasattr(table, "values") and isinstance(table.values, list):   # ValueTable
+            tables[name] = {"kind": "values", "beliefs": np.asarray(table.beliefs, float),
+                            "values": [np.asarray(v, float) for v in table.values]}
+        elif hasattr(table, "feasible"):                                   # QTable
+            tables[name] = {"kind": "q", "horizon": table.horizon, "n_elements": table.n_elements,
+                            "beliefs": np.asarray(table.beliefs, float),
+                            "values": np.asarray(table.values, float), "feasible": table.feasible}
+    out["tables"] = tables
+    return to_jsonable(out)
+
+
+def _text(result, model, values, elapsed) -> str:
+    lines = [f"solver      {result.solver}", f"model       {model.name or '(unnamed)'}",
+             f"horizon     {result.horizon}", f"terminal    {result.params.get('terminal')}",
+             f"V_h(b0)     {values[-1]:.12g}"]
+    if result.policies:
+        lines.append("vectors     " + " ".join(str(len(p)) for p in result.policies) + "  (t = 0..h)")
+    lines.append(f"time        {elapsed:.3f} s")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    model = load_model(args.model)
+    solver = build_solver(args)
+    progress(f"solving {model.name or args.model} with {args.solver}, horizon {args.horizon}")
+    start = time.perf_counter()
+    try:
+        result = solver.solve(model)
+    except ValueError as exc:   # the model is outside what the solver handles (e.g. entropy for exact VI)
+        raise UsageError(f"{args.solver}: {exc}") from None
+    elapsed = time.perf_counter() - start
+    values = [float(v) for v in _values_at_b0(result, model)]
+    data = {"solver": result.solver, "model": model.name, "horizon": result.horizon,
+            "params": result.params, "value": values[-1], "values": values, "seed": result.seed,
+            "vectors": [len(p) for p in result.policies], "time_s": elapsed}
+    if args.out:
+        Path(args.out).write_text(json.dumps(result_to_json(result, model)) + "\n")
+        progress(f"result written to {args.out}")
+        data["out"] = args.out
+    emit(args, data, _text(result, model, values, elapsed))
+    return 0

@@ -1,0 +1,43 @@
+"""``apverify value MODEL --horizon H [--belief b1,...,bn]``: V_H at one belief."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+from apverify.commands import add_json_flag, add_model_argument, emit, parse_belief
+from apverify.commands.solve import add_solver_options, build_solver
+from apverify.errors import UsageError
+from apverify.io import load_model
+
+__all__ = ["NAME", "HELP", "configure", "run"]
+
+NAME = "value"
+HELP = "print V_H(b) of a model at a belief (the initial belief by default), by a registered solver"
+
+
+def configure(parser) -> None:
+    add_model_argument(parser)
+    add_solver_options(parser, default_solver="tree")
+    parser.add_argument("--belief", metavar="b1,...,bn", help="the belief (default: the model's initial belief)")
+    add_json_flag(parser)
+
+
+def run(args) -> int:
+    model = load_model(args.model)
+    b = parse_belief(args.belief, model.n_states)
+    if b is None:
+        b = model.initial_belief
+    solver = build_solver(args)
+    try:
+        result = solver.solve(model)
+        raw = result.value_fn(b, args.horizon) if result.value_fn is not None else result.value(b, args.horizon)
+    except ValueError as exc:
+        raise UsageError(f"{args.solver}: {exc}") from None
+    value = float(raw)
+    data = {"value": value, "horizon": args.horizon, "solver": result.solver,
+            "terminal": result.params.get("terminal"), "belief": [float(x) for x in b], "model": model.name}
+    if isinstance(raw, Fraction):
+        data["exact_value"] = str(raw)
+    text = f"value {value:.12g}" + (f"  (exactly {raw})" if isinstance(raw, Fraction) else "")
+    emit(args, data, text)
+    return 0

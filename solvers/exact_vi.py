@@ -1,0 +1,186 @@
+r"""Exact finite-horizon value iteration on α-vectors, with incremental pruning.
+
+For a POMDP with state reward R and an optional PWLC belief reward ρ(b) = max_k b·γ_k, the
+optimal value function is PWLC at every horizon (Sondik 1971):
+
+.. math::
+
+    V_t(b) = \max_{α ∈ Γ_t} b·α, \qquad
+    Γ_t = \operatorname{prune} \bigcup_{a} Γ^a_t, \qquad
+    Γ^a_t = \{R_a\} ⊕ Γ_ρ ⊕ \bigoplus_z Γ^{a,z}_t,
+
+    Γ^{a,z}_t = \{ γ\, T_a \operatorname{diag}(O_a[:, z])\, α : α ∈ Γ_{t-1} \},
+    \qquad α^{a,z}(s) = γ \sum_{s'} T[a, s, s'] O[a, s', z] α(s').
+
+The cross-sum with Γ_ρ is the ρPOMDP backup of the paper's Section 3.1 (equivalently, the
+POMDP-IR reduction of Section 4: one prediction action per vector of Γ_ρ). Γ_0 = Γ_ρ for
+``terminal="rho"`` (the paper) and {0} for ``terminal="zero"`` (pomdp-solve); the default is
+"rho" when the model has a belief reward, else "zero", as in :mod:`solvers.tree`.
+
+Incremental pruning (Cassandra, Littman & Zhang 1997): Γ^a is built as
+prune(… prune(prune(({R_a} ⊕ Γ_ρ) ⊕ Γ^{a,z_1}) ⊕ Γ^{a,z_2}) …), and Γ_t = prune(∪_a Γ^a),
+where :func:`solvers.prune.prune` removes pointwise-dominated vectors and then runs Lark's LP
+filter; the final union is re-checked so that no surviving vector is LP-dominated
+(:func:`solvers.prune.dominated_by_lp` returns nothing on it).
+
+Active-perception models are flattened with :meth:`ActivePerceptionPOMDP.to_pomdp`; the actions
+of the returned vectors are the model's sensor tuples. Negative entropy is not PWLC: it is
+refused — approximate it with a tangent set (:class:`apverify.rewards.PWLCReward`) first.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from apverify.errors import UsageError
+from apverify.model import ActivePerceptionPOMDP
+from apverify.results import AlphaVectorPolicy, SolveResult
+from solvers.prune import DEFAULT_EPSILON, prune
+
+__all__ = ["ExactVISolver", "backup", "project", "cross_sum"]
+
+
+def project(Gamma, T, O, discount) -> np.ndarray:
+    """Γ^{a,z} for every z at once: shape (Z, n, S), α^{a,z}(s) = γ Σ_s' T[s,s'] O[s',z] α(s')."""
+    return discount * np.einsum("tu,uz,nu->znt", T, O, Gamma)
+
+
+def cross_sum(A, B) -> np.ndarray:
+    """A ⊕ B = {α + β : α ∈ A, β ∈ B}, shape (|A|·|B|, S), A-major."""
+    return (A[:, None, :] + B[None, :, :]).reshape(-1, A.shape[1])
+
+
+def _flat(model):
+    """(POMDP arrays as float, the model's action labels)."""
+    if isinstance(model, ActivePerceptionPOMDP):
+        actions = model.actions()
+        flat = model.to_pomdp()
+    else:
+        actions, flat = list(range(model.n_actions)), model
+    return (np.asarray(flat.T, float), np.asarray(flat.O, float), np.asarray(flat.R, float),
+            float(flat.discount), actions)
+
+
+def _rho_vectors(model):
+    rho = model.belief_reward
+    if rho is None:
+        return None
+    if not rho.is_pwlc:
+        raise UsageError(f"exact value iteration needs a PWLC reward; {type(rho).__name__} is not "
+                         "piecewise-linear (negative entropy has infinitely many tangents): approximate "
+                         "it with a tangent set (a PWLCReward, e.g. from apverify tangents) first")
+    return np.asarray(rho.vectors, float)
+
+
+def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, stats=None):
+    """One exact backup by incremental pruning: (Γ_t vectors, index of each vector's action)."""
+    A, S, _ = T.shape
+    out_vecs, out_acts, found = [], [], []
+    base0 = np.zeros((1, S)) if rho_vectors is None else rho_vectors
+    for a in range(A):
+        acc = base0 + R[:, a][None]
+        acc = acc[prune(acc, epsilon, stats=stats)]
+        live = np.flatnonzero(O[a].any(axis=0))            # observations possible under a
+        proj = project(Gamma, T[a], O[a][:, live], discount)
+        for k, P in enumerate(proj):
+            P = P[prune(P, epsilon, stats=stats)]
+            acc = cross_sum(acc, P)
+            last = k == len(proj) - 1
+            acc = acc[prune(acc, epsilon, stats=stats, witnesses=found if last else None)]
+        out_vecs.append(acc)
+        out_acts.append(np.full(len(acc), a))
+    V = np.concatenate(out_vecs)
+    acts = np.concatenate(out_acts)
+    # beliefs where a vector of some Γ^a was best seed the union's filter (no LP for those)
+    keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=found)
+    return V[keep], acts[keep]
+
+
+class ExactVISolver:
+    """Exact finite-horizon value iteration with incremental pruning (LPs by scipy HiGHS).
+
+    Parameters
+    ----------
+    horizon : int
+        h; policies for t = 0..h are returned.
+    terminal : {"rho", "zero"} or None
+        Γ_0 = Γ_ρ or {0}; None: "rho" when the model has a belief reward, else "zero".
+    epsilon : float
+        LP margin (relative to the vectors' magnitude) below which a vector is pruned.
+    max_vectors : int
+        Abort (RuntimeError) when an intermediate set grows beyond this.
+
+    ``solve(model)`` returns a :class:`~apverify.results.SolveResult` whose ``policies[t]`` is
+    an :class:`~apverify.results.AlphaVectorPolicy` representing V_t exactly (up to ε), with
+    the action of each vector (None at t = 0); ``stats`` has vector counts, LP counts and
+    timings per horizon.
+    """
+
+    name = "exact-vi"
+
+    def __init__(self, horizon: int, terminal: str | None = None,
+                 epsilon: float = DEFAULT_EPSILON, max_vectors: int = 200_000):
+        self.horizon = horizon
+        self.terminal = terminal
+        self.epsilon = epsilon
+        self.max_vectors = max_vectors
+
+    @classmethod
+    def from_cli(cls, args) -> "ExactVISolver":
+        """Build from ``apverify solve`` arguments (reads ``horizon`` and ``terminal``)."""
+        if getattr(args, "maximizer", None) not in (None, "exhaustive"):
+            raise UsageError(f"--maximizer: exact value iteration maximises exhaustively, found {args.maximizer!r}")
+        return cls(horizon=args.horizon, terminal=getattr(args, "terminal", None))
+
+    def _setup(self, model):
+        h = self.horizon
+        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
+            raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
+        rho = _rho_vectors(model)
+        terminal = self.terminal or ("rho" if model.belief_reward is not None else "zero")
+        if terminal not in ("rho", "zero"):
+            raise ValueError(f"terminal: expected 'rho' or 'zero', found {terminal!r}")
+        return rho, terminal
+
+    def iterate(self, model, horizon: int | None = None):
+        """Yield ``(t, AlphaVectorPolicy V_t, stats_t)`` for t = 0, 1, ... up to ``horizon``.
+
+        Lets a caller (a benchmark with a time budget) stop between horizons.
+        """
+        rho, terminal = self._setup(model)
+        h = self.horizon if horizon is None else horizon
+        T, O, R, discount, labels = _flat(model)
+        S = T.shape[1]
+        if terminal == "rho" and rho is not None:
+            Gamma = rho[prune(rho, self.epsilon, final_check=True)]
+        else:
+            Gamma = np.zeros((1, S))
+        yield 0, AlphaVectorPolicy(Gamma.copy(), [None] * len(Gamma), horizon=0), {"lps": 0, "time_s": 0.0}
+        for t in range(1, h + 1):
+            t0 = time.perf_counter()
+            st: dict = {}
+            Gamma, acts = backup(Gamma, T, O, R, discount, rho, self.epsilon, st)
+            if len(Gamma) > self.max_vectors:
+                raise RuntimeError(f"exact VI: {len(Gamma)} vectors at t={t} (max_vectors={self.max_vectors})")
+            st["time_s"] = time.perf_counter() - t0
+            st.setdefault("lps", 0)
+            yield t, AlphaVectorPolicy(Gamma, [labels[int(a)] for a in acts], horizon=t), st
+
+    def solve(self, model) -> SolveResult:
+        _, terminal = self._setup(model)
+        start = time.perf_counter()
+        policies, stats = [], {"vectors": [], "lps": [], "time_s": []}
+        for t, pol, st in self.iterate(model):
+            policies.append(pol)
+            stats["vectors"].append(len(pol))
+            stats["lps"].append(st["lps"])
+            stats["time_s"].append(st["time_s"])
+        stats["total_time_s"] = time.perf_counter() - start
+        params = {"horizon": int(self.horizon), "terminal": terminal, "epsilon": self.epsilon,
+                  "pruning": "incremental", "lp": "scipy-highs-ds"}
+        return SolveResult(solver=self.name, params=params, policies=policies, stats=stats, seed=None)
+
+    def __repr__(self) -> str:
+        return f"ExactVISolver(horizon={self.horizon}, terminal={self.terminal!r})"

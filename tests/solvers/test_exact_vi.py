@@ -1,0 +1,196 @@
+"""Tests of solvers.exact_vi and solvers.prune: agreement with the exhaustive tree on every peer
+model (V_0 = 0, pomdp-solve's convention), minimality of the pruned sets, PWLC belief rewards."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from apverify.errors import UsageError
+from apverify.io import load_model
+from apverify.problems import random_active_perception, ring_tracking
+from apverify.rewards import PWLCReward
+from apverify.strategies import pomdps
+from apverify.testing import mobile_line, tangent_reward, tiger
+from solvers.exact_vi import ExactVISolver, cross_sum, project
+from solvers.prune import dominated_by_lp, find_witness, lark_filter, pointwise_dominated, prune
+from solvers.tree import TreeSolver, TreeTooLarge, optimal_value
+
+PEER = Path(__file__).resolve().parents[1] / "data" / "peer-models"
+
+#: Largest horizon of the default (fast) run, per peer model; the rest run with -m slow.
+#: Measured exact-VI backup times (benchmarks/exact_vi.py, 2 loaded cores): 4x3 t=7 0.5 s,
+#: t=8 5 s, t=9 38 s (1375 vectors); shuttle t=7 4 s, t=8 13 s, t=9 44 s (1483 vectors);
+#: aloha t=3 4 s (304 vectors), t=4 more than 10 minutes.
+FAST = {"4x3.95.POMDP": 6, "shuttle.95.POMDP": 6, "aloha-10max.POMDP": 2}
+SLOW = {"4x3.95.POMDP": 8, "shuttle.95.POMDP": 8, "aloha-10max.POMDP": 3}
+#: Why some models stop before horizon 10.
+TOO_BIG = {"4x3.95.POMDP": "exact VI needs ~40 s at t = 9 (1375 vectors) and ~5 minutes (predicted) at t = 10; "
+                           "the tree exceeds 10^6 nodes per level at t = 9",
+           "shuttle.95.POMDP": "exact VI needs ~45 s at t = 9 (1483 vectors) and minutes at t = 10",
+           "aloha-10max.POMDP": "exact VI has 304 vectors at t = 3 and needs more than 10 minutes at t = 4 "
+                                "(30 states, 9 actions)"}
+
+#: Largest horizon at which the exhaustive tree stays under 10^6 nodes per level (measured):
+#: concert's beliefs (2 states, γ = 1) almost never coincide, so its tree has 6^t leaves.
+TREE_MAX = {"concert.POMDP": 8}
+
+PEER_FILES = sorted(p.name for p in PEER.iterdir() if p.suffix.lower() == ".pomdp") if PEER.is_dir() else []
+
+
+def _agree(name: str, horizons) -> None:
+    model = load_model(PEER / name)
+    b0 = model.initial_belief
+    res = ExactVISolver(max(horizons), terminal="zero").solve(model)
+    tree = TreeSolver(max(horizons), terminal="zero", q_tables=False).solve(model)
+    for t in horizons:
+        v_vi, v_tree = res.value(b0, t), tree.value(b0, t)
+        assert abs(v_vi - v_tree) <= 1e-9, f"{name} t={t}: exact VI {v_vi!r} vs tree {v_tree!r}"
+    for t in horizons:
+        assert dominated_by_lp(res.policies[t].vectors) == [], f"{name} t={t}: a dominated vector survived"
+
+
+def test_peer_models_are_present():
+    assert len(PEER_FILES) >= 15, f"expected the peer models in {PEER}"
+
+
+@pytest.mark.parametrize("name", PEER_FILES)
+def test_exact_vi_agrees_with_tree_on_peer_model(name):
+    """Horizons 1..10 (1..FAST[name] in the default run; 1..TREE_MAX[name] where the tree
+    explodes), from the file's start belief, V_0 = 0."""
+    _agree(name, range(1, min(FAST.get(name, 10), TREE_MAX.get(name, 10)) + 1))
+
+
+@pytest.mark.parametrize("name", sorted(TREE_MAX))
+def test_tree_too_large_beyond_its_limit(name):
+    """Where the comparison stops, the tree really is too large (not a silent cut)."""
+    model = load_model(PEER / name)
+    with pytest.raises(TreeTooLarge):
+        optimal_value(model, t=TREE_MAX[name] + 2, terminal="zero", max_nodes=200_000)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SLOW))
+def test_exact_vi_agrees_with_tree_on_large_peer_models(name):
+    if SLOW[name] < 10:
+        print(f"{name}: compared up to t = {SLOW[name]} only: {TOO_BIG[name]}")
+    _agree(name, range(FAST[name] + 1, SLOW[name] + 1))
+
+
+@pytest.mark.skip(reason="; ".join(f"{k}: {v}" for k, v in TOO_BIG.items()))
+def test_exact_vi_beyond_largest_feasible_horizon():
+    """Placeholder that records, in the test report, where exact VI stops being feasible."""
+
+
+def test_tiger_one_step_from_uniform_is_listen():
+    m = load_model(PEER / "tiger.95.POMDP")
+    res = ExactVISolver(1, terminal="zero").solve(m)
+    assert res.value(m.initial_belief, 1) == pytest.approx(-1.0, abs=1e-12)
+    assert m.actions[res.policies[1].action(m.initial_belief)] == "listen"
+    # the three vectors of pomdp-solve's tiger.95 horizon-1 solution
+    assert sorted(map(tuple, res.policies[1].vectors)) == [(-100.0, 10.0), (-1.0, -1.0), (10.0, -100.0)]
+
+
+def test_result_shapes_and_stats():
+    m = tiger()
+    res = ExactVISolver(5).solve(m)
+    assert res.solver == "exact-vi" and res.params["terminal"] == "zero" and res.horizon == 5
+    assert [len(p) for p in res.policies] == res.stats["vectors"]
+    assert res.stats["vectors"][:4] == [1, 3, 5, 9]
+    for t, p in enumerate(res.policies):
+        assert p.vectors.shape[1] == 2 and p.horizon == t
+        assert all(a is None for a in p.actions) if t == 0 else set(p.actions) <= {0, 1, 2}
+
+
+# --------------------------------------------------------------------------------------------
+# belief rewards (ρPOMDP backups) and active-perception models
+
+
+@pytest.mark.parametrize("model", [
+    ring_tracking(cells=3, k=1), ring_tracking(cells=3, k=2, mode="exactly"), mobile_line(),
+    random_active_perception(states=3, sensors=3, k=2, seed=1)], ids=lambda m: m.name)
+@pytest.mark.parametrize("terminal", ["rho", "zero"])
+def test_pwlc_belief_reward_agrees_with_tree(model, terminal):
+    model.belief_reward = tangent_reward(model.n_states)
+    res = ExactVISolver(2, terminal=terminal).solve(model)
+    rng = np.random.default_rng(1)
+    B = np.vstack([model.initial_belief, rng.dirichlet(np.ones(model.n_states), size=4)])
+    tree = TreeSolver(2, terminal=terminal, q_tables=False).solve(model)
+    for t in range(3):
+        for b in B:
+            assert res.value(b, t) == pytest.approx(tree.value(b, t), abs=1e-9)
+    assert all(a in model.actions() for a in res.policies[2].actions)
+
+
+def test_state_and_belief_reward_together():
+    m = tiger()
+    m.belief_reward = PWLCReward(np.array([[5.0, 0.0], [0.0, 5.0]]))
+    res = ExactVISolver(3, terminal="rho").solve(m)
+    for t in range(4):
+        assert res.value(m.initial_belief, t) == pytest.approx(optimal_value(m, t=t, terminal="rho"), abs=1e-9)
+
+
+def test_entropy_is_refused_with_a_clear_message():
+    with pytest.raises(UsageError, match="tangent"):
+        ExactVISolver(2).solve(ring_tracking(cells=3, k=1))
+
+
+@settings(max_examples=20, deadline=None)
+@given(pomdps(max_states=3, max_actions=3, max_observations=3), st.integers(1, 3))
+def test_random_pomdps_agree_with_tree(model, t):
+    res = ExactVISolver(t).solve(model)
+    assert res.value(model.initial_belief, t) == pytest.approx(optimal_value(model, t=t), abs=1e-9)
+    assert dominated_by_lp(res.policies[t].vectors) == []
+
+
+# --------------------------------------------------------------------------------------------
+# pruning
+
+
+def test_projection_and_cross_sum():
+    m = tiger()
+    G = np.array([[1.0, 2.0], [3.0, -1.0]])
+    P = project(G, m.T[0], m.O[0], 0.5)
+    for z in range(2):
+        for i in range(2):
+            expect = 0.5 * m.T[0] @ (m.O[0][:, z] * G[i])
+            assert np.allclose(P[z, i], expect)
+    X = cross_sum(G, P[0])
+    assert X.shape == (4, 2) and np.allclose(X[1], G[0] + P[0, 1])
+
+
+def test_pointwise_dominance_keeps_one_of_duplicates():
+    V = np.array([[1.0, 1.0], [1.0, 1.0], [0.5, 0.9], [2.0, 0.0]])
+    assert pointwise_dominated(V).tolist() == [False, True, True, False]
+
+
+def test_lp_removes_a_vector_dominated_only_by_a_combination():
+    """(0.4, 0.4) lies below the segment from (1, 0) to (0, 1) but is not pointwise dominated:
+    the negative control of the LP filter."""
+    V = np.array([[1.0, 0.0], [0.0, 1.0], [0.4, 0.4], [0.7, 0.35]])
+    assert not pointwise_dominated(V).any()
+    assert prune(V).tolist() == [0, 1, 3]
+    assert find_witness(V[2], V[[0, 1]])[0] is None
+    b, margin = find_witness(V[3], V[[0, 1]])       # margins 0.35 − 0.65x and 1.35x − 0.65
+    assert b is not None and margin == pytest.approx(0.025) and np.allclose(b, [0.5, 0.5])
+    assert [i for i, _ in dominated_by_lp(V)] == [2]
+    assert dominated_by_lp(V, batched=False) == dominated_by_lp(V)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(2, 4), st.integers(1, 40), st.integers(0, 2**31 - 1))
+def test_prune_keeps_the_upper_surface_and_is_minimal(S, n, seed):
+    rng = np.random.default_rng(seed)
+    V = np.round(rng.normal(size=(n, S)), 2)
+    keep = prune(V, final_check=True)
+    B = np.vstack([np.eye(S), rng.dirichlet(np.ones(S), size=2000)])
+    assert np.allclose((B @ V[keep].T).max(axis=1), (B @ V.T).max(axis=1), atol=1e-9)
+    assert dominated_by_lp(V[keep]) == []
+    # every vector the filter dropped is dominated by the kept ones
+    for i in set(range(n)) - set(keep.tolist()):
+        assert find_witness(V[i], V[keep], 1e-9)[0] is None
+    assert np.array_equal(lark_filter(V[keep]), np.arange(len(keep)))
