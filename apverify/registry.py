@@ -19,7 +19,7 @@ from apverify.errors import UsageError
 
 __all__ = ["GROUPS", "available", "get", "register", "load_all"]
 
-GROUPS = {"solver": "apverify.solvers", "check": "apverify.checks", "policy": "apverify.policies", "simulator": "apverify.simulators"}
+GROUPS = {"solver": "apverify.solvers", "check": "apverify.checks", "policy": "apverify.policies", "simulator": "apverify.simulators", "experiment": "apverify.experiments"}
 
 _extra: dict[str, dict[str, Any]] = {kind: {} for kind in GROUPS}
 

@@ -1,0 +1,100 @@
+"""``apverify experiment NAME --out DIR``: reproduce one experiment of the paper's Section 7.
+
+The experiments are found through the registry group ``apverify.experiments`` (the
+distribution's live in ``proofs_checks.experiments``; a user's package can add its own). An
+experiment object has ``name``, ``title``, ``paper`` (the claim), ``sizes`` and
+``run(out, size=, seed=, overrides=, log=) -> record``, and ``headline(results, timings)``.
+
+Each run writes ``DIR/NAME.png`` (the figure) and ``DIR/NAME.json`` (schema
+``apverify/experiment@1``: the seed and every derived seed, the parameters, the results —
+means with standard errors — and the timings). ``--quick`` is a size that runs in under a
+minute; the default is the full size. ``apverify experiment --list`` (or ``apverify experiment
+list``) lists the experiments; ``apverify experiment all --quick --out DIR`` runs every one.
+"""
+
+from __future__ import annotations
+
+import json
+
+from apverify import registry
+from apverify.commands import add_json_flag, emit, progress
+from apverify.errors import UsageError
+
+NAME = "experiment"
+HELP = "reproduce an experiment of the paper's Section 7: figure (PNG) and numbers (JSON)"
+
+SIZES = ("tiny", "quick", "full")
+
+
+def configure(parser) -> None:
+    parser.add_argument("name", nargs="?", metavar="NAME",
+                        help="an experiment (see --list), 'list', or 'all'")
+    parser.add_argument("--list", action="store_true", help="list the experiments and exit")
+    parser.add_argument("--quick", action="store_true", help="the quick size (under a minute)")
+    parser.add_argument("--size", choices=SIZES, default=None,
+                        help="tiny (tests), quick (= --quick) or full (default)")
+    parser.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    parser.add_argument("--out", metavar="DIR", help="output directory for NAME.png and NAME.json")
+    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a parameter of the size (repeatable; JSON values, e.g. episodes=20 "
+                             "or grid=[[5,2]])")
+    add_json_flag(parser)
+
+
+def _overrides(items) -> dict:
+    out = {}
+    for item in items:
+        key, eq, raw = item.partition("=")
+        if not eq or not key.strip():
+            raise UsageError(f"--param: expected KEY=VALUE, found {item!r}")
+        try:
+            out[key.strip().replace("-", "_")] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key.strip().replace("-", "_")] = raw
+    return out
+
+
+def _list(args) -> int:
+    names = registry.available("experiment")
+    rows = []
+    for n in names:
+        e = registry.get("experiment", n)
+        rows.append({"name": n, "title": getattr(e, "title", ""), "paper": getattr(e, "paper", "")})
+    width = max((len(n) for n in names), default=0)
+    text = "\n".join(f"{r['name']:<{width}}  {r['title']}" for r in rows) or "no experiments installed"
+    emit(args, {"experiments": rows}, text)
+    return 0
+
+
+def _size(args) -> str:
+    if args.quick and args.size not in (None, "quick"):
+        raise UsageError(f"--quick and --size {args.size} contradict each other")
+    return "quick" if args.quick else (args.size or "full")
+
+
+def run(args) -> int:
+    if args.list or args.name == "list":
+        return _list(args)
+    if not args.name:
+        raise UsageError("experiment: give an experiment NAME (see 'apverify experiment --list')")
+    if not args.out:
+        raise UsageError("--out DIR is required (the figure and the JSON are written there)")
+    size = _size(args)
+    overrides = _overrides(args.param)
+    names = registry.available("experiment") if args.name == "all" else [args.name]
+    experiments = [(n, registry.get("experiment", n)) for n in names]   # unknown names fail first
+    records = []
+    for n, exp in experiments:
+        rec = exp.run(args.out, size=size, seed=args.seed, overrides=overrides or None, log=progress)
+        progress(f"{n}: {rec['timings']['total_s']:.1f} s -> {rec['files']['png']}, {rec['files']['json']}")
+        records.append(rec)
+    if args.json:
+        emit(args, records[0] if len(records) == 1 else {"experiments": records}, "")
+        return 0
+    lines = []
+    for (n, exp), rec in zip(experiments, records):
+        lines.append(f"{n} ({rec['size']}, seed {rec['seed']}, {rec['timings']['total_s']:.1f} s)")
+        lines += [f"  {line}" for line in exp.headline(rec["results"], rec["timings"])]
+        lines.append(f"  files: {rec['files']['png']}, {rec['files']['json']}")
+    emit(args, {}, "\n".join(lines))
+    return 0
