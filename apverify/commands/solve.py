@@ -46,6 +46,9 @@ def add_solver_options(parser, default_solver: str | None = None) -> None:
     parser.add_argument("--beliefs", default=None, metavar="N|FILE",
                         help="belief set of point-based solvers: a count or a file of beliefs")
     parser.add_argument("--seed", type=int, default=None, help="seed of randomised solvers")
+    parser.add_argument("--tangents", default=None, metavar="per-state:K",
+                        help="tangent set replacing an entropy reward by a PWLC one, for solvers that "
+                             "need PWLC rewards (pbvi, exact-vi), e.g. per-state:3")
 
 
 def configure(parser) -> None:
@@ -65,7 +68,7 @@ def build_solver(args):
     if hasattr(cls, "from_cli"):
         return cls.from_cli(args)
     params = inspect.signature(cls).parameters
-    kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed")
+    kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed", "tangents")
           if k in params and getattr(args, k, None) is not None}
     return cls(**kw)
 
@@ -107,9 +110,28 @@ def _text(result, model, values, elapsed) -> str:
     return "\n".join(lines)
 
 
+def with_tangents(model, spec: str):
+    """A copy of ``model`` whose belief reward is the tangent set ``spec`` (``per-state:K``)."""
+    import copy
+
+    from apverify.frameworks import tangent_set_from_spec
+
+    try:
+        reward = tangent_set_from_spec(spec, model.n_states)
+    except ValueError as exc:
+        raise UsageError(f"--tangents: {exc}") from None
+    out = copy.copy(model)
+    out.belief_reward = reward
+    out.name = f"{model.name}+tangents({spec})"
+    return out
+
+
 def run(args) -> int:
     model = load_model(args.model)
     solver = build_solver(args)
+    if args.tangents and "tangents" not in vars(solver):
+        # the solver has no tangent option of its own: give it the PWLC model
+        model = with_tangents(model, args.tangents)
     progress(f"solving {model.name or args.model} with {args.solver}, horizon {args.horizon}")
     start = time.perf_counter()
     try:
