@@ -19,27 +19,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from apverify.setfun import mask_to_set, set_to_mask
+
 __all__ = ["AlphaVectorPolicy", "ValueTable", "QTable", "SolveResult", "compare_values",
            "mask_of", "subset_of"]
 
 
-def mask_of(elements: Sequence[int]) -> int:
-    """Bitmask of a set of element indices."""
-    m = 0
-    for e in elements:
-        m |= 1 << int(e)
-    return m
-
-
-def subset_of(mask: int) -> tuple[int, ...]:
-    """Sorted tuple of the elements of a bitmask."""
-    out, i = [], 0
-    while mask:
-        if mask & 1:
-            out.append(i)
-        mask >>= 1
-        i += 1
-    return tuple(out)
+mask_of = set_to_mask      # bitmask of a set of element indices
+subset_of = mask_to_set    # sorted tuple of the elements of a bitmask
 
 
 @dataclass

@@ -28,6 +28,8 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from apverify.commands import to_jsonable  # noqa: F401  (re-exported for the experiments)
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -99,24 +101,6 @@ def cumulative_curve(per_step) -> dict:
     n = c.shape[0]
     se = c.std(axis=0, ddof=1) / math.sqrt(n) if n > 1 else np.zeros(c.shape[1])
     return {"mean": c.mean(axis=0).tolist(), "stderr": se.tolist()}
-
-
-def to_jsonable(obj):
-    """numpy scalars/arrays, tuples and non-finite floats → JSON values."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else str(f)
-    return obj
 
 
 def _check_type(name: str, key: str, default, value):
