@@ -219,6 +219,42 @@ class BackupModel:
             self._blocks = out
 
 
+def _row_nnz(U: np.ndarray) -> np.ndarray:
+    """Non-zero entries of each row of U (a byte dot product: cheaper than ``count_nonzero``)."""
+    nz = U != 0
+    if U.shape[1] < 256:
+        return nz.view(np.uint8) @ np.ones(U.shape[1], np.uint8)
+    return np.count_nonzero(nz, axis=1)
+
+
+_ROW_CHUNK_FLOATS = 1 << 17   # entries of one Γ·Uᵀ chunk (1 MB): the max is taken while it is in cache
+_scratch = np.empty(0)         # the chunk's buffer, reused: a fresh 1 MB array per chunk costs page faults
+
+
+def _gamma_max(Gamma: np.ndarray, U: np.ndarray, best: bool):
+    """max_α α·u for each row u of U, and the first argmax (``best``): Γ·Uᵀ by column chunks."""
+    global _scratch
+    n, nG = U.shape[0], Gamma.shape[0]
+    vals = np.empty(n)
+    arg = np.empty(n, np.intp) if best else None
+    if n == 0:
+        return vals, arg
+    step = min(n, max(64, _ROW_CHUNK_FLOATS // max(1, nG)))
+    if _scratch.size < nG * step:
+        _scratch = np.empty(nG * step)
+    for i in range(0, n, step):
+        Ui = U[i:i + step]
+        P = _scratch[: nG * Ui.shape[0]].reshape(nG, Ui.shape[0])
+        np.matmul(Gamma, Ui.T, out=P)
+        if best:
+            a = P.argmax(axis=0)
+            arg[i:i + step] = a
+            vals[i:i + step] = P[a, np.arange(P.shape[1])]
+        else:
+            np.max(P, axis=0, out=vals[i:i + step])
+    return vals, arg
+
+
 def row_values(U, Gamma, M=None, sparse: bool = True, best: bool = False, O_rows=None, stats=None):
     """max_{α∈Γ} u·α for each row u of U (n, S); optionally the argmax (``best=True``).
 
@@ -226,13 +262,13 @@ def row_values(U, Gamma, M=None, sparse: bool = True, best: bool = False, O_rows
     rows of zeros are 0. For the argmax of a zero row (an observation of probability 0 at this
     belief, whose back-projected term still matters elsewhere) the row of ``O_rows`` — the
     observation likelihood — is used as the belief, else vector 0. The product is Γ Uᵀ, reduced
-    over its first axis (a vectorised max across contiguous rows).
+    over its first axis (a vectorised max across contiguous rows), in column chunks that stay in cache.
     """
     n = U.shape[0]
     if M is None:
         M = Gamma.max(axis=0)
     if sparse:
-        nnz = np.count_nonzero(U, axis=1)
+        nnz = _row_nnz(U)
         dense = np.flatnonzero(nnz > 1)
         n_single = int(np.count_nonzero(nnz == 1))
     else:
@@ -243,22 +279,20 @@ def row_values(U, Gamma, M=None, sparse: bool = True, best: bool = False, O_rows
         stats["single_branches"] += n_single
         stats["flops"] += 2.0 * nd * U.shape[1] * len(Gamma)
     if nd == n:
-        P = Gamma @ U.T
-        vals = P.max(axis=0) if n else np.zeros(0)
+        vals, arg = _gamma_max(Gamma, U, best)
         if not best:
             return vals
-        arg = P.argmax(axis=0) if n else np.zeros(0, np.intp)
         zero = ~U.any(axis=1) if n else np.zeros(0, bool)
     else:
         vals = U @ M
         if nd:
-            P = Gamma @ U[dense].T
-            vals[dense] = P.max(axis=0)
+            dv, da = _gamma_max(Gamma, U[dense], best)
+            vals[dense] = dv
         if not best:
             return vals
         arg = Gamma.argmax(axis=0)[U.argmax(axis=1)]
         if nd:
-            arg[dense] = P.argmax(axis=0)
+            arg[dense] = da
         zero = nnz == 0
     if zero.any():
         arg[zero] = (Gamma @ O_rows[zero].T).argmax(axis=0) if O_rows is not None else 0
