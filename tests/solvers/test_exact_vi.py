@@ -25,14 +25,14 @@ PEER = Path(__file__).resolve().parents[1] / "data" / "peer-models"
 #: Largest horizon of the default (fast) run, per peer model; the rest run with -m slow.
 #: Measured exact-VI backup times (benchmarks/exact_vi.py, 2 loaded cores): 4x3 t=7 0.5 s,
 #: t=8 5 s, t=9 38 s (1375 vectors); shuttle t=7 4 s, t=8 13 s, t=9 44 s (1483 vectors);
-#: aloha t=3 4 s (304 vectors), t=4 more than 10 minutes.
+#: aloha t=3 4 s (304 vectors), t=4 unfinished after 25 minutes.
 FAST = {"4x3.95.POMDP": 6, "shuttle.95.POMDP": 6, "aloha-10max.POMDP": 2}
 SLOW = {"4x3.95.POMDP": 8, "shuttle.95.POMDP": 8, "aloha-10max.POMDP": 3}
 #: Why some models stop before horizon 10.
 TOO_BIG = {"4x3.95.POMDP": "exact VI needs ~40 s at t = 9 (1375 vectors) and ~5 minutes (predicted) at t = 10; "
                            "the tree exceeds 10^6 nodes per level at t = 9",
            "shuttle.95.POMDP": "exact VI needs ~45 s at t = 9 (1483 vectors) and minutes at t = 10",
-           "aloha-10max.POMDP": "exact VI has 304 vectors at t = 3 and needs more than 10 minutes at t = 4 "
+           "aloha-10max.POMDP": "exact VI has 304 vectors at t = 3 and did not finish t = 4 in 25 minutes "
                                 "(30 states, 9 actions)"}
 
 #: Largest horizon at which the exhaustive tree stays under 10^6 nodes per level (measured):
