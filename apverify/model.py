@@ -138,8 +138,10 @@ def _check_names(field: str, names, n: int) -> list[str]:
     return names
 
 
-def _check_belief(field: str, b, n_states: int, atol: float) -> np.ndarray:
-    if b is None:
+def _check_belief(field: str, b, n_states: int, atol: float, exact: bool = False) -> np.ndarray:
+    if b is None:  # uniform, in the model's arithmetic
+        if exact:
+            return np.array([Fraction(1, n_states)] * n_states, dtype=object)
         return np.full(n_states, 1.0 / n_states)
     arr = _as_array(field, b, ndim=1)
     if arr.shape[0] != n_states:
@@ -209,7 +211,7 @@ class POMDP:
             raise ModelError("belief_reward", None, "a BeliefReward", type(belief_reward).__name__)
         self.T, self.O, self.R = T, O, R
         self.discount = _check_discount(discount)
-        self.initial_belief = _check_belief("initial_belief", initial_belief, S, atol)
+        self.initial_belief = _check_belief("initial_belief", initial_belief, S, atol, is_exact(T))
         self.belief_reward = belief_reward
         self.states = _check_names("states", states, S)
         self.actions = _check_names("actions", actions, A)
@@ -360,7 +362,7 @@ class ActivePerceptionPOMDP:
         self.budget = int(budget)
         self.budget_mode = budget_mode
         self.discount = _check_discount(discount)
-        self.initial_belief = _check_belief("initial_belief", initial_belief, S, atol)
+        self.initial_belief = _check_belief("initial_belief", initial_belief, S, atol, is_exact(T))
         if belief_reward is None:
             belief_reward = NegativeEntropy()
         if not isinstance(belief_reward, BeliefReward):

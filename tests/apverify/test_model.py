@@ -173,3 +173,11 @@ def test_generated_active_models_flatten_to_valid_pomdps(model):
     flat = model.to_pomdp()
     assert flat.n_actions == len(model.actions())
     np.testing.assert_allclose(flat.O.sum(axis=2), 1.0)
+
+
+def test_exact_models_default_to_an_exact_uniform_belief():
+    h = Fraction(1, 2)
+    m = ActivePerceptionPOMDP([[h, h], [h, h]], [[[Fraction(1), Fraction(0)], [Fraction(0), Fraction(1)]]], budget=1)
+    assert list(m.initial_belief) == [h, h] and m.initial_belief.dtype == object
+    p = POMDP([[[h, h], [h, h]]], [[[Fraction(1)], [Fraction(1)]]], discount=h)
+    assert all(isinstance(x, Fraction) for x in p.initial_belief)
