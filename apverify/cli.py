@@ -63,6 +63,8 @@ def main(argv=None) -> int:
             parser.print_help(sys.stderr)
             return EXIT_USAGE
         return int(args._run(args))
+    except SystemExit as exc:  # --help, --version, --list: argparse's own clean exits
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)
     except _UsageExit as exc:
         sys.stderr.write(f"apverify: error: {exc}\n")
         return EXIT_USAGE

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
@@ -13,8 +14,25 @@ NAME = "check"
 HELP = "check one claim of the paper on a model (exit 0 holds/vacuous/inconclusive, 1 violated)"
 
 
+class _ListClaims(argparse.Action):
+    """``--list``: print the registered claims with their titles and exit 0."""
+
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from apverify import registry
+
+        for cid in registry.available("check"):
+            obj = registry.get("check", cid)
+            title = getattr(obj, "title", "") or getattr(obj, "reference", "")
+            sys.stdout.write(f"{cid:22s} {title}\n")
+        parser.exit(0)
+
+
 def configure(parser) -> None:
-    parser.add_argument("claim", metavar="CLAIM", help="claim id, e.g. thm1-rho-to-ir (see 'apverify check --list x x')")
+    parser.add_argument("--list", action=_ListClaims, help="list the registered claims and exit")
+    parser.add_argument("claim", metavar="CLAIM", help="claim id, e.g. thm1-rho-to-ir (see --list)")
     add_model_argument(parser)
     parser.add_argument("--horizon", type=int, default=2, help="check t = 1..H (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="seed for sampled beliefs and policies")

@@ -119,3 +119,15 @@ def test_console_script_exit_code_and_no_traceback(tmp_path):
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     ok = subprocess.run(cmd + ["info", "ring", "--json"], capture_output=True, text=True)
     assert ok.returncode == 0 and json.loads(ok.stdout)["states"] == 5
+
+
+def test_check_list_names_every_registered_claim(capsys):
+    from apverify import registry
+    assert main(["check", "--list"]) == 0
+    out = capsys.readouterr().out
+    assert {line.split()[0] for line in out.splitlines()} == set(registry.available("check"))
+
+
+def test_help_and_version_return_zero(capsys):
+    assert main(["--version"]) == 0 and "apverify" in capsys.readouterr().out
+    assert main(["info", "--help"]) == 0 and "MODEL" in capsys.readouterr().out
