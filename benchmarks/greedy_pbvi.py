@@ -16,6 +16,7 @@ not run: their time is the kernel's flops over the rate measured on that subset 
 
     python benchmarks/greedy_pbvi.py            # full table, writes benchmarks/results/greedy_pbvi.json
     python benchmarks/greedy_pbvi.py --quick    # small run
+    python benchmarks/greedy_pbvi.py --sizes 11x3,20x4 --out /tmp/g.json   # chosen sizes only
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ def _args(argv=None):
                    help="OpenBLAS threads (default 1: stable timings on a shared machine; 0 = library default)")
     p.add_argument("--false-positive", type=float, nargs="*", default=None,
                    help="observation models to run (default: 0.05 and 0)")
+    p.add_argument("--sizes", default=None,
+                   help="only these (N, K), e.g. 11x3,20x4 (default: the full table; quick iteration)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(Path(__file__).parent / "results" / "greedy_pbvi.json"))
     return p.parse_args(argv)
@@ -101,9 +104,10 @@ _BLOCKS: dict = {}
 
 def block_list(bm) -> list[tuple[int, int, int]]:
     """(first candidate, candidates, dense columns) of each compiled block of ``bm``."""
-    if id(bm) not in _BLOCKS:
-        _BLOCKS[id(bm)] = [(blk.start, blk.n, blk.D.shape[1]) for blk in bm.blocks()]
-    return _BLOCKS[id(bm)]
+    hit = _BLOCKS.get(id(bm))
+    if hit is None or hit[0] is not bm:        # an id can be reused once a model is freed
+        hit = _BLOCKS[id(bm)] = (bm, [(blk.start, blk.n, blk.D.shape[1]) for blk in bm.blocks()])
+    return hit[1]
 
 
 def exhaustive_flops(bm, nB: int, nG: int) -> tuple[float, int]:
@@ -241,10 +245,12 @@ def main(args) -> dict:
         sizes, args.beliefs, args.horizon = QUICK_SIZES, min(args.beliefs, 50), min(args.horizon, 3)
     else:
         sizes = SIZES
+    if args.sizes:
+        sizes = [tuple(int(x) for x in nk.lower().split("x")) for nk in args.sizes.split(",")]
     fps = args.false_positive if args.false_positive is not None else ([0.05] if args.quick else [0.05, 0.0])
     result = {"benchmark": "greedy_pbvi", "settings": {
         "beliefs": args.beliefs, "horizon": args.horizon, "tangent_masses": Q_MASSES, "cap_s": args.cap,
-        "seed": args.seed, "threads": args.threads, "quick": args.quick, "stay": 0.7, "p": 0.7},
+        "seed": args.seed, "threads": args.threads, "quick": args.quick, "sizes": args.sizes, "stay": 0.7, "p": 0.7},
         "machine": {"python": platform.python_version(), "numpy": np.__version__,
                     "cpus": os.cpu_count(), "platform": platform.platform(),
                     "square_matmul_gflops": matmul_rate(1000, 1000, 1000, 3)},

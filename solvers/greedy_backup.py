@@ -15,7 +15,9 @@ observation columns of 𝔞 ∪ {e} are those of 𝔞 times O_e's columns (a row
 product), so u^{𝔞∪e}_{(𝐳, z_e)} = u^𝔞_𝐳 ∘ O_e[:, z_e] — one broadcast multiply per step over all
 beliefs and candidates, then one BLAS product for the non-trivial rows. With ``sparse``, joint
 observations that are impossible in every state are dropped from the stored posteriors (generic:
-e.g. two cameras that can never both detect).
+e.g. two cameras that can never both detect), and candidate posteriors with one non-zero entry —
+u_𝐳 single-state, or the reading column O_e[:, z_e] — are not built: their closed-form values
+u_𝐳(s) O_e(s, z_e) max_α α(s) are linear in u_𝐳, summed for all pairs by two small products.
 
 Lazy greedy (Minoux 1978) keeps the marginal gains of earlier steps as upper bounds
 ρ_e ≥ Δ(e | 𝔞) — valid when Q(b, ·) is submodular — and re-evaluates, per belief, only the
@@ -61,6 +63,7 @@ class FactoredPosteriors:
         self.chosen = np.zeros((nB, bm.n_elements), bool)
         self.n_sensors = np.zeros(nB, np.intp)
         self.has_move = np.zeros(nB, bool)
+        self._ud = self._od = None
 
     def future(self, b, e, Gamma, M, stats) -> np.ndarray:
         """F(b, 𝔞_b ∪ {e}) = Σ_𝐳 max_α u_𝐳·α for pairs (b[i], e[i]); F(b, 𝔞_b) if e is None."""
@@ -77,6 +80,9 @@ class FactoredPosteriors:
         per = max(1, _BLOCK_FLOATS // (Z * nz * S))
         for i in range(0, n, per):
             bb, ss, mm = b[i:i + per], slot[i:i + per], is_move[i:i + per]
+            if bm.sparse and not mm.any() and self._split(M) is not None:
+                out[i:i + per] = self._future_split(bb, ss, Gamma, M, stats)
+                continue
             base = self.U[bb]
             if mm.any():
                 base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
@@ -86,12 +92,60 @@ class FactoredPosteriors:
         stats["branches"] += int(np.dot(self.n_real[b], bm.n_real[slot]))
         return out
 
+    def _split(self, M):
+        """The posteriors and reading columns split into single-state and dense ones (cached
+        until the sets change): (G, Ud, Od) with G[b, slot] the closed-form part of F(b, 𝔞_b ∪
+        {slot}), Ud the dense posteriors of each belief (zero-padded) and Od the dense reading
+        columns of each sensor slot (zero-padded); None when nothing is single-state (then the
+        posteriors are built as they are)."""
+        if self._od is None:
+            OST = self.bm.OST
+            dcol = np.count_nonzero(OST, axis=2) > 1                       # (N + 1, nz)
+            self._osing = np.where(dcol[:, :, None], 0.0, OST).sum(1)      # (N + 1, S)
+            self._osum = OST.sum(1)
+            k = max(1, int(dcol.sum(1).max()))
+            order = np.argsort(~dcol, axis=1, kind="stable")[:, :k]
+            Od = np.take_along_axis(OST, order[:, :, None], axis=1)
+            Od *= np.take_along_axis(dcol, order, axis=1)[:, :, None]
+            self._od = Od
+            self._ocols_dense = bool(np.all(dcol[:-1] | ~self.bm.real[:-1]))   # sensors' real readings
+        if self._ud is None:
+            U = self.U
+            du = np.count_nonzero(U, axis=2) > 1                           # (nB, Z)
+            cols = du.any(axis=0)          # joint readings dense at some belief (others zero-padded)
+            if du.all():
+                if self._ocols_dense:
+                    self._ud = (None, None)
+                    return None
+                Ud = U
+            else:
+                if not cols.any():
+                    cols[0] = True
+                Ud = U[:, cols] * du[:, cols, None]
+            w = np.stack([~du, du]).astype(float)                         # single / dense rows
+            us, ud = np.einsum("kbz,bzs->kbs", w, U) * M
+            self._ud = (us @ self._osum.T + ud @ self._osing.T, Ud)
+        if self._ud[0] is None:
+            return None
+        return self._ud + (self._od,)
+
+    def _future_split(self, bb, ss, Gamma, M, stats) -> np.ndarray:
+        """F for pairs (bb[j], sensor slot ss[j]): posteriors u_𝐳 ∘ O_e[:, z_e] with a single
+        non-zero entry s — u_𝐳 single-state (a known state) or the column O_e[:, z_e]
+        (a deterministic reading) — are u_𝐳(s) O_e(s, z_e) M(s), summed for all of them by one
+        (|B| × S)·(S × N) product per set; only dense × dense posteriors are built."""
+        G, Ud, Od = self._split(M)
+        n, S = len(bb), self.bm.S
+        rows = (Ud[bb][:, :, None, :] * Od[ss][:, None, :, :]).reshape(-1, S)
+        return G[bb, ss] + row_values(rows, Gamma, M, True, stats=stats).reshape(n, -1).sum(1)
+
     def set_move(self, move) -> None:
         move = np.asarray(move, np.intp)
         changed = np.flatnonzero(move != self.move)
         self.move = move.copy()
         if changed.size:
             self.U[changed] = self.Bp[move[changed], changed][:, None, :] * self.Ob[changed]
+        self._ud = None
 
     def extend(self, slot) -> None:
         """Add sensor ``slot[b]`` (``N`` = identity) to every belief's set."""
@@ -105,6 +159,7 @@ class FactoredPosteriors:
         keep = self.Ob.any(axis=(0, 2)) if bm.sparse else self.real.any(axis=0)
         if not keep.all():
             self.Ob, self.U, self.real = self.Ob[:, keep], self.U[:, keep], self.real[:, keep]
+        self._ud = None
 
     def commit(self, e) -> None:
         """Add element ``e[b]`` (a sensor or a movement) to each belief's set."""
