@@ -57,6 +57,7 @@ import numpy as np  # noqa: E402
 from apverify.problems import ring_tracking  # noqa: E402
 from solvers.backup import BackupModel, pbvi_backup  # noqa: E402
 from solvers.belief_sets import reachable_beliefs  # noqa: E402
+from apverify.tangents import per_state_points  # noqa: E402
 from solvers.pbvi import prune_vectors  # noqa: E402
 
 SIZES = [(5, 2), (8, 3), (11, 3), (15, 4), (20, 4), (30, 5)]
@@ -66,14 +67,9 @@ Q_MASSES = (0.5, 0.8, 0.95)
 
 
 def tangents(S: int, masses=Q_MASSES) -> np.ndarray:
-    """ln c for the points c with mass q on one state and (1 − q)/(S − 1) on the others."""
-    pts = []
-    for s in range(S):
-        for q in masses:
-            c = np.full(S, (1 - q) / (S - 1))
-            c[s] = q
-            pts.append(c)
-    return np.log(np.array(pts))
+    """ln c at the points with mass q on one state and (1 − q)/(S − 1) on the others
+    (:func:`apverify.tangents.per_state_points`)."""
+    return np.log(per_state_points(S, len(masses), q=masses))
 
 
 def matmul_rate(m: int, k: int, n: int, repeats: int = 7, seed: int = 0) -> float:

@@ -20,6 +20,7 @@ in symmetric beliefs does not decide.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -110,7 +111,7 @@ def coverage_pomdp(model, weights=None) -> POMDP:
                  name=f"coverage/{model.name}")
 
 
-class _Policy:
+class _Policy(ABC):
     """Shared plumbing: the action list and single decisions through :meth:`batch`."""
 
     label = ""
@@ -127,8 +128,9 @@ class _Policy:
         scores = self.scores(X).reshape(-1, P, len(self.actions)).sum(axis=1)
         return [self.actions[i] for i in _first_max(scores)]
 
-    def scores(self, X) -> np.ndarray:  # pragma: no cover - overridden
-        raise NotImplementedError
+    @abstractmethod
+    def scores(self, X) -> np.ndarray:
+        """Score of every action at each belief row of ``X``, shape (rows, |A|)."""
 
     def __repr__(self):
         return f"{type(self).__name__}({self.model.name!r})"

@@ -25,21 +25,16 @@ from solvers.backup import BackupModel, pbvi_backup
 from solvers.belief_sets import belief_set, reachable_beliefs, simulated_beliefs
 from solvers.greedy_backup import greedy_select
 from solvers.pbvi import PBVISolver, factored_action, factored_value, prune_vectors, q_values
+from apverify.tangents import per_state_points
 from solvers.tree import values as tree_values
 
 ATOL = 1e-9
 
 
 def tangents(S, masses=(0.5, 0.8, 0.95)):
-    """ln c at points with mass q on one state, the rest uniform (until apverify.tangents lands
-    here as a dependency of these tests)."""
-    pts = []
-    for s in range(S):
-        for q in masses:
-            c = np.full(S, (1 - q) / (S - 1))
-            c[s] = q
-            pts.append(c)
-    return np.log(np.array(pts))
+    """ln c at the points with mass q on one state and (1 − q)/(S − 1) on the others
+    (:func:`apverify.tangents.per_state_points`)."""
+    return np.log(per_state_points(S, len(masses), q=masses))
 
 
 def with_tangents(model, G=None):
