@@ -250,6 +250,22 @@ def _zero_vector(n, exact):
     return np.array([Fraction(0)] * n, dtype=object) if exact else np.zeros(n)
 
 
+def _back_up_levels(levels, horizons, terminal_value, backup) -> dict:
+    """V_t at the level-0 beliefs for each t in ``horizons``, by backward induction on the tree.
+
+    ``levels[d]`` holds the beliefs ``"B"`` at depth d; V_0 = ``terminal_value(levels[t]["B"])``
+    and ``backup(levels[d], V)`` turns the values at depth d + 1 into those at depth d (a policy's
+    expectation or the optimal max). Returns ``{t: V_t}``.
+    """
+    out = {}
+    for t in horizons:
+        V = np.asarray(terminal_value(levels[t]["B"]))
+        for d in range(t - 1, -1, -1):
+            V = backup(levels[d], V)
+        out[t] = V
+    return out
+
+
 # -- policy evaluation --------------------------------------------------------------------------
 
 def policy_values(problem, policy, horizons, *, beliefs=None, terminal="rho", exact=None,
@@ -315,18 +331,14 @@ def policy_values(problem, policy, horizons, *, beliefs=None, terminal="rho", ex
         if len(lev["child_parent"]) > max_nodes:
             raise TreeTooLarge(d, len(lev["child_parent"]), max_nodes)
         levels.append(dict(B=np.concatenate(Bn), hist=hist, root=lev["root"][lev["child_parent"]]))
-    V_end = _terminal(prob, terminal)
     gamma = prob.discount
-    out = {}
-    for t in horizons:
-        V = np.asarray(V_end(levels[t]["B"]))
-        for d in range(t - 1, -1, -1):
-            lev = levels[d]
-            cont = _zero_vector(len(lev["B"]), exact)
-            np.add.at(cont, lev["child_parent"], lev["child_prob"] * V)
-            V = lev["reward"] + gamma * cont
-        out[t] = V
-    return out
+
+    def backup(lev, V):
+        cont = _zero_vector(len(lev["B"]), exact)
+        np.add.at(cont, lev["child_parent"], lev["child_prob"] * V)
+        return lev["reward"] + gamma * cont
+
+    return _back_up_levels(levels, horizons, _terminal(prob, terminal), backup)
 
 
 def evaluate_policy(problem, policy, horizon: int, *, belief=None, terminal="rho", exact=None,
@@ -405,24 +417,21 @@ def optimal_values(problem, horizons, *, beliefs=None, terminal="rho", exact=Non
         levels[-1].update(parent=np.concatenate(par), dyn=np.concatenate(dyn), prob=np.concatenate(prob_),
                           child=np.array(child, dtype=int))
         levels.append(dict(B=np.array(nxt_rows, dtype=B.dtype).reshape(len(nxt_rows), -1)))
-    V_end = _terminal(prob, terminal)
     gamma = prob.discount
-    out = {}
-    for t in horizons:
-        V = np.asarray(V_end(levels[t]["B"]))
-        for d in range(t - 1, -1, -1):
-            lev = levels[d]
-            n = len(lev["B"])
-            cont = np.empty((n, len(acts)), dtype=object) if exact else np.zeros((n, len(acts)))
-            if exact:
-                cont[...] = Fraction(0)
-            np.add.at(cont, (lev["parent"], lev["dyn"]), lev["prob"] * V[lev["child"]])
-            if "reward" not in lev:
-                lev["reward"] = reward_matrix(lev["B"])
-            Q = lev["reward"] + gamma * cont[:, dyn_of_choice]
-            V = Q.max(axis=1)
-        out[t] = V[root_index]
-    return out
+
+    def backup(lev, V):
+        n = len(lev["B"])
+        cont = np.empty((n, len(acts)), dtype=object) if exact else np.zeros((n, len(acts)))
+        if exact:
+            cont[...] = Fraction(0)
+        np.add.at(cont, (lev["parent"], lev["dyn"]), lev["prob"] * V[lev["child"]])
+        if "reward" not in lev:
+            lev["reward"] = reward_matrix(lev["B"])
+        Q = lev["reward"] + gamma * cont[:, dyn_of_choice]
+        return Q.max(axis=1)
+
+    values = _back_up_levels(levels, horizons, _terminal(prob, terminal), backup)
+    return {t: V[root_index] for t, V in values.items()}
 
 
 def optimal_value(problem, horizon: int, *, belief=None, terminal="rho", exact=None,

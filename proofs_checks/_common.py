@@ -2,6 +2,9 @@ r"""Machinery shared by the claim checks of Section 6 and its appendix.
 
 * **Belief sets** (:func:`belief_set`): the model's initial belief plus ``n`` beliefs reached by
   random walks of at most ``depth`` decisions (:func:`apverify.beliefs.sample_reachable`), seeded.
+* **Set-up of a check** (:func:`reject_options`, :func:`beliefs_and_policies`, :func:`assumed`):
+  the steps every ``check`` starts with — refuse unknown options, draw the belief and policy sets,
+  take the caller's ``assume`` as given.
 * **Policy sets** (:func:`policy_set`): the optimal and greedy value functions the proofs use, and
   policies ``π`` for the "for all π" of Theorems 4-7: *open-loop* ones (a fixed action for each
   number of steps to go, whatever was observed) and *adaptive* ones (functions of the belief, hence
@@ -38,7 +41,7 @@ from solvers.tree import q_table, values as tree_values
 
 __all__ = [
     "PolicySpec", "OpenLoopPolicy", "LinearBeliefPolicy", "MyopicPolicy", "policy_set", "family_option",
-    "belief_set",
+    "belief_set", "reject_options", "beliefs_and_policies", "assumed",
     "Case", "q_rows", "q_cases", "sensor_lattices", "shift_weight", "reward_floor", "shift_amount",
     "SHIFTS", "lattice_check", "Record", "per_case_verdict", "case_witness", "policy_values",
     "midpoint_convexity", "jensen_chord", "element_names", "fl", "parse_choice", "FAMILIES", "PROOF_FAMILIES",
@@ -195,6 +198,33 @@ def belief_set(model, n: int, depth: int, seed=0) -> np.ndarray:
             seen.add(key)
             out.append(b)
     return np.array(out)
+
+
+# --------------------------------------------------------------------------- set-up of a check
+
+def reject_options(options: dict) -> None:
+    """Raise the TypeError of an unexpected keyword for the first of a check's leftover ``**options``."""
+    if options:
+        raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+
+
+def beliefs_and_policies(model, horizon: int, seed, *, beliefs: int, policies, n_open_loop: int,
+                         n_adaptive: int, policy_model=None) -> tuple[np.ndarray, list[PolicySpec]]:
+    """``(B, specs)`` of a check: the :func:`belief_set` of ``model`` (``beliefs`` reachable in at
+    most ``horizon`` decisions) and the :func:`policy_set` of the families named by ``policies``
+    (:func:`family_option`) on ``policy_model`` (default ``model``), both seeded by ``seed``, the
+    beliefs drawn first."""
+    B = belief_set(model, beliefs, horizon, seed)
+    specs = policy_set(model if policy_model is None else policy_model, horizon, seed,
+                       families=family_option(policies), n_open_loop=n_open_loop, n_adaptive=n_adaptive)
+    return B, specs
+
+
+def assumed(hypotheses: Iterable[Hypothesis], assume: Iterable[str]) -> list[Hypothesis]:
+    """``hypotheses`` with those named in ``assume`` taken as holding (the measurement kept in the reason)."""
+    assume = set(assume)
+    return [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})") if h.name in assume else h
+            for h in hypotheses]
 
 
 # --------------------------------------------------------------------------- Q tables as cases

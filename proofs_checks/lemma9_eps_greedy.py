@@ -25,8 +25,8 @@ import numpy as np
 from apverify.bounds import chi, eps_greedy_bound, eps_greedy_bound_derived, eps_prime
 from apverify.claims import Claim
 from proofs_checks._approx import approximate, eta_for
-from proofs_checks._common import (Record, belief_set, case_witness, family_option, fl, lattice_check,
-                                   per_case_verdict, policy_set, q_cases, shift_amount, shift_weight)
+from proofs_checks._common import (Record, beliefs_and_policies, case_witness, fl, lattice_check,
+                                   per_case_verdict, q_cases, reject_options, shift_amount, shift_weight)
 from proofs_checks.thm3_nemhauser import greedy_vs_optimum
 
 __all__ = ["Lemma9EpsGreedy", "HYPOTHESES", "approx_or_model"]
@@ -66,14 +66,12 @@ class Lemma9EpsGreedy(Claim):
         assume, inject
             As in the other checks (``inject(name, t, policy, Q) -> Q``, name ``"Qtilde"``).
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         approx, eta_rho, desc = approx_or_model(model, tangents, seed)
         c = shift_amount(approx, shift)
         g, K = float(model.discount), max(model.budget, 1)
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         cases = q_cases(approx, B, horizon, specs, terminal=terminal, inject=inject, name="Qtilde")
         records, derived_ok, ratios = [], True, []
         for case in cases:

@@ -37,8 +37,8 @@ import numpy as np
 from apverify.bounds import eps_prime
 from apverify.claims import Claim
 from proofs_checks._approx import ETA_MODES, approximate, eta_for
-from proofs_checks._common import (Case, Record, belief_set, case_witness, family_option, fl, lattice_check,
-                                   per_case_verdict, policy_set, q_rows, sensor_lattices)
+from proofs_checks._common import (Case, Record, beliefs_and_policies, case_witness, fl, lattice_check,
+                                   per_case_verdict, q_rows, reject_options, sensor_lattices)
 
 __all__ = ["LemmaEpsSubmodular", "HYPOTHESES", "paired_cases"]
 
@@ -86,14 +86,12 @@ class LemmaEpsSubmodular(Claim):
         inject : callable, optional
             ``inject(name, t, policy, table) -> table`` for ``"Q"`` and ``"Qtilde"`` (negative controls).
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         approx, gamma, eres = approximate(model, tangents, seed)
         eta_rho = float(eres.bound)
         g = float(model.discount)
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         records, by_t, by_mode, greedy_err = [], {}, {m: {"violations": 0, "value_hypothesis_refuted": 0}
                                                       for m in ETA_MODES}, {}
         for spec, t, i, m, q, qt, post_err, drho in paired_cases(model, approx, B, horizon, specs,

@@ -30,9 +30,9 @@ from __future__ import annotations
 import numpy as np
 
 from apverify.claims import Claim
-from proofs_checks._common import (Record, belief_set, case_witness, family_option, fl, jensen_chord,
-                                   lattice_check, midpoint_convexity, per_case_verdict, policy_set,
-                                   policy_values, q_cases)
+from proofs_checks._common import (Record, beliefs_and_policies, case_witness, fl, jensen_chord,
+                                   lattice_check, midpoint_convexity, per_case_verdict, policy_values,
+                                   q_cases, reject_options)
 
 __all__ = ["LemmaMonotone", "HYPOTHESES"]
 
@@ -63,11 +63,9 @@ class LemmaMonotone(Claim):
         inject : callable, optional
             ``inject(name, t, policy, Q) -> Q`` transforms the Q tables.
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        reject_options(options)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         records, by_family = [], {}
         for spec in specs:
             for t in range(1, horizon + 1):

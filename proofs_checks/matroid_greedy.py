@@ -26,8 +26,8 @@ import numpy as np
 from apverify import setfun
 from apverify.bounds import partition_matroid_ratio
 from apverify.claims import Claim
-from proofs_checks._common import (Record, belief_set, element_names, family_option, fl, lattice_check,
-                                   per_case_verdict, policy_set, q_rows, shift_amount, shift_weight)
+from proofs_checks._common import (Record, beliefs_and_policies, element_names, fl, lattice_check,
+                                   per_case_verdict, q_rows, reject_options, shift_amount, shift_weight)
 
 __all__ = ["MatroidGreedy", "HYPOTHESES", "matroid_blocks"]
 
@@ -69,15 +69,13 @@ class MatroidGreedy(Claim):
         assume, inject
             As in the other checks (``inject(name, t, policy, Q) -> Q`` on full tables).
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         c = shift_amount(model, shift)
         blocks, caps, indep = matroid_blocks(model)
         names = element_names(model, full=True)
         ratio = partition_matroid_ratio()
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         records, ratios = [], []
         for t in range(1, horizon + 1):
             for spec in specs:

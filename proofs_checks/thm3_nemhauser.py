@@ -22,8 +22,8 @@ import numpy as np
 from apverify import setfun
 from apverify.bounds import nemhauser_ratio
 from apverify.claims import Claim
-from proofs_checks._common import (Record, belief_set, case_witness, family_option, fl, lattice_check,
-                                   per_case_verdict, policy_set, q_cases, shift_amount, shift_weight)
+from proofs_checks._common import (Record, beliefs_and_policies, case_witness, fl, lattice_check,
+                                   per_case_verdict, q_cases, reject_options, shift_amount, shift_weight)
 
 __all__ = ["Theorem3Nemhauser", "greedy_vs_optimum", "HYPOTHESES"]
 
@@ -85,12 +85,10 @@ class Theorem3Nemhauser(Claim):
         inject : callable, optional
             ``inject(name, t, policy, Q) -> Q`` transforms the Q tables (negative controls).
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         c = shift_amount(model, shift)
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         cases = q_cases(model, B, horizon, specs, terminal=terminal, inject=inject)
         ratio = nemhauser_ratio()
         records, ratios, gaps = lattice_records(model, cases, shift=c, tol=tol, ratio=ratio, terminal=terminal)

@@ -36,8 +36,8 @@ import numpy as np
 
 from apverify.bounds import conjectured_greedy_bellman_ratio, greedy_bellman_ratio
 from apverify.claims import Claim, Hypothesis
-from proofs_checks._common import (SHIFTS, PolicySpec, belief_set, family_option, fl, lattice_check,
-                                   policy_set, policy_values, q_cases, reward_floor, shift_amount,
+from proofs_checks._common import (PolicySpec, SHIFTS, assumed, beliefs_and_policies, fl, lattice_check,
+                                   policy_values, q_cases, reject_options, reward_floor, shift_amount,
                                    shift_weight)
 
 __all__ = ["Theorem4GreedyBound", "greedy_bound_table", "shifted_comparison", "q_hypotheses", "plot_ratios"]
@@ -157,15 +157,12 @@ class Theorem4GreedyBound(Claim):
         inject : callable, optional
             ``inject(name, t, kind, array) -> array`` for name "V" (V*, V^G) and "Q" (negative controls).
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         c = shift_amount(model, shift)
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         hyps, hfig = q_hypotheses(model, B, horizon, specs, shift=c, tol=tol, terminal=terminal, inject=inject)
-        hyps = [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})")
-                if h.name in set(assume) else h for h in hyps]
+        hyps = assumed(hyps, assume)
         table = greedy_bound_table(model, B, horizon, terminal=terminal, inject=inject)
         chosen = shifted_comparison(model, B, table, c, terminal=terminal)
         by_shift = {m: shifted_comparison(model, B, table, shift_amount(model, m), terminal=terminal)

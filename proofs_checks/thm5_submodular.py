@@ -38,8 +38,8 @@ import numpy as np
 
 from apverify.claims import Claim, Hypothesis
 from apverify.rewards import NegativeEntropy
-from proofs_checks._common import (belief_set, case_witness, family_option, fl, lattice_check, policy_set,
-                                   q_cases)
+from proofs_checks._common import (beliefs_and_policies, case_witness, fl, lattice_check, q_cases,
+                                   reject_options)
 
 __all__ = ["Theorem5Submodular", "lemma4_terms"]
 
@@ -112,17 +112,15 @@ class Theorem5Submodular(Claim):
             ``inject(name, t, policy, Q) -> Q`` transforms the Q tables before the lattice checks
             (negative controls).
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         ci, ci_reason = model.is_conditionally_independent()
         rho = model.belief_reward
         is_h = isinstance(rho, NegativeEntropy)
         hyps = [Hypothesis("conditionally independent sensors", ci, ci_reason),
                 Hypothesis("rho = -H", is_h, f"belief reward is {rho!r}" + (
                     " (a constant offset changes no marginal gain)" if is_h and rho.offset else ""))]
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         cases = q_cases(model, B, horizon, specs, terminal=terminal, inject=inject)
         K = model.budget
         worst, wcase, wres = -np.inf, None, None

@@ -32,8 +32,8 @@ import numpy as np
 from apverify.bounds import entropy_shift, nonnegativity_shift
 from apverify.claims import Claim, Hypothesis
 from apverify.rewards import NegativeEntropy
-from proofs_checks._common import (SHIFTS, belief_set, family_option, fl, midpoint_convexity, policy_set,
-                                   policy_values, shift_amount)
+from proofs_checks._common import (SHIFTS, assumed, beliefs_and_policies, fl, midpoint_convexity, policy_set,
+                                   policy_values, reject_options, shift_amount)
 from proofs_checks.thm4_greedy_bound import greedy_bound_table, plot_ratios, q_hypotheses, shifted_comparison
 
 __all__ = ["Theorem6Nonnegative", "convexity_hypothesis"]
@@ -92,21 +92,18 @@ class Theorem6Nonnegative(Claim):
         inject : callable, optional
             ``inject(name, t, kind, array) -> array`` (``"V"`` and ``"Q"``), for negative controls.
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         ci, ci_reason = model.is_conditionally_independent()
         rho = model.belief_reward
         is_h = isinstance(rho, NegativeEntropy)
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(model, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         conv, conv_details, _ = convexity_hypothesis(model, B, horizon, specs, n_pairs=n_pairs, seed=seed,
                                                      terminal=terminal)
         hyps = [Hypothesis("conditionally independent sensors", ci, ci_reason),
                 conv,
                 Hypothesis("rho = -H (shifted by the check)", is_h, f"belief reward is {rho!r}")]
-        hyps = [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})")
-                if h.name in set(assume) else h for h in hyps]
+        hyps = assumed(hyps, assume)
         c = shift_amount(model, shift)
         table = greedy_bound_table(model, B, horizon, terminal=terminal, inject=inject)
         by_shift = {m: shifted_comparison(model, B, table, shift_amount(model, m), terminal=terminal)

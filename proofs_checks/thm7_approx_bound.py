@@ -31,8 +31,8 @@ from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy
 from proofs_checks._approx import approximate, eta_for
-from proofs_checks._common import (belief_set, family_option, fl, lattice_check, policy_set, q_cases,
-                                   reward_floor, shift_amount, shift_weight)
+from proofs_checks._common import (assumed, beliefs_and_policies, fl, lattice_check, policy_set, q_cases,
+                                   reject_options, reward_floor, shift_amount, shift_weight)
 from proofs_checks.thm4_greedy_bound import greedy_bound_table
 from proofs_checks.thm6_nonnegative import convexity_hypothesis
 
@@ -89,8 +89,7 @@ class Theorem7ApproxBound(Claim):
         inject : callable, optional
             ``inject(name, t, kind, array) -> array`` for ``"V"`` (Ṽ*, Ṽ^G) and ``"Qtilde"``.
         """
-        if options:
-            raise TypeError(f"check() got an unexpected keyword argument {next(iter(options))!r}")
+        reject_options(options)
         if eps not in EPS_MODES:
             raise UsageError(f"option eps: expected one of {', '.join(EPS_MODES)}, found {eps!r}")
         ci, ci_reason = model.is_conditionally_independent()
@@ -98,15 +97,13 @@ class Theorem7ApproxBound(Claim):
         approx, gamma, eres = approximate(model, tangents, seed)
         eta_rho, g, K = float(eres.bound), float(model.discount), max(model.budget, 1)
         c = shift_amount(approx, shift)
-        B = belief_set(model, beliefs, horizon, seed)
-        specs = policy_set(approx, horizon, seed, families=family_option(policies), n_open_loop=n_open_loop,
-                           n_adaptive=n_adaptive)
+        B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
+                                        n_open_loop=n_open_loop, n_adaptive=n_adaptive, policy_model=approx)
         conv, conv_details, _ = convexity_hypothesis(approx, B, horizon, specs, n_pairs=n_pairs, seed=seed,
                                                      terminal=terminal)
         hyps = [Hypothesis("rho = -H (approximated by tangents)", isinstance(rho, NegativeEntropy), f"belief reward is {rho!r}"),
                 conv, Hypothesis("conditionally independent sensors", ci, ci_reason)]
-        hyps = [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})")
-                if h.name in set(assume) else h for h in hyps]
+        hyps = assumed(hyps, assume)
         table = greedy_bound_table(approx, B, horizon, terminal=terminal, inject=inject)
         proof = [s for s in policy_set(approx, horizon, seed, families=("optimal", "greedy"))]
         cases = q_cases(approx, B, horizon, proof, terminal=terminal, inject=inject, name="Qtilde")

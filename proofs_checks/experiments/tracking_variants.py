@@ -23,7 +23,7 @@ from proofs_checks.experiments._policies import pomdp_ir_policy, solve_coverage,
 from proofs_checks.experiments.single_person import RING
 from solvers.simulate import simulate
 
-__all__ = ["MULTI_PERSON", "IMPORTANT_CELLS", "MALL", "compare_with_coverage"]
+__all__ = ["MULTI_PERSON", "IMPORTANT_CELLS", "MALL", "compare_with_coverage", "coverage_sweep"]
 
 
 def compare_with_coverage(model, p, seeds, key, score: str = "correct_predictions") -> dict:
@@ -44,22 +44,42 @@ def compare_with_coverage(model, p, seeds, key, score: str = "correct_prediction
             "times": {"solve_pomdp_ir_s": t_ir, "solve_coverage_s": t_cov}}
 
 
+def coverage_sweep(settings, p, seeds, log=None, score: str = "correct_predictions") -> tuple[dict, dict]:
+    """:func:`compare_with_coverage` on each setting, collected into lists in the settings' order.
+
+    ``settings`` yields ``(key, label, model)``: the seed key of the sub-run, its name in the log
+    and the model (built lazily, one at a time, when ``settings`` is a generator). Returns
+    ``({"POMDP-IR": [...], "coverage": [...], "difference": [...]},
+    {"solve_pomdp_ir_s": [...], "solve_coverage_s": [...]})``.
+    """
+    results = {"POMDP-IR": [], "coverage": [], "difference": []}
+    timings = {"solve_pomdp_ir_s": [], "solve_coverage_s": []}
+    for key, label, model in settings:
+        r = compare_with_coverage(model, p, seeds, key, score)
+        for name in results:
+            results[name].append(r[name])
+        for name, v in r["times"].items():
+            timings[name].append(v)
+        if log:
+            log(f"  {label}: POMDP-IR − coverage {fmt_ms(r['difference'])}")
+    return results, timings
+
+
+def _people(n: int) -> str:
+    """``"1 person"``, ``"2 people"``."""
+    return f"{n} {'person' if n == 1 else 'people'}"
+
+
 def _people_compute(important: bool):
     def compute(p, seeds, log=None):
-        results = {"people": list(p["people"]), "POMDP-IR": [], "coverage": [], "difference": []}
-        timings = {"solve_pomdp_ir_s": [], "solve_coverage_s": []}
-        for n in p["people"]:
-            model = multi_tracking(people=n, cells=p["cells"], k=p["k"], p=p["p"], stay=p["stay"],
-                                   false_positive=p["false_positive"], mode="exactly",
-                                   important=p["important"] if important else "")
-            score = "cumulative_prediction_reward" if important else "correct_predictions"
-            r = compare_with_coverage(model, p, seeds, f"people={n}", score)
-            for key in ("POMDP-IR", "coverage", "difference"):
-                results[key].append(r[key])
-            for key, v in r["times"].items():
-                timings[key].append(v)
-            if log:
-                log(f"  {n} {'person' if n == 1 else 'people'}: POMDP-IR − coverage {fmt_ms(r['difference'])}")
+        settings = ((f"people={n}", _people(n),
+                     multi_tracking(people=n, cells=p["cells"], k=p["k"], p=p["p"], stay=p["stay"],
+                                    false_positive=p["false_positive"], mode="exactly",
+                                    important=p["important"] if important else ""))
+                    for n in p["people"])
+        score = "cumulative_prediction_reward" if important else "correct_predictions"
+        sweep, timings = coverage_sweep(settings, p, seeds, log, score)
+        results = {"people": list(p["people"]), **sweep}
         if important:
             results["important_cells"] = p["important"]
         return Outcome(results, timings)
@@ -70,7 +90,7 @@ def _people_plot(label):
     def plot(o, p, fig):
         ax1, ax2 = fig.subplots(1, 2)
         r = o.results
-        groups = [f"{n} {'person' if n == 1 else 'people'}" for n in r["people"]]
+        groups = [_people(n) for n in r["people"]]
         bar_panel(ax1, groups, {"POMDP-IR": r["POMDP-IR"], "coverage": r["coverage"]}, ylabel=label,
                   title=f"N={p['cells']}, K={p['k']}, {p['episodes']} episodes x {p['steps']} steps")
         bar_panel(ax2, groups, {"POMDP-IR − coverage": r["difference"]}, ylabel="paired difference",
@@ -79,7 +99,7 @@ def _people_plot(label):
 
 
 def _people_head(r, t=None):
-    return [f"{n} {'person' if n == 1 else 'people'}: POMDP-IR {fmt_ms(a)}, coverage {fmt_ms(b)}, difference {fmt_ms(d)}"
+    return [f"{_people(n)}: POMDP-IR {fmt_ms(a)}, coverage {fmt_ms(b)}, difference {fmt_ms(d)}"
             for n, a, b, d in zip(r["people"], r["POMDP-IR"], r["coverage"], r["difference"])]
 
 
@@ -109,17 +129,11 @@ IMPORTANT_CELLS = Experiment(
 # --------------------------------------------------------------------------- mall
 
 def _mall_compute(p, seeds, log=None):
-    results = {"k": list(p["ks"]), "POMDP-IR": [], "coverage": [], "difference": []}
-    timings = {"solve_pomdp_ir_s": [], "solve_coverage_s": []}
-    for k in p["ks"]:
-        model = mall_tracking(cameras=p["cameras"], k=k, seed=p["model_seed"], mode="exactly")
-        r = compare_with_coverage(model, p, seeds, f"k={k}")
-        for key in ("POMDP-IR", "coverage", "difference"):
-            results[key].append(r[key])
-        for key, v in r["times"].items():
-            timings[key].append(v)
-        if log:
-            log(f"  K={k}: POMDP-IR − coverage {fmt_ms(r['difference'])}")
+    settings = ((f"k={k}", f"K={k}",
+                 mall_tracking(cameras=p["cameras"], k=k, seed=p["model_seed"], mode="exactly"))
+                for k in p["ks"])
+    sweep, timings = coverage_sweep(settings, p, seeds, log)
+    results = {"k": list(p["ks"]), **sweep}
     m = mall_tracking(cameras=p["cameras"], k=1, seed=p["model_seed"])
     results["model"] = {"states": m.n_states, "cameras": m.n_sensors, "camera_cells": m.camera_cells,
                         "mean_cameras_per_cell": float(np.mean([sum(c in w for w in m.camera_cells)

@@ -54,6 +54,36 @@ def test_policy_set_families_and_determinism():
     assert all(s.fn(b, 2) == r.fn(b, 2) for s, r in zip(specs[2:], again[2:]))
 
 
+def test_beliefs_and_policies_draws_the_same_sets_as_belief_set_and_policy_set():
+    m = ring_tracking(cells=4, k=2)
+    B, specs = C.beliefs_and_policies(m, 2, 5, beliefs=3, policies="proof", n_open_loop=1, n_adaptive=1)
+    np.testing.assert_array_equal(B, C.belief_set(m, 3, 2, 5))
+    assert [s.name for s in specs] == ["optimal", "greedy"]
+    _, specs = C.beliefs_and_policies(m, 2, 5, beliefs=0, policies="open-loop+adaptive", n_open_loop=2,
+                                      n_adaptive=2)
+    ref = C.policy_set(m, 2, 5, families=("open-loop", "adaptive"), n_open_loop=2, n_adaptive=2)
+    assert [s.description for s in specs] == [s.description for s in ref]
+    other = ring_tracking(cells=4, k=2, offset=1.0)
+    _, specs = C.beliefs_and_policies(m, 2, 5, beliefs=0, policies="adaptive", n_open_loop=0, n_adaptive=1,
+                                      policy_model=other)
+    assert specs[0].fn.model is other
+
+
+def test_reject_options_names_the_first_unknown_option():
+    C.reject_options({})
+    with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
+        C.reject_options({"bogus": 1, "other": 2})
+
+
+def test_assumed_replaces_only_the_named_hypotheses_and_keeps_the_measurement():
+    from apverify.claims import Hypothesis
+    hyps = [Hypothesis("a", False, "failed on 2 cases"), Hypothesis("b", False, "failed")]
+    out = C.assumed(hyps, ["a"])
+    assert out[0] == Hypothesis("a", True, "assumed by the caller (measured: failed on 2 cases)")
+    assert out[1] is hyps[1]
+    assert C.assumed(hyps, ()) == hyps
+
+
 def test_per_case_verdict_judges_only_cases_whose_hypotheses_hold():
     R = C.Record
     recs = [R({"h": True}, True, 1.0, {"i": 0}), R({"h": False}, False, -1.0, {"i": 1})]

@@ -223,3 +223,25 @@ def test_every_quick_run_takes_under_a_minute(tmp_path, capsys):
         assert main(["experiment", name, "--quick", "--out", str(tmp_path)]) == 0
         assert time.perf_counter() - t0 < 60, name
         assert (tmp_path / f"{name}.png").exists() and (tmp_path / f"{name}.json").exists()
+
+
+def test_coverage_sweep_collects_each_comparison_in_order_and_logs_its_label(monkeypatch):
+    from proofs_checks.experiments import tracking_variants as tv
+
+    calls = []
+
+    def fake(model, p, seeds, key, score):
+        calls.append((model, key, score))
+        i = len(calls)
+        return {"POMDP-IR": {"mean": i}, "coverage": {"mean": -i}, "difference": {"mean": 2 * i, "stderr": 0.0},
+                "times": {"solve_pomdp_ir_s": 0.1 * i, "solve_coverage_s": 0.2 * i}}
+
+    monkeypatch.setattr(tv, "compare_with_coverage", fake)
+    lines = []
+    results, timings = tv.coverage_sweep([("k=1", "K=1", "m1"), ("k=2", "K=2", "m2")], {}, None, lines.append,
+                                         score="cumulative_prediction_reward")
+    assert calls == [("m1", "k=1", "cumulative_prediction_reward"), ("m2", "k=2", "cumulative_prediction_reward")]
+    assert results == {"POMDP-IR": [{"mean": 1}, {"mean": 2}], "coverage": [{"mean": -1}, {"mean": -2}],
+                       "difference": [{"mean": 2, "stderr": 0.0}, {"mean": 4, "stderr": 0.0}]}
+    assert timings == {"solve_pomdp_ir_s": [0.1, 0.2], "solve_coverage_s": [0.2, 0.4]}
+    assert lines == ["  K=1: POMDP-IR − coverage 2.00 ± 0.00", "  K=2: POMDP-IR − coverage 4.00 ± 0.00"]
