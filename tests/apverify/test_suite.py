@@ -9,11 +9,15 @@ import textwrap
 import time
 from pathlib import Path
 
+import ctypes
+
 import jsonschema
 import pytest
 
+from apverify import registry
+from apverify.claims import Claim, Hypothesis
 from apverify.report import report_schema, write_report
-from apverify.suite import RESULTS_FILE, Task, read_results, run_suite
+from apverify.suite import BLAS_THREAD_VARIABLES, RESULTS_FILE, Task, read_results, run_suite
 
 from tests.apverify import _suite_claims
 
@@ -101,3 +105,93 @@ def test_suite_command_exit_codes(tmp_path, capsys):
                  "--out", str(tmp_path / "b"), "--no-progress"])
     assert code == 1
     assert main(["suite", "--claims", "no-such-claim", "--out", str(tmp_path / "c")]) == 2
+
+
+# --------------------------------------------------------------------------- BLAS threads of the workers
+
+def openblas_threads():
+    """Threads of the OpenBLAS this process's numpy loaded (None: another BLAS, or no /proc)."""
+    import numpy  # noqa: F401  (loads the BLAS)
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = sorted({line.split()[-1] for line in fh if "openblas" in line.lower()})
+    except OSError:
+        return None
+    for path in paths:
+        lib = ctypes.CDLL(path)
+        for symbol in ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
+                       "openblas_get_num_threads64_", "openblas_get_num_threads"):
+            if hasattr(lib, symbol):
+                return int(getattr(lib, symbol)())
+    return None
+
+
+class BlasThreadsClaim(Claim):
+    """Reports what the process that runs it sees: its pid, the BLAS variables, OpenBLAS's threads."""
+
+    id = "test-blas-threads"
+    statement = "reports the BLAS thread settings of the worker"
+
+    def check(self, model, *, horizon=2, seed=0, **options):
+        figures = {"pid": os.getpid(), "env": {v: os.environ.get(v) for v in BLAS_THREAD_VARIABLES},
+                   "openblas_threads": openblas_threads()}
+        return self.result(model, [Hypothesis("always", True, "")], True, horizon=horizon, seed=seed, figures=figures)
+
+
+@pytest.fixture
+def blas_report(monkeypatch, tmp_path):
+    """Runs ``test-blas-threads`` on two local workers (registered here only: the workers must get it
+    from the parent) and returns each record's figures; the BLAS variables start unset."""
+    for v in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    monkeypatch.setitem(registry._extra["check"], BlasThreadsClaim.id, BlasThreadsClaim)
+
+    def run(name="run", **kw):
+        recs = run_suite([Task(BlasThreadsClaim.id, f"ring:cells={c},k=1", 1) for c in (2, 3, 4)],
+                         tmp_path / name, workers=2, progress=False, **kw)
+        assert [r["verdict"] for r in recs] == ["holds"] * 3, recs[0].get("error")
+        figs = [r["result"]["figures"] for r in recs]
+        assert all(f["pid"] != os.getpid() for f in figs)
+        return figs
+
+    return run
+
+
+def test_workers_start_with_one_blas_thread_and_the_parent_environment_is_restored(blas_report):
+    baseline = openblas_threads()
+    for f in blas_report():
+        assert f["env"] == {v: "1" for v in BLAS_THREAD_VARIABLES}
+        if f["openblas_threads"] is not None:
+            assert f["openblas_threads"] == 1, f"worker OpenBLAS pool {f['openblas_threads']}, parent {baseline}"
+    assert not any(v in os.environ for v in BLAS_THREAD_VARIABLES)
+    assert openblas_threads() == baseline
+
+
+def test_blas_threads_are_overridable_by_argument_and_by_a_variable_set_by_the_user(blas_report, monkeypatch):
+    assert all(f["env"] == {v: "2" for v in BLAS_THREAD_VARIABLES} for f in blas_report("two", blas_threads=2))
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "3")
+    for f in blas_report("user"):
+        assert f["env"] == {"OPENBLAS_NUM_THREADS": "3", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "3"
+
+
+def test_blas_threads_none_leaves_the_workers_environment_alone(blas_report):
+    assert all(f["env"] == {v: None for v in BLAS_THREAD_VARIABLES} for f in blas_report(blas_threads=None))
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "1"])
+def test_blas_threads_is_validated(tmp_path, bad):
+    with pytest.raises(ValueError, match="blas_threads: expected an integer >= 1 or None"):
+        run_suite(tasks(1), tmp_path, workers=1, progress=False, blas_threads=bad)
+
+
+def test_a_claim_that_cannot_reach_a_spawned_worker_falls_back_with_a_warning(blas_report, monkeypatch):
+    class Interactive(BlasThreadsClaim):
+        id = "test-blas-interactive"
+
+    Interactive.__module__ = "__main__"
+    monkeypatch.delattr(sys.modules["__main__"], "__file__", raising=False)
+    monkeypatch.setitem(registry._extra["check"], Interactive.id, Interactive)
+    with pytest.warns(RuntimeWarning, match="test-blas-interactive cannot be sent to a spawned worker"):
+        figs = blas_report("fallback")
+    assert all(f["env"] == {v: None for v in BLAS_THREAD_VARIABLES} for f in figs)
