@@ -408,13 +408,13 @@ def _pomdp_groups(bm: BackupModel, Bp, choice):
         yield idx, U, np.broadcast_to(OT, U.shape), np.full(len(idx), a)
 
 
-def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats):
+def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats, sparse: bool):
     """H_b = T (Σ_𝐳 O[:, 𝐳] ∘ α*_𝐳) and F_b = Σ_𝐳 max_α u_𝐳·α for the chosen actions."""
     S = bm.S
     H, F = np.zeros((nB, S)), np.zeros(nB)
     for idx, U, Ob, trans in groups:
         n, Z = U.shape[:2]
-        vals, best = row_values(U.reshape(-1, S), Gamma, M, bm.sparse, best=True,
+        vals, best = row_values(U.reshape(-1, S), Gamma, M, sparse, best=True,
                                 O_rows=np.asarray(Ob).reshape(-1, S))
         F[idx] = vals.reshape(n, Z).sum(1)
         G = (np.asarray(Ob) * Gamma[best].reshape(n, Z, S)).sum(1)
@@ -486,6 +486,7 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", dec
     def unit_sum(Q):
         return Q if units_ is None else np.add.reduceat(Q, np.searchsorted(units_, np.arange(units_[-1] + 1)), axis=0)
 
+    post = None
     if maximizer == "exhaustive" or not bm.active:
         def q_all(F):
             return F if R_state is None else R_state + F
@@ -503,7 +504,8 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", dec
         if not bm.active:
             groups = _pomdp_groups(bm, Bp, choice)
         elif bm.factored:
-            groups = _exhaustive_posteriors(bm, Bp, choice).groups()
+            post = _exhaustive_posteriors(bm, Bp, choice)
+            groups = post.groups()
         else:
             from solvers.greedy_backup import DirectPosteriors
             post = DirectPosteriors(bm, Bp)
@@ -529,7 +531,7 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", dec
         groups = post.groups()
         actions = _set_names(post.chosen)
         choice = None
-    H, F = _backproject(bm, groups, Gamma, M, nB, stats)
+    H, F = _backproject(bm, groups, Gamma, M, nB, stats, getattr(post, "rows_sparse", bm.sparse))
     # the prediction a_p (the reward vector of α_b): first within tol of the best, in both forms
     joint = Rb + gamma * F[:, None] if naive else Rb
     pred = _first_within(joint, tol)

@@ -44,6 +44,27 @@ from solvers.backup import _BLOCK_FLOATS, row_values
 __all__ = ["FactoredPosteriors", "DirectPosteriors", "greedy_select"]
 
 
+def _sensor_split(bm):
+    """The reading columns of every sensor slot split into single-state and dense ones, computed
+    once per model: (Σ of the single-state columns (N + 1, S), Σ of all columns (N + 1, S), the
+    dense columns zero-padded (N + 1, k, S), whether every sensor's real readings are dense,
+    whether every real reading is positive in every state — then no posterior loses support)."""
+    hit = getattr(bm, "_sensor_split", None)
+    if hit is None:
+        OST = bm.OST
+        dcol = np.count_nonzero(OST, axis=2) > 1                       # (N + 1, nz)
+        osing = np.where(dcol[:, :, None], 0.0, OST).sum(1)           # (N + 1, S)
+        k = max(1, int(dcol.sum(1).max()))
+        order = np.argsort(~dcol, axis=1, kind="stable")[:, :k]
+        Od = np.take_along_axis(OST, order[:, :, None], axis=1)
+        Od *= np.take_along_axis(dcol, order, axis=1)[:, :, None]
+        real = bm.real[:-1]
+        ocols_dense = bool(np.all(dcol[:-1] | ~real))
+        positive = bool(np.all((OST[:-1] > 0) | ~real[:, :, None]))
+        hit = bm._sensor_split = (osing, OST.sum(1), Od, ocols_dense, positive)
+    return hit
+
+
 class FactoredPosteriors:
     """u_𝐳 = b' ∘ O_𝔞[:, 𝐳] and O_𝔞[:, 𝐳] of each belief's current set 𝔞_b, shape (n, Z, S).
 
@@ -63,7 +84,12 @@ class FactoredPosteriors:
         self.chosen = np.zeros((nB, bm.n_elements), bool)
         self.n_sensors = np.zeros(nB, np.intp)
         self.has_move = np.zeros(nB, bool)
-        self._ud = self._od = None
+        self._ud = None
+        # With every real reading column positive in every state and every b' with two or more
+        # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
+        # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
+        self.rows_sparse = bool(bm.sparse and not (_sensor_split(bm)[4] and
+                                                   np.all(np.count_nonzero(Bp, axis=2) > 1)))
 
     def future(self, b, e, Gamma, M, stats) -> np.ndarray:
         """F(b, 𝔞_b ∪ {e}) = Σ_𝐳 max_α u_𝐳·α for pairs (b[i], e[i]); F(b, 𝔞_b) if e is None."""
@@ -71,7 +97,7 @@ class FactoredPosteriors:
         if e is None:
             stats["candidate_evaluations"] += len(b)
             stats["branches"] += int(self.n_real[b].sum())
-            return row_values(self.U[b].reshape(-1, S), Gamma, M, bm.sparse,
+            return row_values(self.U[b].reshape(-1, S), Gamma, M, self.rows_sparse,
                               stats=stats).reshape(len(b), -1).sum(1)
         n, Z, nz = len(b), self.U.shape[1], bm.OST.shape[1]
         is_move = e >= bm.N
@@ -80,14 +106,15 @@ class FactoredPosteriors:
         per = max(1, _BLOCK_FLOATS // (Z * nz * S))
         for i in range(0, n, per):
             bb, ss, mm = b[i:i + per], slot[i:i + per], is_move[i:i + per]
-            if bm.sparse and not mm.any() and self._split(M) is not None:
+            if self.rows_sparse and not mm.any() and self._split(M) is not None:
                 out[i:i + per] = self._future_split(bb, ss, Gamma, M, stats)
                 continue
             base = self.U[bb]
             if mm.any():
                 base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
             rows = (base[:, :, None, :] * bm.OST[ss][:, None, :, :]).reshape(-1, S)
-            out[i:i + per] = row_values(rows, Gamma, M, bm.sparse, stats=stats).reshape(len(bb), -1).sum(1)
+            out[i:i + per] = row_values(rows, Gamma, M, self.rows_sparse,
+                                        stats=stats).reshape(len(bb), -1).sum(1)
         stats["candidate_evaluations"] += n
         stats["branches"] += int(np.dot(self.n_real[b], bm.n_real[slot]))
         return out
@@ -98,23 +125,13 @@ class FactoredPosteriors:
         {slot}), Ud the dense posteriors of each belief (zero-padded) and Od the dense reading
         columns of each sensor slot (zero-padded); None when nothing is single-state (then the
         posteriors are built as they are)."""
-        if self._od is None:
-            OST = self.bm.OST
-            dcol = np.count_nonzero(OST, axis=2) > 1                       # (N + 1, nz)
-            self._osing = np.where(dcol[:, :, None], 0.0, OST).sum(1)      # (N + 1, S)
-            self._osum = OST.sum(1)
-            k = max(1, int(dcol.sum(1).max()))
-            order = np.argsort(~dcol, axis=1, kind="stable")[:, :k]
-            Od = np.take_along_axis(OST, order[:, :, None], axis=1)
-            Od *= np.take_along_axis(dcol, order, axis=1)[:, :, None]
-            self._od = Od
-            self._ocols_dense = bool(np.all(dcol[:-1] | ~self.bm.real[:-1]))   # sensors' real readings
+        osing, osum, Od, ocols_dense, _ = _sensor_split(self.bm)
         if self._ud is None:
             U = self.U
             du = np.count_nonzero(U, axis=2) > 1                           # (nB, Z)
             cols = du.any(axis=0)          # joint readings dense at some belief (others zero-padded)
             if du.all():
-                if self._ocols_dense:
+                if ocols_dense:
                     self._ud = (None, None)
                     return None
                 Ud = U
@@ -124,10 +141,10 @@ class FactoredPosteriors:
                 Ud = U[:, cols] * du[:, cols, None]
             w = np.stack([~du, du]).astype(float)                         # single / dense rows
             us, ud = np.einsum("kbz,bzs->kbs", w, U) * M
-            self._ud = (us @ self._osum.T + ud @ self._osing.T, Ud)
+            self._ud = (us @ osum.T + ud @ osing.T, Ud)
         if self._ud[0] is None:
             return None
-        return self._ud + (self._od,)
+        return self._ud + (Od,)
 
     def _future_split(self, bb, ss, Gamma, M, stats) -> np.ndarray:
         """F for pairs (bb[j], sensor slot ss[j]): posteriors u_𝐳 ∘ O_e[:, z_e] with a single
@@ -156,7 +173,7 @@ class FactoredPosteriors:
         self.U = (self.U[:, :, None, :] * O).reshape(n, -1, bm.S)
         self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
         self.n_real = self.n_real * bm.n_real[slot]
-        keep = self.Ob.any(axis=(0, 2)) if bm.sparse else self.real.any(axis=0)
+        keep = self.Ob.any(axis=(0, 2)) if self.rows_sparse else self.real.any(axis=0)
         if not keep.all():
             self.Ob, self.U, self.real = self.Ob[:, keep], self.U[:, keep], self.real[:, keep]
         self._ud = None
@@ -274,55 +291,62 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, tol: float, stats) -> np.nd
 
     ``q_fn(b, e)`` returns Q(b, 𝔞_b ∪ {e}) for belief-level pairs; ``post.chosen`` holds the
     chosen sets afterwards. Returns Q of each unit's chosen set (a sum over the unit's beliefs).
+
+    Lazy steps after the first take two rounds: each unit's top bound, then every candidate
+    whose bound reaches the best fresh value minus ``tol``. No third round is needed: the best
+    fresh value only grows, so a candidate left out stays below the threshold.
     """
     nB = len(post.idx)
     U = _Units(units, nB)
     steps = bm.K + (1 if bm.M else 0)
     n_el = bm.n_elements
+    rows = np.arange(U.n)
     if lazy:       # Q(b, ∅): the baseline of the first marginal gains
         Qc = U.total(q_fn(np.arange(nB), None), U.of_belief if not U.trivial else None, U.n)
     else:
         Qc = np.zeros(U.n)
-    delta = np.full((U.n, n_el), np.inf)
+    delta = None
     rounds = 0
+
+    def evaluate(uu, ee):
+        nonlocal rounds
+        b, e, pair = U.expand(uu, ee)
+        q = U.total(q_fn(b, e), pair, len(uu))
+        Qf[uu, ee] = q
+        rounds += 1
+        return q
+
     for _ in range(steps):
         first = U.start
         feas = ~post.chosen[first]
         feas[:, :bm.N] &= (post.n_sensors[first] < bm.K)[:, None]
         if bm.M:
             feas[:, bm.N:] &= ~post.has_move[first][:, None]
-        fresh = np.zeros_like(feas)
-        Qf = np.full((U.n, n_el), -np.inf)
-        first_round = True
-        while True:
-            if lazy:
-                stale = feas & ~fresh
-                key = np.where(stale, Qc[:, None] + delta, -np.inf)
-                take = stale & (key >= Qf.max(axis=1)[:, None] - tol)
-                if not take.any():
-                    break
-                if first_round:      # the top bound of each unit (and every unknown gain) first
-                    top = np.zeros_like(take)
-                    top[np.arange(U.n), np.argmax(key, axis=1)] = True
-                    take &= top | np.isinf(key)
-            else:
-                take = feas
-            uu, ee = np.nonzero(take)
-            if uu.size == 0:
-                break
-            b, e, pair = U.expand(uu, ee)
-            q = U.total(q_fn(b, e), pair, len(uu))
-            Qf[uu, ee] = q
-            fresh[uu, ee] = True
-            delta[uu, ee] = q - Qc[uu]
-            rounds += 1
-            first_round = False
-            if not lazy:
-                break
-        if not fresh.any():
+        live = feas.any(axis=1)
+        if not live.any():
             break
+        Qf = np.full((U.n, n_el), -np.inf)
+        if delta is None:                   # first step (or plain greedy): every feasible pair
+            uu, ee = np.nonzero(feas)
+            q = evaluate(uu, ee)
+            if lazy:
+                delta = np.full((U.n, n_el), np.inf)
+                delta[uu, ee] = q - Qc[uu]
+        else:
+            key = np.where(feas, Qc[:, None] + delta, -np.inf)
+            top = np.argmax(key, axis=1)
+            uu = rows[live]
+            ee = top[uu]
+            evaluate(uu, ee)
+            take = feas & (key >= Qf.max(axis=1)[:, None] - tol)
+            take[uu, ee] = False
+            u2, e2 = np.nonzero(take)
+            if u2.size:
+                q2 = evaluate(u2, e2)
+                delta[u2, e2] = q2 - Qc[u2]
+            delta[uu, ee] = Qf[uu, ee] - Qc[uu]
         choice = _first_within(Qf, tol)
-        Qc = Qf[np.arange(U.n), choice]
+        Qc = Qf[rows, choice]
         post.commit(choice[U.of_belief])
     stats["rounds"] = stats.get("rounds", 0) + rounds
     return Qc
