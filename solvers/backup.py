@@ -232,7 +232,9 @@ _scratch = np.empty(0)         # the chunk's buffer, reused: a fresh 1 MB array 
 
 
 def _gamma_max(Gamma: np.ndarray, U: np.ndarray, best: bool):
-    """max_α α·u for each row u of U, and the first argmax (``best``): Γ·Uᵀ by column chunks."""
+    """max_α α·u for each row u of U, and the first argmax (``best``), by chunks that stay in
+    cache: Γ·Uᵀ reduced over its rows for the max (a vectorised max across contiguous rows),
+    U·Γᵀ for the argmax (numpy's argmax is fast only along a contiguous axis)."""
     global _scratch
     n, nG = U.shape[0], Gamma.shape[0]
     vals = np.empty(n)
@@ -244,14 +246,17 @@ def _gamma_max(Gamma: np.ndarray, U: np.ndarray, best: bool):
         _scratch = np.empty(nG * step)
     for i in range(0, n, step):
         Ui = U[i:i + step]
-        P = _scratch[: nG * Ui.shape[0]].reshape(nG, Ui.shape[0])
-        np.matmul(Gamma, Ui.T, out=P)
+        m = Ui.shape[0]
         if best:
-            a = P.argmax(axis=0)
-            arg[i:i + step] = a
-            vals[i:i + step] = P[a, np.arange(P.shape[1])]
+            P = _scratch[: nG * m].reshape(m, nG)
+            np.matmul(Ui, Gamma.T, out=P)
+            a = P.argmax(axis=1)
+            arg[i:i + m] = a
+            vals[i:i + m] = P[np.arange(m), a]
         else:
-            np.max(P, axis=0, out=vals[i:i + step])
+            P = _scratch[: nG * m].reshape(nG, m)
+            np.matmul(Gamma, Ui.T, out=P)
+            np.max(P, axis=0, out=vals[i:i + m])
     return vals, arg
 
 

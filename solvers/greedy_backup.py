@@ -48,7 +48,8 @@ def _sensor_split(bm):
     """The reading columns of every sensor slot split into single-state and dense ones, computed
     once per model: (Σ of the single-state columns (N + 1, S), Σ of all columns (N + 1, S), the
     dense columns zero-padded (N + 1, k, S), whether every sensor's real readings are dense,
-    whether every real reading is positive in every state — then no posterior loses support)."""
+    whether every real reading is positive in every state — then no posterior loses support —,
+    whether every dense reading is: then a dense posterior times a dense reading is dense)."""
     hit = getattr(bm, "_sensor_split", None)
     if hit is None:
         OST = bm.OST
@@ -61,8 +62,21 @@ def _sensor_split(bm):
         real = bm.real[:-1]
         ocols_dense = bool(np.all(dcol[:-1] | ~real))
         positive = bool(np.all((OST[:-1] > 0) | ~real[:, :, None]))
-        hit = bm._sensor_split = (osing, OST.sum(1), Od, ocols_dense, positive)
+        dense_positive = bool(np.all(OST[dcol] > 0))
+        hit = bm._sensor_split = (osing, OST.sum(1), Od, ocols_dense, positive, dense_positive)
     return hit
+
+
+def _pair_rows(A, ia, B, ib) -> np.ndarray:
+    """Rows A[ia[j], z] ∘ B[ib[j], y] for every pair j and (z, y), z-major: shape (n·Za·Zb, S).
+    (``np.take`` then one broadcast multiply; the same products as fancy indexing, faster.)"""
+    S = A.shape[-1]
+    a = np.take(A, ia, axis=0)
+    b = np.take(B, ib, axis=0)
+    if A.shape[1] == 1 or B.shape[1] == 1:
+        return (a * b).reshape(-1, S) if A.shape[1] == B.shape[1] == 1 else \
+            (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
+    return (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
 
 
 class FactoredPosteriors:
@@ -112,7 +126,7 @@ class FactoredPosteriors:
             base = self.U[bb]
             if mm.any():
                 base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
-            rows = (base[:, :, None, :] * bm.OST[ss][:, None, :, :]).reshape(-1, S)
+            rows = _pair_rows(base, np.arange(len(bb)), bm.OST, ss)
             out[i:i + per] = row_values(rows, Gamma, M, self.rows_sparse,
                                         stats=stats).reshape(len(bb), -1).sum(1)
         stats["candidate_evaluations"] += n
@@ -125,7 +139,7 @@ class FactoredPosteriors:
         {slot}), Ud the dense posteriors of each belief (zero-padded) and Od the dense reading
         columns of each sensor slot (zero-padded); None when nothing is single-state (then the
         posteriors are built as they are)."""
-        osing, osum, Od, ocols_dense, _ = _sensor_split(self.bm)
+        osing, osum, Od, ocols_dense = _sensor_split(self.bm)[:4]
         if self._ud is None:
             U = self.U
             du = np.count_nonzero(U, axis=2) > 1                           # (nB, Z)
@@ -153,8 +167,11 @@ class FactoredPosteriors:
         (|B| × S)·(S × N) product per set; only dense × dense posteriors are built."""
         G, Ud, Od = self._split(M)
         n, S = len(bb), self.bm.S
-        rows = (Ud[bb][:, :, None, :] * Od[ss][:, None, :, :]).reshape(-1, S)
-        return G[bb, ss] + row_values(rows, Gamma, M, True, stats=stats).reshape(n, -1).sum(1)
+        rows = _pair_rows(Ud, bb, Od, ss)
+        # zero-padded rows give 0 through the product too; only a dense × dense product that
+        # loses support can be single-state, which positive dense readings rule out
+        sparse = not _sensor_split(self.bm)[5]
+        return G[bb, ss] + row_values(rows, Gamma, M, sparse, stats=stats).reshape(n, -1).sum(1)
 
     def set_move(self, move) -> None:
         move = np.asarray(move, np.intp)
