@@ -104,6 +104,13 @@ class FactoredPosteriors:
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
         self.rows_sparse = bool(bm.sparse and not (_sensor_split(bm)[4] and
                                                    np.all(np.count_nonzero(Bp, axis=2) > 1)))
+        # Without movements the split (dense posteriors, Σ of the single-state ones) is kept up
+        # to date by ``extend`` instead of being recomputed from U at every step.
+        self._compact = self.rows_sparse and not bm.M
+        if self._compact:
+            d = np.count_nonzero(self.U, axis=2) > 1                        # (nB, 1)
+            self._Ud = self.U * d[:, :, None]
+            self._Ws = (self.U * ~d[:, :, None])[:, 0]
 
     def future(self, b, e, Gamma, M, stats) -> np.ndarray:
         """F(b, 𝔞_b ∪ {e}) = Σ_𝐳 max_α u_𝐳·α for pairs (b[i], e[i]); F(b, 𝔞_b) if e is None."""
@@ -140,6 +147,10 @@ class FactoredPosteriors:
         columns of each sensor slot (zero-padded); None when nothing is single-state (then the
         posteriors are built as they are)."""
         osing, osum, Od, ocols_dense = _sensor_split(self.bm)[:4]
+        if self._compact:
+            if self._ud is None:
+                self._ud = ((self._Ws * M) @ osum.T + (self._Ud.sum(1) * M) @ osing.T, self._Ud)
+            return self._ud + (Od,)
         if self._ud is None:
             U = self.U
             du = np.count_nonzero(U, axis=2) > 1                           # (nB, Z)
@@ -194,6 +205,31 @@ class FactoredPosteriors:
         if not keep.all():
             self.Ob, self.U, self.real = self.Ob[:, keep], self.U[:, keep], self.real[:, keep]
         self._ud = None
+        if self._compact:
+            self._extend_split(slot)
+
+    def _extend_split(self, slot) -> None:
+        """The split after adding sensor ``slot[b]``: a single-state posterior times any reading
+        stays single-state (its sum is Ws ∘ Σ_z O_e[:, z]), a dense one times a single-state
+        reading becomes one, and dense × dense readings are the new dense posteriors (or, where
+        they lose support, single-state or impossible ones)."""
+        bm, n = self.bm, len(slot)
+        osing, osum, Od, _, _, dense_positive = _sensor_split(bm)
+        Ud = self._Ud
+        Ws = self._Ws * osum[slot] + Ud.sum(1) * osing[slot]
+        P = _pair_rows(Ud, self.idx, Od, slot).reshape(n, -1, bm.S)
+        if dense_positive:      # dense × positive stays dense: only the padding is zero
+            dense = (Ud.any(axis=2)[:, :, None] & Od.any(axis=2)[slot][:, None, :]).reshape(n, -1)
+        else:
+            nnz = np.count_nonzero(P, axis=2)
+            dense, single = nnz > 1, nnz == 1
+            if single.any():
+                Ws = Ws + (P * single[:, :, None]).sum(1)
+            P = P * dense[:, :, None]
+        cols = dense.any(axis=0)
+        if not cols.any():
+            cols[0] = True
+        self._Ud, self._Ws = P[:, cols], Ws
 
     def commit(self, e) -> None:
         """Add element ``e[b]`` (a sensor or a movement) to each belief's set."""
@@ -205,6 +241,7 @@ class FactoredPosteriors:
         self.n_sensors += ~is_move
         self.chosen[self.idx, e] = True
         self.extend(np.where(is_move, bm.N, e))
+
 
     def groups(self):
         """(beliefs, U, O_rows, transition) for the back-projection."""

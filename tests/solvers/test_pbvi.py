@@ -20,7 +20,7 @@ from apverify.beliefs import belief_tree
 from apverify.model import POMDP
 from apverify.problems import random_active_perception, ring_tracking, xor_sensors
 from apverify.rewards import PWLCReward
-from apverify.variants import robot_tracking
+from apverify.variants import mall_tracking, robot_tracking
 from solvers.backup import BackupModel, pbvi_backup
 from solvers.belief_sets import belief_set, reachable_beliefs, simulated_beliefs
 from solvers.greedy_backup import greedy_select
@@ -323,6 +323,85 @@ def test_sparse_evaluation_changes_no_value(maximizer):
     b = PBVISolver(3, maximizer, beliefs=B, tangents=G, sparse=False).solve(m)
     np.testing.assert_allclose(a.values(B), b.values(B), atol=1e-12)
     assert a.stats["backups"][-1]["dense_branches"] < b.stats["backups"][-1]["dense_branches"]
+
+
+SPLIT_MODELS = {"ring": lambda: ring_tracking(6, 3), "ring-p1": lambda: ring_tracking(7, 3, p=1.0),
+                "ring-p1-fp": lambda: ring_tracking(7, 3, p=1.0, false_positive=0.1),
+                "xor": lambda: xor_sensors(4, 2), "mall": lambda: mall_tracking(cameras=6, k=2)}
+
+
+@pytest.mark.parametrize("name", sorted(SPLIT_MODELS))
+@pytest.mark.parametrize("maximizer", ["greedy", "lazy"])
+def test_split_kept_by_extend_equals_the_split_recomputed_at_each_step(name, maximizer, monkeypatch):
+    """Without movements the dense/single-state split is updated sensor by sensor; the
+    recomputation from all posteriors (the path movements take) must give the same backup."""
+    import solvers.greedy_backup as gb
+
+    m = SPLIT_MODELS[name]()
+    G = tangents(m.n_states)
+    B = reachable_beliefs(m, 40, 3, seed=3)
+    bm = BackupModel(m, G)
+    Gamma = PBVISolver(2, beliefs=B, tangents=G).solve(m).policies[-1].vectors
+    kept = pbvi_backup(bm, B, Gamma, maximizer=maximizer)
+    init = gb.FactoredPosteriors.__init__
+
+    def recompute(self, *a, **k):
+        init(self, *a, **k)
+        self._compact = False
+
+    monkeypatch.setattr(gb.FactoredPosteriors, "__init__", recompute)
+    again = pbvi_backup(BackupModel(m, G), B, Gamma, maximizer=maximizer)
+    assert kept.actions == again.actions
+    np.testing.assert_array_equal(kept.vectors, again.vectors)
+    ref = pbvi_backup(BackupModel(m, G, sparse=False), B, Gamma, maximizer=maximizer)
+    assert kept.actions == ref.actions
+    np.testing.assert_allclose(kept.vectors, ref.vectors, atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("compact", [True, False])
+@pytest.mark.parametrize("name", sorted(SPLIT_MODELS))
+def test_candidate_values_equal_the_explicit_posterior_sums(name, compact):
+    """F(b, 𝔞_b ∪ {e}) from the reused posteriors — kept split or recomputed — equals
+    Σ_𝐳 max_α α·(b' ∘ O_{𝔞∪e}[:, 𝐳]) built from the model's joint observation matrix."""
+    import solvers.greedy_backup as gb
+    from solvers.backup import row_values
+
+    m = SPLIT_MODELS[name]()
+    G = tangents(m.n_states)
+    B = reachable_beliefs(m, 30, 3, seed=4)
+    bm = BackupModel(m, G)
+    Gamma = PBVISolver(2, beliefs=B, tangents=G).solve(m).policies[-1].vectors
+    M = Gamma.max(axis=0)
+    Bp = np.stack([B @ T for T in bm.T])
+    post = gb.FactoredPosteriors(bm, Bp)
+    post._compact = post._compact and compact
+    stats = {k: 0 for k in ("candidate_evaluations", "branches", "dense_branches", "single_branches", "flops")}
+    rng = np.random.default_rng(0)
+    sets = [()] * len(B)
+    for _ in range(m.budget):
+        b, e = np.meshgrid(np.arange(len(B)), np.arange(m.n_sensors), indexing="ij")
+        free = ~post.chosen[b, e]
+        b, e = b[free], e[free]
+        F = post.future(b, e, Gamma, M, stats)
+        ref = [row_values((Bp[0, i][:, None] * m.observation_matrix(sorted(sets[i] + (j,)))).T, Gamma).sum()
+               for i, j in zip(b.tolist(), e.tolist())]
+        np.testing.assert_allclose(F, ref, atol=1e-12, rtol=1e-12)
+        pick = np.array([rng.choice([j for j in range(m.n_sensors) if j not in sets[i]]) for i in range(len(B))])
+        post.commit(pick)
+        sets = [sets[i] + (int(pick[i]),) for i in range(len(B))]
+
+
+def test_rows_known_dense_skip_the_sparse_bookkeeping_and_change_nothing():
+    """Positive readings and dense b': no posterior can be single-state, so ``sparse=True``
+    sends every row through the product, exactly like ``sparse=False``."""
+    m = ring_tracking(6, 3, false_positive=0.05)
+    G = tangents(6)
+    B = reachable_beliefs(m, 30, 2, seed=2)
+    for mx in ("greedy", "lazy"):
+        a = pbvi_backup(BackupModel(m, G), B, G, maximizer=mx)
+        b = pbvi_backup(BackupModel(m, G, sparse=False), B, G, maximizer=mx)
+        np.testing.assert_array_equal(a.vectors, b.vectors)
+        assert a.stats["dense_branches"] == b.stats["dense_branches"] and a.stats["single_branches"] == 0
 
 
 def test_backup_matches_the_direct_q_reference():
