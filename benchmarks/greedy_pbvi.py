@@ -17,6 +17,10 @@ not run: their time is the kernel's flops over the rate measured on that subset 
     python benchmarks/greedy_pbvi.py            # full table, writes benchmarks/results/greedy_pbvi.json
     python benchmarks/greedy_pbvi.py --quick    # small run
     python benchmarks/greedy_pbvi.py --sizes 11x3,20x4 --out /tmp/g.json   # chosen sizes only
+    python benchmarks/greedy_pbvi.py --sizes 11x3,20x4 --beliefs 200,500,1000   # speedup against |B|
+
+The counting limit of a row is what the speedup would be if an evaluation (or a joint-observation
+branch) cost the same in every maximizer: exhaustive's count over lazy's.
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ from pathlib import Path
 def _args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="small run: N <= 11, |B| = 50, h = 3")
-    p.add_argument("--beliefs", type=int, default=200, help="|B| (default 200)")
+    p.add_argument("--beliefs", default="200",
+                   help="|B|, or a comma list for a sweep, e.g. 200,500,1000 (default 200)")
     p.add_argument("--horizon", type=int, default=4, help="backups h (default 4)")
     p.add_argument("--cap", type=float, default=20.0, help="skip exhaustive backups estimated above this (s)")
     p.add_argument("--threads", type=int, default=1,
@@ -205,6 +210,29 @@ def decomposed_vs_naive(args) -> list[dict]:
     return out
 
 
+def counting_limits(row) -> tuple:
+    """Exhaustive's evaluations and branches per backup over lazy's (None where not counted)."""
+    E, L = row["exhaustive"], row["lazy"]
+    ev = E["candidate_evaluations"] / L["candidate_evaluations"]
+    br = None if E["branches"] is None or not L["branches"] else E["branches"] / L["branches"]
+    return ev, br
+
+
+def print_summary(rows, file=sys.stdout):
+    """One line per (observation model, N, K, |B|): the speedups against the counting limits."""
+    print("| false_positive | N | K | \\|B\\| | exhaustive ms | greedy ms | lazy ms | speedup G | speedup L "
+          "| counting limit L (evals / branches) | gap G % |", file=file)
+    print("|---|---|---|---|---|---|---|---|---|---|---|", file=file)
+    for r in rows:
+        E, Gr, L = r["exhaustive"], r["greedy"], r["lazy"]
+        ev, br = counting_limits(r)
+        gap = "—" if Gr["gap_percent"] is None else f"{Gr['gap_percent']:.2f}"
+        print(f"| {r['false_positive']:g} | {r['N']} | {r['K']} | {r['n_beliefs']} | "
+              f"{_fmt_t(E['time_per_backup_s'], E['estimated'])} | {_fmt_t(Gr['time_per_backup_s'])} | "
+              f"{_fmt_t(L['time_per_backup_s'])} | {Gr['speedup']:.1f}× | {L['speedup']:.1f}× | "
+              f"{ev:.1f}× / {'—' if br is None else f'{br:.1f}×'} | {gap} |", file=file)
+
+
 def _fmt_t(x, est=False):
     s = f"{x * 1e3:.1f}" if x < 10 else f"{x * 1e3:.3g}"
     return s + (" est." if est else "")
@@ -213,7 +241,7 @@ def _fmt_t(x, est=False):
 def print_table(rows, file=sys.stdout):
     cols = ["N", "K", "actions", "exhaustive ms", "greedy ms", "lazy ms", "speedup G", "speedup L",
             "V(b0) E", "V(b0) G", "V(b0) L", "gap G %", "evals/backup E / G / L",
-            "branches/backup E / G / L", "rate E / G / L"]
+            "branches/backup E / G / L", "counting limit L (evals / branches)", "rate E / G / L"]
     print("| " + " | ".join(cols) + " |", file=file)
     print("|" + "---|" * len(cols), file=file)
 
@@ -232,35 +260,46 @@ def print_table(rows, file=sys.stdout):
                  v(L["value_b0"]), gap,
                  " / ".join(g(x["candidate_evaluations"]) for x in (E, Gr, L)),
                  " / ".join(g(x["branches"]) for x in (E, Gr, L)),
+                 " / ".join("—" if x is None else f"{x:.1f}×" for x in counting_limits(r)),
                  " / ".join(f"{x['rate_fraction']:.0%}" for x in (E, Gr, L))]
         print("| " + " | ".join(str(c) for c in cells) + " |", file=file)
 
 
 def main(args) -> dict:
+    beliefs = [int(x) for x in str(args.beliefs).split(",")]
     if args.quick:
-        sizes, args.beliefs, args.horizon = QUICK_SIZES, min(args.beliefs, 50), min(args.horizon, 3)
+        sizes, args.horizon = QUICK_SIZES, min(args.horizon, 3)
+        beliefs = [min(nb, 50) for nb in beliefs]
     else:
         sizes = SIZES
     if args.sizes:
         sizes = [tuple(int(x) for x in nk.lower().split("x")) for nk in args.sizes.split(",")]
     fps = args.false_positive if args.false_positive is not None else ([0.05] if args.quick else [0.05, 0.0])
     result = {"benchmark": "greedy_pbvi", "settings": {
-        "beliefs": args.beliefs, "horizon": args.horizon, "tangent_masses": Q_MASSES, "cap_s": args.cap,
+        "beliefs": beliefs, "horizon": args.horizon, "tangent_masses": Q_MASSES, "cap_s": args.cap,
         "seed": args.seed, "threads": args.threads, "quick": args.quick, "sizes": args.sizes, "stay": 0.7, "p": 0.7},
         "machine": {"python": platform.python_version(), "numpy": np.__version__,
                     "cpus": os.cpu_count(), "platform": platform.platform(),
                     "square_matmul_gflops": matmul_rate(1000, 1000, 1000, 3)},
         "tables": {}}
-    for fp in fps:
-        rows = []
-        for N, K in sizes:
-            t = time.perf_counter()
-            rows.append(run_size(N, K, fp, args))
-            print(f"  ring N={N} K={K} fp={fp}: {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
-        result["tables"][str(fp)] = rows
-        print(f"\nring, false_positive = {fp}: |B| = {args.beliefs}, h = {args.horizon}, |Γρ| = 3N "
-              f"(q ∈ {Q_MASSES}), γ = 0.99, threads = {args.threads}, cap = {args.cap:g} s")
-        print_table(rows)
+    every = []
+    for nb in beliefs:
+        args.beliefs = nb
+        for fp in fps:
+            rows = []
+            for N, K in sizes:
+                t = time.perf_counter()
+                rows.append(run_size(N, K, fp, args))
+                print(f"  ring N={N} K={K} fp={fp} |B|={nb}: {time.perf_counter() - t:.1f} s",
+                      file=sys.stderr, flush=True)
+            result["tables"][str(fp) if len(beliefs) == 1 else f"{fp}|B={nb}"] = rows
+            every += rows
+            print(f"\nring, false_positive = {fp}: |B| = {nb}, h = {args.horizon}, |Γρ| = 3N "
+                  f"(q ∈ {Q_MASSES}), γ = 0.99, threads = {args.threads}, cap = {args.cap:g} s")
+            print_table(rows)
+    args.beliefs = beliefs[0]
+    print("\nspeedups against the counting limits")
+    print_summary(every)
     result["decomposed_vs_naive"] = decomposed_vs_naive(args)
     print("\ndecomposed vs naive POMDP-IR backups (ring, false_positive = 0.05, mean of 3 backups)")
     print("| N | K | maximizer | |A_p| | decomposed ms | naive ms | ratio | max |ΔV| |")

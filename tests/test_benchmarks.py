@@ -1,0 +1,43 @@
+"""The benchmark scripts run end to end on tiny settings and count what they say they count."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from math import comb
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", ROOT / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_greedy_pbvi_benchmark_counts_every_candidate_and_joint_observation(tmp_path, capsys):
+    bench = _load("greedy_pbvi")
+    out = tmp_path / "g.json"
+    args = bench._args(["--quick", "--sizes", "5x2", "--beliefs", "12,20", "--horizon", "2",
+                        "--false-positive", "0.05", "--out", str(out)])
+    result = bench.main(args)
+    assert json.loads(out.read_text())["settings"]["beliefs"] == [12, 20]
+    text = capsys.readouterr().out
+    assert "counting limit" in text and "speedups against the counting limits" in text
+    for nb in (12, 20):
+        (row,) = result["tables"][f"0.05|B={nb}"]
+        assert row["n_beliefs"] == nb
+        E, G, L = row["exhaustive"], row["greedy"], row["lazy"]
+        sets = [comb(5, k) for k in range(3)]                      # |𝔞| ≤ 2 of 5 cameras
+        assert E["candidate_evaluations"] == nb * sum(sets)
+        assert E["branches"] == nb * sum(c * 2 ** k for k, c in enumerate(sets))   # fp > 0: 2^|𝔞|
+        assert G["candidate_evaluations"] == nb * (5 + 4)          # Algorithm 1: N, then N − 1
+        assert L["candidate_evaluations"] <= G["candidate_evaluations"] + nb
+        ev, br = bench.counting_limits(row)
+        assert ev == pytest.approx(E["candidate_evaluations"] / L["candidate_evaluations"])
+        assert br == pytest.approx(E["branches"] / L["branches"])
+        assert abs(G["gap_percent"]) < 5 and G["speedup"] > 0
