@@ -13,36 +13,26 @@ address is given (``pip install 'apverify[dask]'``).
 
 BLAS threads. numpy's BLAS (OpenBLAS, MKL) and OpenMP start a thread pool per process, as wide
 as the machine; with one worker per core those pools oversubscribe the cores (on two cores, two
-workers run four BLAS threads). Local workers therefore start with one BLAS thread each
-(``blas_threads=1``): the variables :data:`BLAS_THREAD_VARIABLES` are set for them, and since a
-library reads them once, when it is loaded, the workers are started with the ``spawn`` method — a
-fresh interpreter that loads numpy after the variables are set (a forked worker would inherit the
-pool of the numpy already loaded here). Overrides: a variable already set in the environment
-(``OPENBLAS_NUM_THREADS=2 apverify suite ...``) is passed through unchanged; ``blas_threads=n``
-gives each worker n threads; ``blas_threads=None`` leaves the environment and the platform's start
-method alone. Claims and solvers registered with :func:`apverify.registry.register` are registered
-again in each spawned worker; when one of them cannot reach a spawned worker (it was defined in an
-interactive ``__main__``), the workers are started the platform's way, unlimited, with a warning.
-As on macOS and Windows, a spawned worker imports the main script again: a script that calls
-:func:`run_suite` with several workers keeps its top level under ``if __name__ == "__main__":``.
-``workers=1`` runs in this process with its own BLAS pool. dask workers are started by their
-cluster, not here: ``distributed``'s nanny already sets these variables to 1 by default
-(configuration ``distributed.nanny.pre-spawn-environ``).
+workers run four BLAS threads). Local workers therefore run with ``blas_threads=1`` thread each
+by default: when a worker starts it sets the variables :data:`BLAS_THREAD_VARIABLES` (for the
+libraries and processes it starts later) and resizes the pools already loaded — a forked worker
+inherits the parent's numpy — with ``threadpoolctl``. Overrides: a variable already set in the
+environment (``OPENBLAS_NUM_THREADS=2 apverify suite ...``) is left as it is, and its library's
+pool too; ``blas_threads=n`` gives each worker n threads; ``blas_threads=None`` changes nothing.
+``workers=1`` runs in this process with its own pool. dask workers are started by their cluster,
+not here: ``distributed``'s nanny already sets these variables to 1 by default (configuration
+``distributed.nanny.pre-spawn-environ``).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing
 import os
-import pickle
 import sys
 import time
 import traceback
-import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -191,7 +181,7 @@ def run_suite(tasks: list[Task], out_dir, *, workers: int | None = None,
     blas_threads : int or None
         BLAS/OpenMP threads of each local worker process (default 1, so that ``workers`` processes
         use ``workers`` cores); a variable of :data:`BLAS_THREAD_VARIABLES` already set in the
-        environment wins. ``None``: no limit, workers started the platform's way (module docstring).
+        environment wins. ``None``: no limit (module docstring).
     """
     if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
                                      or blas_threads < 1):
@@ -218,72 +208,32 @@ def run_suite(tasks: list[Task], out_dir, *, workers: int | None = None,
     return read_results(out)
 
 
-def _direct_registrations() -> list[tuple[str, str, object]]:
-    """``(kind, name, object)`` of everything registered with :func:`apverify.registry.register`."""
-    from apverify import registry
+def _limit_threads(n: int, env: dict) -> None:
+    """Worker initializer: the variables ``env`` set, and the BLAS (OpenMP) pools already loaded
+    resized to ``n`` threads — unless the user set that library's variable."""
+    os.environ.update(env)
+    from threadpoolctl import threadpool_limits
 
-    return [(kind, name, obj) for kind, objs in registry._extra.items() for name, obj in objs.items()]
-
-
-def _reaches_a_spawned_worker(obj) -> bool:
-    """Whether ``obj`` can be pickled here and found again by a spawned interpreter (which re-imports
-    a script's ``__main__`` by path, but has no interactive session's ``__main__``)."""
-    cls = obj if isinstance(obj, type) else type(obj)
-    if cls.__module__ == "__main__" and not hasattr(sys.modules["__main__"], "__file__"):
-        return False
-    try:
-        pickle.dumps(obj)
-    except Exception:  # noqa: BLE001 - any pickling failure means "cannot be sent"
-        return False
-    return True
+    limits = {}
+    if "OPENBLAS_NUM_THREADS" in env and "MKL_NUM_THREADS" in env:
+        limits["blas"] = n
+    if "OMP_NUM_THREADS" in env:
+        limits["openmp"] = n
+    if limits:
+        threadpool_limits(limits=limits)   # holds for the process: the returned object is not exited
 
 
-def _register_in_worker(registrations) -> None:
-    """Worker initializer: the parent's direct registrations, again (a spawned worker starts empty)."""
-    from apverify import registry
-
-    for kind, name, obj in registrations:
-        registry.register(kind, name, obj)
-
-
-def _worker_start(blas_threads):
-    """``(pool keyword arguments, variables to set while the pool runs)`` for ``blas_threads``."""
+def _worker_start(blas_threads) -> dict:
+    """The pool's keyword arguments for ``blas_threads`` (module docstring)."""
     if blas_threads is None:
-        return {}, {}
-    registrations = _direct_registrations()
-    stuck = [name for _, name, obj in registrations if not _reaches_a_spawned_worker(obj)]
-    if stuck:
-        warnings.warn(f"apverify suite: {', '.join(sorted(stuck))} cannot be sent to a spawned worker (defined in "
-                      "an interactive __main__ or not picklable); workers start the platform's way and BLAS "
-                      "threads are not limited (set OPENBLAS_NUM_THREADS before starting Python instead)",
-                      RuntimeWarning, stacklevel=4)
-        return {}, {}
+        return {}
     env = {v: str(blas_threads) for v in BLAS_THREAD_VARIABLES if v not in os.environ}
-    return {"mp_context": multiprocessing.get_context("spawn"), "initializer": _register_in_worker,
-            "initargs": (registrations,)}, env
-
-
-@contextmanager
-def _environment(values: dict):
-    """``os.environ`` with ``values`` added, as it was afterwards. A spawned process copies the
-    environment when it starts, and the pool starts its processes on demand: the values must stay
-    for the pool's whole life."""
-    before = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in before.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    return {"initializer": _limit_threads, "initargs": (blas_threads, env)}
 
 
 def _run_local(todo, workers, writer, bar, blas_threads=1) -> None:
     pending = list(todo)
-    pool_options, env = _worker_start(blas_threads)
-    with _environment(env), ProcessPoolExecutor(max_workers=workers, **pool_options) as pool:
+    with ProcessPoolExecutor(max_workers=workers, **_worker_start(blas_threads)) as pool:
         running = {}
         try:
             while pending or running:

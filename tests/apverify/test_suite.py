@@ -183,15 +183,3 @@ def test_blas_threads_none_leaves_the_workers_environment_alone(blas_report):
 def test_blas_threads_is_validated(tmp_path, bad):
     with pytest.raises(ValueError, match="blas_threads: expected an integer >= 1 or None"):
         run_suite(tasks(1), tmp_path, workers=1, progress=False, blas_threads=bad)
-
-
-def test_a_claim_that_cannot_reach_a_spawned_worker_falls_back_with_a_warning(blas_report, monkeypatch):
-    class Interactive(BlasThreadsClaim):
-        id = "test-blas-interactive"
-
-    Interactive.__module__ = "__main__"
-    monkeypatch.delattr(sys.modules["__main__"], "__file__", raising=False)
-    monkeypatch.setitem(registry._extra["check"], Interactive.id, Interactive)
-    with pytest.warns(RuntimeWarning, match="test-blas-interactive cannot be sent to a spawned worker"):
-        figs = blas_report("fallback")
-    assert all(f["env"] == {v: None for v in BLAS_THREAD_VARIABLES} for f in figs)
