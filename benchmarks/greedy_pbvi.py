@@ -47,6 +47,9 @@ def _args(argv=None):
                    help="observation models to run (default: 0.05 and 0)")
     p.add_argument("--sizes", default=None,
                    help="only these (N, K), e.g. 11x3,20x4 (default: the full table; quick iteration)")
+    p.add_argument("--rewards", choices=("tangents", "indicator"), default="tangents",
+                   help="Γρ: tangents of −H (default) or the paper's Section 7.3 vectors α_i(s) = [s = i] "
+                        "(POMDP-IR prediction rewards; the paper plans h = 10)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(Path(__file__).parent / "results" / "greedy_pbvi.json"))
     return p.parse_args(argv)
@@ -75,6 +78,11 @@ def tangents(S: int, masses=Q_MASSES) -> np.ndarray:
     """ln c at the points with mass q on one state and (1 − q)/(S − 1) on the others
     (:func:`apverify.tangents.per_state_points`)."""
     return np.log(per_state_points(S, len(masses), q=masses))
+
+
+def reward_vectors(S: int, kind: str) -> np.ndarray:
+    """Γρ of the benchmark: ``tangents`` (:func:`tangents`) or ``indicator`` (the identity)."""
+    return tangents(S) if kind == "tangents" else np.eye(S)
 
 
 def matmul_rate(m: int, k: int, n: int, repeats: int = 7, seed: int = 0) -> float:
@@ -165,7 +173,7 @@ def run_maximizer(bm, B, G, mx, args, greedy_gammas=None) -> tuple[dict, list]:
 
 def run_size(N, K, fp, args) -> dict:
     model = ring_tracking(N, K, false_positive=fp)
-    G = tangents(N)
+    G = reward_vectors(N, args.rewards)
     bm = BackupModel(model, G)
     B = reachable_beliefs(model, args.beliefs, max(args.horizon - 1, 1), seed=args.seed)
     row = {"N": N, "K": K, "false_positive": fp, "n_candidates": bm.n_candidates, "n_beliefs": len(B),
@@ -276,7 +284,8 @@ def main(args) -> dict:
         sizes = [tuple(int(x) for x in nk.lower().split("x")) for nk in args.sizes.split(",")]
     fps = args.false_positive if args.false_positive is not None else ([0.05] if args.quick else [0.05, 0.0])
     result = {"benchmark": "greedy_pbvi", "settings": {
-        "beliefs": beliefs, "horizon": args.horizon, "tangent_masses": Q_MASSES, "cap_s": args.cap,
+        "beliefs": beliefs, "horizon": args.horizon, "rewards": args.rewards, "tangent_masses": Q_MASSES,
+        "cap_s": args.cap,
         "seed": args.seed, "threads": args.threads, "quick": args.quick, "sizes": args.sizes, "stay": 0.7, "p": 0.7},
         "machine": {"python": platform.python_version(), "numpy": np.__version__,
                     "cpus": os.cpu_count(), "platform": platform.platform(),
@@ -294,8 +303,9 @@ def main(args) -> dict:
                       file=sys.stderr, flush=True)
             result["tables"][str(fp) if len(beliefs) == 1 else f"{fp}|B={nb}"] = rows
             every += rows
-            print(f"\nring, false_positive = {fp}: |B| = {nb}, h = {args.horizon}, |Γρ| = 3N "
-                  f"(q ∈ {Q_MASSES}), γ = 0.99, threads = {args.threads}, cap = {args.cap:g} s")
+            gr = f"|Γρ| = 3N (q ∈ {Q_MASSES})" if args.rewards == "tangents" else "Γρ = {α_i(s) = [s = i]}"
+            print(f"\nring, false_positive = {fp}: |B| = {nb}, h = {args.horizon}, {gr}, γ = 0.99, "
+                  f"threads = {args.threads}, cap = {args.cap:g} s")
             print_table(rows)
     args.beliefs = beliefs[0]
     print("\nspeedups against the counting limits")

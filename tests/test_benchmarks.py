@@ -41,3 +41,16 @@ def test_greedy_pbvi_benchmark_counts_every_candidate_and_joint_observation(tmp_
         assert ev == pytest.approx(E["candidate_evaluations"] / L["candidate_evaluations"])
         assert br == pytest.approx(E["branches"] / L["branches"])
         assert abs(G["gap_percent"]) < 5 and G["speedup"] > 0
+
+
+def test_greedy_pbvi_benchmark_runs_the_papers_indicator_rewards(tmp_path):
+    bench = _load("greedy_pbvi")
+    args = bench._args(["--quick", "--sizes", "5x2", "--beliefs", "10", "--horizon", "2", "--rewards",
+                        "indicator", "--false-positive", "0", "--out", str(tmp_path / "g.json")])
+    result = bench.main(args)
+    assert result["settings"]["rewards"] == "indicator"
+    (row,) = result["tables"]["0.0"]
+    assert row["n_tangents"] == 5                              # α_i(s) = [s = i], one per cell
+    most = sum(0.99 ** t for t in range(3))                   # V_0 = ρ̃ and 2 backups, each P(correct) ≤ 1
+    for mx in ("exhaustive", "greedy", "lazy"):
+        assert 1 / 5 <= row[mx]["value_b0"] <= most + 1e-12   # at least the uniform b0's guess
