@@ -1,10 +1,11 @@
-r"""ρPOMDP and POMDP-IR, and the reductions between them (paper Sections 4.1, 4.2, 5 and 6).
+r"""ρPOMDP and POMDP-IR, the two frameworks of active perception (paper Sections 4.1, 4.2 and 6).
 
 Both frameworks are *views* over one model that supplies the dynamics — a
 :class:`~apverify.model.POMDP` (actions are indices) or an
-:class:`~apverify.model.ActivePerceptionPOMDP` (actions are sorted tuples of sensors): they
-answer ``action_list()``, ``transition(a)``, ``observation(a)``, ``discount``,
-``initial_belief`` like the model and add the reward of their framework. No model is copied.
+:class:`~apverify.model.ActivePerceptionPOMDP` (actions are sorted tuples of sensors): through
+:class:`~apverify.dynamics_view.DynamicsView` they answer ``action_list()``, ``transition(a)``,
+``observation(a)``, ``discount``, ``initial_belief`` like the model and add the reward of their
+framework. No model is copied.
 
 * :class:`RhoPOMDP` — ⟨S, A, Ω, T, O, Γρ, b0, h⟩: the immediate reward is a belief reward
   ρ(b) (plus an optional state reward Σ_s b(s) R(s, 𝐚) for hybrid tasks).
@@ -12,21 +13,17 @@ answer ``action_list()``, ``transition(a)``, ``observation(a)``, ``discount``,
   prediction actions change neither states nor observations, and the reward is
   R(s, ⟨𝐚_n, a_p⟩) = R(s, 𝐚_n) + R(s, a_p) (the paper's pure active perception: R(s, 𝐚_n) = 0).
 
-The reductions of Section 5:
-
-* :func:`reduce_rho_to_ir` (REDUCE-POMDP-ρ-IR): one prediction action per α ∈ Γρ,
-  R_IR(s, a_p) = α^{a_p}(s); :func:`reduce_policy_rho_to_ir`:
-  π_IR(b) = ⟨π_ρ(b), argmax_{a_p} Σ_s b(s) R(s, a_p)⟩ (ties to the lowest index).
-* :func:`reduce_ir_to_rho` (REDUCE-POMDP-IR-ρ): Γρ = {R(·, a_p) : a_p ∈ A_p}, so
-  ρ(b) = max_{a_p} Σ_s b(s) R(s, a_p); :func:`reduce_policy_ir_to_rho`: π_ρ(b) = π^n_IR(b).
+The reductions of Section 5 between the two, for models and policies, are in
+:mod:`apverify.reductions`.
 
 A POMDP-IR is also a plain POMDP with |A_n|·|A_p| joint actions (:meth:`POMDPIR.naive_pomdp`,
 writable as a ``.pomdp`` file); the decomposed maximisation of Section 6 takes the max over a_p
 apart (:meth:`POMDPIR.decomposed_reward`). Values of both frameworks, with the timing of rewards
 spelled out, are computed in :mod:`apverify.evaluation`.
 
-Tangent sets of ρ = −H (α_c(s) = ln c(s), ``DESIGN.md`` §2) for ``--tangents per-state:K``:
-:func:`tangent_set_from_spec`; the approximation error η = sup_b |ρ(b) − ρ̃(b)|: :func:`approximation_error`.
+Tangent sets of ρ = −H (α_c(s) = ln c(s), ``DESIGN.md`` §2), the PWLC Γρ of Section 4.1, for
+``--tangents per-state:K``: :func:`tangent_set_from_spec`; the approximation error
+η = sup_b |ρ(b) − ρ̃(b)|: :func:`approximation_error`.
 """
 
 from __future__ import annotations
@@ -37,131 +34,11 @@ from fractions import Fraction
 
 import numpy as np
 
+from apverify.dynamics_view import DynamicsView, to_fraction_array
 from apverify.model import POMDP, ActivePerceptionPOMDP, is_exact
 from apverify.rewards import BeliefReward, PWLCReward
 
-__all__ = [
-    "RhoPOMDP", "POMDPIR", "reduce_rho_to_ir", "reduce_ir_to_rho", "reduce_policy_rho_to_ir",
-    "reduce_policy_ir_to_rho", "tangent_set_from_spec", "tangent_points", "approximation_error",
-    "to_fraction_array",
-]
-
-
-def to_fraction_array(arr, field: str = "array") -> np.ndarray:
-    """``arr`` as an object array of ``Fraction``; floats are read as the decimals they print as.
-
-    ``0.7`` becomes ``7/10`` (``Fraction(repr(x))``), not the binary value of the float, so that a
-    model written with decimals becomes the rational model its author meant.
-    """
-    a = np.asarray(arr)
-    if is_exact(a):
-        return a
-    if a.dtype.kind not in "biuf":
-        raise ValueError(f"{field}: expected numbers, found dtype {a.dtype}")
-    out = np.empty(a.shape, dtype=object)
-    for idx, v in np.ndenumerate(a):
-        if not math.isfinite(float(v)):
-            raise ValueError(f"{field}[{idx}]: expected a finite number, found {v}")
-        out[idx] = Fraction(repr(float(v))) if a.dtype.kind == "f" else Fraction(int(v))
-    return out
-
-
-def _to_float(arr) -> np.ndarray:
-    return np.asarray(arr, dtype=float)
-
-
-class _DynamicsView:
-    """Dynamics of ``model`` in one numeric mode: as stored, float64, or exact Fractions."""
-
-    def __init__(self, model, numeric: str | None = None):
-        if not isinstance(model, (POMDP, ActivePerceptionPOMDP)):
-            raise TypeError(f"model: expected a POMDP or ActivePerceptionPOMDP, found {type(model).__name__}")
-        self.model = model
-        self._numeric = numeric  # None (as stored), "float" or "exact"
-        self._actions = list(model.action_list())
-        self._index = {a: i for i, a in enumerate(self._actions)}
-        if isinstance(model, POMDP):  # a POMDP's actions may also be given by name
-            self._index.update({name: i for i, name in enumerate(model.actions) if name not in self._index})
-        self._cache: dict = {}
-
-    # the model's interface -------------------------------------------------------------------
-    @property
-    def n_states(self) -> int:
-        return self.model.n_states
-
-    @property
-    def states(self) -> list[str]:
-        return self.model.states
-
-    @property
-    def name(self):
-        return self.model.name
-
-    def action_list(self) -> list:
-        """The (normal) actions, as the model names them."""
-        return list(self._actions)
-
-    def action_index(self, action) -> int:
-        """Index of ``action``: a label of :meth:`action_list`, an index, or a POMDP action name."""
-        key = tuple(action) if isinstance(action, (list, tuple)) else action
-        if key in self._index:
-            return self._index[key]
-        if isinstance(key, (int, np.integer)) and 0 <= int(key) < len(self._actions):
-            return int(key)
-        raise ValueError(f"action: expected one of {self._actions[:8]}{'...' if len(self._actions) > 8 else ''}, "
-                         f"found {action!r}")
-
-    def action_label(self, action):
-        return self._actions[self.action_index(action)]
-
-    def _cast(self, arr, field):
-        if self._numeric == "float":
-            return _to_float(arr)
-        if self._numeric == "exact":
-            return to_fraction_array(arr, field)
-        return arr
-
-    def _cached(self, key, make):
-        if key not in self._cache:
-            self._cache[key] = make()
-        return self._cache[key]
-
-    def transition(self, action) -> np.ndarray:
-        """``Pr(s' | s, 𝐚_n)``, shape (S, S)."""
-        a = self.action_label(action)
-        return self._cached(("T", a), lambda: self._cast(self.model.transition(a), "T"))
-
-    def observation(self, action) -> np.ndarray:
-        """``Pr(𝐳 | s', 𝐚_n)``, shape (S, Z_𝐚)."""
-        a = self.action_label(action)
-        return self._cached(("O", a), lambda: self._cast(self.model.observation(a), "O"))
-
-    @property
-    def discount(self):
-        d = self.model.discount
-        if self._numeric == "float":
-            return float(d)
-        if self._numeric == "exact" and not isinstance(d, Fraction):
-            return Fraction(repr(float(d)))
-        return d
-
-    @property
-    def initial_belief(self) -> np.ndarray:
-        return self._cast(self.model.initial_belief, "initial_belief")
-
-    def _rational(self) -> bool:
-        return self.model.exact and is_exact(np.asarray(self.model.initial_belief))
-
-    def _check_exact_rows(self) -> None:
-        for a in self._actions:
-            for field, mat in (("T", self.transition(a)), ("O", self.observation(a))):
-                sums = mat.sum(axis=1)
-                bad = [i for i, v in enumerate(sums) if v != 1]
-                if bad:
-                    raise ValueError(f"{field}[{a!r}][{bad[0]}, :]: expected a row summing to 1 exactly "
-                                     f"after reading floats as decimals, found {sums[bad[0]]}")
-        if sum(self.initial_belief) != 1:
-            raise ValueError("initial_belief: expected entries summing to 1 exactly")
+__all__ = ["RhoPOMDP", "POMDPIR", "tangent_set_from_spec", "tangent_points", "approximation_error"]
 
 
 def _as_reward_matrix(R, S: int, n: int, field: str) -> np.ndarray:
@@ -181,7 +58,7 @@ def _zeros(S: int, n: int, exact: bool) -> np.ndarray:
     return np.zeros((S, n))
 
 
-class RhoPOMDP(_DynamicsView):
+class RhoPOMDP(DynamicsView):
     r"""A ρPOMDP ⟨S, A, Ω, T, O, Γρ, b0, h⟩ over ``model`` (Section 4.1).
 
     The immediate reward at belief b for action 𝐚 is
@@ -251,7 +128,7 @@ class RhoPOMDP(_DynamicsView):
         """A float64 view (ρ kept; a Fraction Γρ is cast)."""
         rho = self.rho
         if rho is not None and rho.is_pwlc and is_exact(rho.vectors):
-            rho = PWLCReward(_to_float(rho.vectors), rho.points)
+            rho = PWLCReward(np.asarray(rho.vectors, dtype=float), rho.points)
         return RhoPOMDP(self.model, rho, self._state_reward, numeric="float")
 
     def as_exact(self) -> "RhoPOMDP":
@@ -303,7 +180,7 @@ class RhoPOMDP(_DynamicsView):
 _IDENT = re.compile(r"[^A-Za-z0-9_\-]")
 
 
-class POMDPIR(_DynamicsView):
+class POMDPIR(DynamicsView):
     r"""A POMDP with information rewards (Section 4.2): actions ⟨𝐚_n, a_p⟩ ∈ A_n × A_p.
 
     Prediction actions change neither states nor observations; the reward is
@@ -480,40 +357,6 @@ class POMDPIR(_DynamicsView):
     def __repr__(self):
         return (f"<POMDPIR over {self.model!r}: {len(self._actions)} normal x "
                 f"{self.n_predictions} prediction actions>")
-
-
-# -- reductions (Section 5) ---------------------------------------------------------------------
-
-def reduce_rho_to_ir(rho_pomdp: RhoPOMDP) -> POMDPIR:
-    """REDUCE-POMDP-ρ-IR: states, observations, b0, h and dynamics unchanged, A_n = A_ρ, one
-    prediction action per α^{a_p} ∈ Γρ with R_IR(s, a_p) = α^{a_p}(s); a hybrid state reward
-    becomes R(s, 𝐚_n). Raises ``ValueError`` when ρ is not PWLC."""
-    gamma = rho_pomdp.gamma_rho
-    return POMDPIR(rho_pomdp.model, gamma.T, rho_pomdp.state_reward, numeric=rho_pomdp._numeric)
-
-
-def reduce_ir_to_rho(ir: POMDPIR) -> RhoPOMDP:
-    """REDUCE-POMDP-IR-ρ: A_ρ = A_n, Γρ = {R(·, a_p) : a_p ∈ A_p}, so
-    ρ(b) = max_{a_p} Σ_s b(s) R(s, a_p); R(s, 𝐚_n) stays as the state reward."""
-    return RhoPOMDP(ir.model, PWLCReward(ir.prediction_rewards.T), ir.normal_rewards, numeric=ir._numeric)
-
-
-def reduce_policy_rho_to_ir(policy, ir: POMDPIR):
-    """REDUCE-POLICY-ρ-IR: π_IR(b) = ⟨π_ρ(b), argmax_{a_p} Σ_s b(s) R(s, a_p)⟩, ties to the
-    lowest index. ``policy`` is anything :func:`apverify.evaluation.as_policy` accepts."""
-    from apverify.evaluation import Policy, as_policy
-
-    pol = as_policy(policy)
-    return Policy(lambda b, h: (pol(b, h), int(ir.best_prediction(np.asarray(b)))),
-                  description=f"reduce-policy-rho-IR({pol.description})")
-
-
-def reduce_policy_ir_to_rho(policy):
-    """REDUCE-POLICY-IR-ρ: π_ρ(b) = π^n_IR(b), the normal action of the pair."""
-    from apverify.evaluation import Policy, as_policy
-
-    pol = as_policy(policy)
-    return Policy(lambda b, h: pol(b, h)[0], description=f"reduce-policy-IR-rho({pol.description})")
 
 
 # -- tangent sets of −H ----------------------------------------------------------------------------

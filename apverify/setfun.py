@@ -1,4 +1,4 @@
-r"""Set functions over sensor subsets: lattice checks and greedy maximization.
+r"""Set functions over sensor subsets and their lattice checks.
 
 A :class:`SetFunction` over the ground set :math:`V = \{0, \dots, N-1\}` (``N`` up to about 20) is a
 table of :math:`2^N` values indexed by bitmask: bit ``i`` of the mask is set iff element ``i`` is in
@@ -6,9 +6,9 @@ the set. Tables are ``float64`` or, for exact decisions, object arrays of :class
 
 The checks decide a lattice property exhaustively and return a :class:`CheckResult` whose verdict is
 ``"holds"`` or ``"violated"`` (``"vacuous"`` when nothing could be measured), with figures and, for a
-violation, a :class:`Witness` holding the worst inequality. The maximizers implement Algorithm 1 of
-Satsangi et al. (``greedy-argmax``), Minoux's lazy greedy, greedy under a partition matroid
-(Section 6.4) and exhaustive search, plus Minoux's data-dependent upper bound on the optimum.
+violation, a :class:`Witness` holding the worst inequality. The maximizers (Algorithm 1 of
+Satsangi et al., lazy greedy, greedy under a partition matroid, exhaustive search and Minoux's
+upper bound on the optimum) are in :mod:`apverify.maximize`.
 
 Tolerances. ``tol`` is *relative*: an inequality counts as violated when it fails by more than
 ``tol * scale`` with ``scale = max_X |f(X)|``. The float default ``1e-10`` sits far above the rounding
@@ -19,21 +19,18 @@ default is ``0``: the verdict is decided exactly.
 
 from __future__ import annotations
 
-import heapq
 from dataclasses import dataclass, field
 from fractions import Fraction
 from numbers import Number
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
 __all__ = [
-    "SetFunction", "CheckResult", "Witness", "GreedyResult", "ExhaustiveResult", "OnlineBound",
+    "SetFunction", "CheckResult", "Witness",
     "set_to_mask", "mask_to_set", "popcounts",
     "check_submodular", "check_submodular_local", "check_monotone", "epsilon_submodularity",
-    "submodularity_ratio", "total_curvature",
-    "greedy_argmax", "lazy_greedy_argmax", "partition_matroid", "greedy_argmax_partition_matroid",
-    "exhaustive_argmax", "online_upper_bound", "DEFAULT_TOL",
+    "submodularity_ratio", "total_curvature", "DEFAULT_TOL",
 ]
 
 DEFAULT_TOL = 1e-10
@@ -457,216 +454,3 @@ def total_curvature(f: SetFunction, *, claimed=1, tol=None) -> CheckResult:
                   {"top_gain": num[keep][i], "singleton_gain": den[keep][i]}) if bad else None
     return CheckResult("curvature", "violated" if bad else "holds",
                        {"curvature": c, "claimed": claimed, "skipped": int((~keep).sum())}, wit, abs_tol)
-
-
-# --------------------------------------------------------------------------- maximization
-
-@dataclass(frozen=True)
-class GreedyResult:
-    """Outcome of a greedy run.
-
-    Attributes
-    ----------
-    selected : tuple of int
-        The chosen set, sorted.
-    order : tuple of int
-        The elements in the order they were added (the chain :math:`A_0 \\subset A_1 \\subset \\dots`).
-    value : Number
-        ``f(selected)``.
-    gains : tuple
-        Marginal gain of each step, :math:`\\Delta(a_i \\mid A_{i-1})`.
-    evaluations : int
-        Function evaluations (``f(∅)`` once, then one per computed marginal gain).
-    candidate_gains : tuple of dict or None
-        For plain greedy, ``{e: Δ(e | A_i)}`` of every candidate at every step (used by
-        :func:`online_upper_bound`); ``None`` for lazy greedy.
-    """
-
-    selected: tuple[int, ...]
-    order: tuple[int, ...]
-    value: Number
-    gains: tuple
-    evaluations: int
-    candidate_gains: tuple | None = None
-
-
-def _is_feasible(feasible, mask: int) -> bool:
-    if feasible is None:
-        return True
-    if callable(feasible):
-        return bool(feasible(mask_to_set(mask)))
-    return bool(feasible[mask])
-
-
-def greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None) -> GreedyResult:
-    r"""Algorithm 1 of the paper (``greedy-argmax``): from :math:`Y = \emptyset`, ``K`` times add
-
-    .. math:: \operatorname{argmax}_{e \in V \setminus Y,\ Y + e \text{ feasible}} \Delta_f(e \mid Y),
-
-    ties broken toward the lowest element index. Steps add an element even when its gain is negative;
-    the run stops early only when no feasible element is left. For non-negative monotone submodular
-    ``f``, :math:`f(Y) \ge (1 - e^{-1}) \max_{|A| \le K} f(A)` (Nemhauser et al. 1978, Theorem 3).
-    """
-    t = f.table
-    Y, order, gains, cands, evals = 0, [], [], [], 1
-    for _ in range(K):
-        es = [e for e in range(f.n) if not (Y >> e) & 1 and _is_feasible(feasible, Y | (1 << e))]
-        if not es:
-            break
-        es = np.array(es)
-        g = t[Y | (1 << es)] - t[Y]
-        evals += es.size
-        cands.append(dict(zip(es.tolist(), g)))
-        i = int(np.argmax(g))
-        order.append(int(es[i]))
-        gains.append(g[i])
-        Y |= 1 << int(es[i])
-    return GreedyResult(mask_to_set(Y), tuple(order), t[Y], tuple(gains), evals, tuple(cands))
-
-
-def lazy_greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None, tol=None) -> GreedyResult:
-    r"""Lazy greedy (Minoux 1978): keep stale upper bounds :math:`\rho_e \ge \Delta(e \mid Y)` in a
-    priority queue ordered by (bound, index) and recompute only the top until a fresh gain is on top.
-
-    Returns exactly :func:`greedy_argmax`'s set, order and gains on submodular ``f`` (stale bounds are
-    then upper bounds), including the tie-break toward the lowest index: when a fresh gain ``g`` is
-    on top, every element whose bound exceeds ``g - tol·scale`` is refreshed too, so float rounding
-    of exactly tied gains (up to the tolerance) cannot change the choice. In exact mode the tolerance
-    is 0 and this is plain Minoux. On a **non-submodular** ``f`` a stale bound can be too low and
-    lazy greedy may return a different set than greedy. Never uses more evaluations than greedy.
-    """
-    t = f.table
-    abs_tol = _abs_tol(f, tol)
-    heap = [(-float("inf"), e, -1) for e in range(f.n)]
-    Y, order, gains, evals = 0, [], [], 1
-    for step in range(K):
-        skipped, chosen = [], None
-        while heap:
-            nub, e, stamp = heapq.heappop(heap)
-            if not _is_feasible(feasible, Y | (1 << e)):
-                skipped.append((nub, e, stamp))
-                continue
-            if stamp != step:
-                evals += 1
-                heapq.heappush(heap, (-(t[Y | (1 << e)] - t[Y]), e, step))
-                continue
-            pool = [(-nub, e)]
-            while heap and -heap[0][0] > -nub - abs_tol:
-                nub2, e2, stamp2 = heapq.heappop(heap)
-                if not _is_feasible(feasible, Y | (1 << e2)):
-                    skipped.append((nub2, e2, stamp2))
-                    continue
-                if stamp2 != step:
-                    evals += 1
-                    nub2 = -(t[Y | (1 << e2)] - t[Y])
-                pool.append((-nub2, e2))
-            g, chosen = max(pool, key=lambda p: (p[0], -p[1]))
-            for g2, e2 in pool:
-                if e2 != chosen:
-                    heapq.heappush(heap, (-g2, e2, step))
-            break
-        if chosen is None:
-            break
-        for item in skipped:
-            heapq.heappush(heap, item)
-        order.append(chosen)
-        gains.append(g)
-        Y |= 1 << chosen
-    return GreedyResult(mask_to_set(Y), tuple(order), t[Y], tuple(gains), evals, None)
-
-
-def partition_matroid(blocks: Sequence[int], capacities: Sequence[int]) -> Callable[[tuple], bool]:
-    """Independence predicate of the partition matroid: element ``e`` lies in block ``blocks[e]``
-    and a set is independent iff it holds at most ``capacities[b]`` elements of each block ``b``."""
-    blocks, capacities = np.asarray(blocks), np.asarray(capacities)
-
-    def independent(subset: tuple) -> bool:
-        counts = np.bincount(blocks[list(subset)], minlength=capacities.size)
-        return bool(np.all(counts <= capacities))
-    return independent
-
-
-def greedy_argmax_partition_matroid(f: SetFunction, blocks: Sequence[int], capacities: Sequence[int],
-                                    *, lazy: bool = False) -> GreedyResult:
-    r"""Greedy under a partition matroid, run until a basis is reached (Section 6.4: a block of
-    sensors of capacity ``K`` plus a block of movement actions of capacity 1, ``K + 1`` iterations).
-
-    For non-negative monotone submodular ``f``, greedy on a matroid returns a basis with
-    :math:`f(Y) \ge \tfrac12 \max_{A \text{ independent}} f(A)` (Fisher, Nemhauser & Wolsey 1978).
-    """
-    blocks_arr = np.asarray(blocks)
-    rank = int(sum(min(int(c), int((blocks_arr == b).sum())) for b, c in enumerate(capacities)))
-    pred = partition_matroid(blocks, capacities)
-    run = lazy_greedy_argmax if lazy else greedy_argmax
-    return run(f, rank, feasible=pred)
-
-
-@dataclass(frozen=True)
-class ExhaustiveResult:
-    """Best set found by enumeration (ties toward the lowest bitmask), its value, candidates seen."""
-
-    selected: tuple[int, ...]
-    value: Number
-    n_candidates: int
-
-
-def exhaustive_argmax(f: SetFunction, K: int, *, mode: str = "at_most",
-                      feasible: Feasible = None) -> ExhaustiveResult:
-    r""":math:`\max f(A)` over feasible :math:`A` with :math:`|A| \le K` (``mode="at_most"``, the
-    paper's :math:`A = \{\mathfrak a : |\mathfrak a| \le K\}`) or :math:`|A| = K` (``"exactly"``)."""
-    if mode not in ("at_most", "exactly"):
-        raise ValueError(f"mode: expected 'at_most' or 'exactly', found {mode!r}")
-    pc = popcounts(f.n)
-    ok = (pc <= K) if mode == "at_most" else (pc == K)
-    ok &= _feasible_array(f, feasible, None)
-    cand = np.flatnonzero(ok)
-    if cand.size == 0:
-        raise ValueError(f"K: no feasible set of size {'<=' if mode == 'at_most' else '=='} {K}")
-    i = int(cand[int(np.argmax(f.table[cand]))])
-    return ExhaustiveResult(mask_to_set(i), f.table[i], int(cand.size))
-
-
-@dataclass(frozen=True)
-class OnlineBound:
-    """Minoux's bound: ``bound >= OPT_K``, attained at chain step ``step``; ``certified_ratio`` is
-    ``greedy_value / bound`` (a lower bound on ``greedy_value / OPT_K``); ``per_step`` lists all i."""
-
-    bound: Number
-    step: int
-    greedy_value: Number
-    certified_ratio: float
-    per_step: tuple
-    evaluations: int
-
-
-def online_upper_bound(f: SetFunction, result: GreedyResult, K: int | None = None) -> OnlineBound:
-    r"""Data-dependent upper bound on :math:`\mathrm{OPT}_K = \max_{|A| \le K} f(A)` from greedy's
-    chain :math:`A_0 \subset \dots \subset A_m` (Minoux 1978; Krause & Golovin 2014, survey on submodular maximization):
-
-    .. math:: \mathrm{OPT}_K \le \min_i \Big[ f(A_i) + \sum_{e \in \text{top-}K(A_i)}
-              \max(0, \Delta(e \mid A_i)) \Big],
-
-    valid for monotone submodular ``f`` (:math:`f(A^*) \le f(A^* \cup A_i) \le f(A_i) +
-    \sum_{e \in A^*} \Delta(e|A_i)`). It certifies :math:`f(A_m)/\mathrm{OPT}_K \ge f(A_m)/\text{bound}`
-    without the optimum. ``K`` defaults to ``len(result.order)``. Gains stored in the result are
-    reused; the others (lazy greedy, and the final set) are evaluated and counted.
-    """
-    t = f.table
-    K = len(result.order) if K is None else K
-    stored = result.candidate_gains or ()
-    per_step, evals, A = [], 0, 0
-    for i in range(len(result.order) + 1):
-        if i < len(stored) and len(stored[i]) == f.n - i:
-            g = np.array(list(stored[i].values()), dtype=t.dtype)
-        else:
-            es = np.array([e for e in range(f.n) if not (A >> e) & 1], dtype=np.int64)
-            g = t[A | (1 << es)] - t[A] if es.size else np.zeros(0, dtype=t.dtype)
-            evals += es.size
-        g = np.sort(np.maximum(g, 0 * t[0]))[::-1][:K] if g.size else g
-        per_step.append(t[A] + sum(g, 0 * t[0]))
-        if i < len(result.order):
-            A |= 1 << result.order[i]
-    step = int(np.argmin(np.array(per_step, dtype=t.dtype)))
-    bound = per_step[step]
-    ratio = float(result.value / bound) if bound > 0 else float("nan")
-    return OnlineBound(bound, step, result.value, ratio, tuple(per_step), evals)

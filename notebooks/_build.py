@@ -170,8 +170,8 @@ that the values are equal (Theorems 1 and 2). Section 6's decomposed maximizatio
 prediction actions apart from the max over sensor sets — same values, fewer operations."""),
     code("""import numpy as np
 from apverify import load_model
-from apverify.frameworks import (RhoPOMDP, POMDPIR, reduce_rho_to_ir, reduce_ir_to_rho,
-                                 reduce_policy_rho_to_ir, tangent_set_from_spec)
+from apverify.frameworks import RhoPOMDP, POMDPIR, tangent_set_from_spec
+from apverify.reductions import reduce_rho_to_ir, reduce_ir_to_rho, reduce_policy_rho_to_ir
 from apverify.evaluation import optimal_values, policy_values, random_belief_policy
 
 model = load_model("ring:cells=3,k=1,p=0.7")
@@ -242,10 +242,11 @@ GREEDY = [
 Greedy PBVI replaces the max over sensor sets by Algorithm 1 (add the sensor of largest marginal
 gain, K times). Theorem 3 (Nemhauser et al.) bounds one greedy step by (1 − 1/e) when Q is
 non-negative, monotone and submodular; Theorem 4 compounds it to V^G_t ≥ (1 − 1/e)^{2t} V*_t. Here we
-measure both on exact Q tables of the belief tree (`solvers.tree`) with `apverify.setfun`."""),
+measure both on exact Q tables of the belief tree (`solvers.tree`) with `apverify.setfun` and
+`apverify.maximize`."""),
     code("""import numpy as np
 import matplotlib.pyplot as plt
-from apverify import load_model, bounds, setfun
+from apverify import load_model, bounds, maximize, setfun
 from solvers.tree import q_table, values
 
 model = load_model("ring:cells=5,k=2,p=0.7")
@@ -259,10 +260,10 @@ print(setfun.check_monotone(f).verdict, setfun.check_submodular(f).verdict)"""),
 Greedy (and lazy greedy, which skips stale gains) against the best set of size K, with Minoux's
 online bound, which certifies how far greedy can be from the optimum on this very instance."""),
     code("""K = model.budget
-g = setfun.greedy_argmax(f, K)
-lz = setfun.lazy_greedy_argmax(f, K)
-opt = setfun.exhaustive_argmax(f, K)
-ob = setfun.online_upper_bound(f, g, K)
+g = maximize.greedy_argmax(f, K)
+lz = maximize.lazy_greedy_argmax(f, K)
+opt = maximize.exhaustive_argmax(f, K)
+ob = maximize.online_upper_bound(f, g, K)
 print("greedy", g.selected, g.value, "evaluations", g.evaluations)
 print("lazy  ", lz.selected, lz.value, "evaluations", lz.evaluations)
 print("best  ", opt.selected, opt.value)
@@ -328,7 +329,7 @@ A check reports what it measures, never what the paper promises. Three findings:
 The theorem checks live in `proofs_checks/` and are found through the registry; cells below use
 whichever are installed."""),
     code("""import numpy as np
-from apverify import load_model, registry, bounds, setfun
+from apverify import load_model, registry, bounds, maximize, setfun
 from solvers.tree import q_table
 
 available = registry.available("check")
@@ -345,8 +346,8 @@ print(res.verdict, res.witness)
 assert res.verdict == 'violated'"""),
     md("""Greedy is misled accordingly: every single sensor has zero gain, so with K = 2 it picks two coins
 and learns nothing, while the best pair is no better — only all three sensors reveal the state."""),
-    code("""g2 = setfun.greedy_argmax(f, 2)
-g3, best3 = setfun.greedy_argmax(f, 3), setfun.exhaustive_argmax(f, 3)
+    code("""g2 = maximize.greedy_argmax(f, 2)
+g3, best3 = maximize.greedy_argmax(f, 3), maximize.exhaustive_argmax(f, 3)
 print("greedy K=2:", g2.selected, g2.value, "| greedy K=3:", g3.selected, g3.value, "| best K=3:", best3.value)
 if "thm5-submodular" in available:
     r = registry.get("check", "thm5-submodular")().check(xor, horizon=1, seed=0)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from apverify import setfun
+from apverify import maximize, setfun
 from apverify.bounds import partition_matroid_ratio
 from apverify.claims import Claim
 from proofs_checks._common import (Record, beliefs_and_policies, element_names, fl, lattice_check,
@@ -87,7 +87,7 @@ class MatroidGreedy(Claim):
                     mono = lattice_check(vals, "monotone", tol=tol, family=fam)
                     sub = lattice_check(vals, "submodular", tol=tol, family=fam)
                     f = setfun.SetFunction(np.where(fam, vals, 0.0))
-                    g = setfun.greedy_argmax_partition_matroid(f, blocks, caps)
+                    g = maximize.greedy_argmax_partition_matroid(f, blocks, caps)
                     best = int(np.flatnonzero(fam)[int(np.argmax(vals[fam]))])
                     gval, oval = float(g.value), float(vals[best])
                     margin = gval - ratio * oval

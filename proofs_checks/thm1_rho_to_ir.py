@@ -31,8 +31,8 @@ import numpy as np
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.evaluation import (TreeTooLarge, optimal_values, policy_values, random_history_policy)
-from apverify.frameworks import (RhoPOMDP, approximation_error, reduce_policy_rho_to_ir,
-                                 reduce_rho_to_ir, tangent_set_from_spec)
+from apverify.frameworks import RhoPOMDP, approximation_error, tangent_set_from_spec
+from apverify.reductions import reduce_policy_rho_to_ir, reduce_rho_to_ir
 
 __all__ = ["Theorem1", "root_beliefs", "random_policies", "values_up_to", "compare", "summarize",
            "attains_max"]
@@ -68,9 +68,9 @@ class Theorem1(Claim):
             ``"per-state:K"`` to replace a non-PWLC ρ by K tangents per state.
         terminal : {"rho", "zero"}
         reduction : callable, optional
-            RhoPOMDP → POMDPIR (default :func:`~apverify.frameworks.reduce_rho_to_ir`).
+            RhoPOMDP → POMDPIR (default :func:`~apverify.reductions.reduce_rho_to_ir`).
         policy_reduction : callable, optional
-            (π_ρ, M_IR) → π_IR (default :func:`~apverify.frameworks.reduce_policy_rho_to_ir`).
+            (π_ρ, M_IR) → π_IR (default :func:`~apverify.reductions.reduce_policy_rho_to_ir`).
         """
         rp = model if isinstance(model, RhoPOMDP) else RhoPOMDP(model)
         base = rp.model

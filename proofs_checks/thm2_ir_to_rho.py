@@ -24,8 +24,8 @@ import numpy as np
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.evaluation import Policy, optimal_values, policy_values, random_history_policy
-from apverify.frameworks import (POMDPIR, RhoPOMDP, reduce_ir_to_rho, reduce_policy_ir_to_rho,
-                                 reduce_rho_to_ir, tangent_set_from_spec)
+from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
+from apverify.reductions import reduce_ir_to_rho, reduce_policy_ir_to_rho, reduce_rho_to_ir
 from proofs_checks.thm1_rho_to_ir import (_numeric_view, attains_max, compare, root_beliefs,
                                           summarize, values_up_to)
 

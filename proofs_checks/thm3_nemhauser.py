@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from apverify import setfun
+from apverify import maximize, setfun
 from apverify.bounds import nemhauser_ratio
 from apverify.claims import Claim
 from proofs_checks._common import (Record, beliefs_and_policies, case_witness, fl, lattice_check,
@@ -33,8 +33,8 @@ HYPOTHESES = ("non-negative", "monotone", "submodular")
 def greedy_vs_optimum(values, K: int, mode: str = "at_most") -> tuple:
     """(greedy set, Q(greedy), optimal set, Q(optimal)) of a Q table over the sensor lattice."""
     f = setfun.SetFunction(np.asarray(values, float))
-    g = setfun.greedy_argmax(f, K)
-    o = setfun.exhaustive_argmax(f, K, mode=mode)
+    g = maximize.greedy_argmax(f, K)
+    o = maximize.exhaustive_argmax(f, K, mode=mode)
     return g.selected, float(g.value), o.selected, float(o.value)
 
 

@@ -34,10 +34,10 @@ def configure(parser) -> None:
 
 
 def run(args) -> int:
-    from apverify.frameworks import (POMDPIR, RhoPOMDP, reduce_ir_to_rho, reduce_rho_to_ir,
-                                     tangent_set_from_spec)
+    from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
     from apverify.io import load_model, save_model
     from apverify.model import POMDP
+    from apverify.reductions import reduce_ir_to_rho, reduce_rho_to_ir
 
     out = Path(args.output)
     if out.exists() and not args.force:

@@ -12,7 +12,8 @@ from apverify.bounds import (
     eps_greedy_bound_derived, eps_prime, greedy_bellman_ratio, nemhauser_ratio, nonnegativity_shift,
     partition_matroid_ratio, tangent_error, theorem7_bound,
 )
-from apverify.setfun import SetFunction, epsilon_submodularity, exhaustive_argmax, greedy_argmax, set_to_mask
+from apverify.maximize import exhaustive_argmax, greedy_argmax
+from apverify.setfun import SetFunction, epsilon_submodularity, set_to_mask
 
 BETA = 1 - math.exp(-1)
 

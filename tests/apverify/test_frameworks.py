@@ -16,15 +16,16 @@ import numpy as np
 import pytest
 
 from apverify.cli import main
+from apverify.dynamics_view import to_fraction_array
 from apverify.evaluation import (Decision, TreeTooLarge, as_policy, belief_policy, evaluate_policy,
                                  history_policy, optimal_value, optimal_values, policy_values,
                                  random_belief_policy, random_history_policy, table_policy)
-from apverify.frameworks import (POMDPIR, RhoPOMDP, approximation_error, reduce_ir_to_rho,
-                                 reduce_policy_ir_to_rho, reduce_policy_rho_to_ir, reduce_rho_to_ir,
-                                 tangent_points, tangent_set_from_spec, to_fraction_array)
+from apverify.frameworks import POMDPIR, RhoPOMDP, approximation_error, tangent_points, tangent_set_from_spec
 from apverify.io import load_model, save_model
 from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.problems import ring_tracking
+from apverify.reductions import (reduce_ir_to_rho, reduce_policy_ir_to_rho, reduce_policy_rho_to_ir,
+                                 reduce_rho_to_ir)
 from apverify.rewards import NegativeEntropy, PWLCReward
 
 

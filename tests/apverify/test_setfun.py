@@ -1,4 +1,4 @@
-"""Tests for apverify.setfun: lattice checks (with negative controls and witnesses) and maximizers."""
+"""Tests for apverify.setfun, lattice checks (with negative controls and witnesses), and apverify.maximize."""
 
 import math
 from fractions import Fraction
@@ -7,10 +7,13 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
+from apverify.maximize import (
+    exhaustive_argmax, greedy_argmax, greedy_argmax_partition_matroid, lazy_greedy_argmax, online_upper_bound,
+    partition_matroid,
+)
 from apverify.setfun import (
-    SetFunction, check_monotone, check_submodular, check_submodular_local, epsilon_submodularity,
-    exhaustive_argmax, greedy_argmax, greedy_argmax_partition_matroid, lazy_greedy_argmax, mask_to_set,
-    online_upper_bound, partition_matroid, popcounts, set_to_mask, submodularity_ratio, total_curvature,
+    SetFunction, check_monotone, check_submodular, check_submodular_local, epsilon_submodularity, mask_to_set,
+    popcounts, set_to_mask, submodularity_ratio, total_curvature,
 )
 
 BETA = 1 - math.exp(-1)

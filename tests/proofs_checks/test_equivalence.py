@@ -10,8 +10,9 @@ import pytest
 
 from apverify import registry
 from apverify.cli import main
-from apverify.frameworks import POMDPIR, RhoPOMDP, reduce_rho_to_ir
+from apverify.frameworks import POMDPIR, RhoPOMDP
 from apverify.problems import ring_tracking
+from apverify.reductions import reduce_rho_to_ir
 from apverify.rewards import PWLCReward
 from proofs_checks.decomposed_max import DecomposedMax
 from proofs_checks.thm1_rho_to_ir import Theorem1

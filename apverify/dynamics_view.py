@@ -1,0 +1,139 @@
+r"""One model's dynamics seen in one numeric mode: the base of the framework views.
+
+:class:`DynamicsView` wraps a :class:`~apverify.model.POMDP` (actions are indices or names) or an
+:class:`~apverify.model.ActivePerceptionPOMDP` (actions are sorted tuples of sensors) and answers
+``action_list()``, ``transition(a)``, ``observation(a)``, ``discount`` and ``initial_belief`` like
+the model, as stored, as float64 or as exact :class:`~fractions.Fraction` arrays; no model is
+copied. :class:`~apverify.frameworks.RhoPOMDP` and :class:`~apverify.frameworks.POMDPIR` add the
+reward of their framework to it. :func:`to_fraction_array` reads floats as the decimals they
+print as, so a model written with decimals becomes the rational model its author meant.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+
+from apverify.model import POMDP, ActivePerceptionPOMDP, is_exact
+
+__all__ = ["DynamicsView", "to_fraction_array"]
+
+
+def to_fraction_array(arr, field: str = "array") -> np.ndarray:
+    """``arr`` as an object array of ``Fraction``; floats are read as the decimals they print as.
+
+    ``0.7`` becomes ``7/10`` (``Fraction(repr(x))``), not the binary value of the float, so that a
+    model written with decimals becomes the rational model its author meant.
+    """
+    a = np.asarray(arr)
+    if is_exact(a):
+        return a
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{field}: expected numbers, found dtype {a.dtype}")
+    out = np.empty(a.shape, dtype=object)
+    for idx, v in np.ndenumerate(a):
+        if not math.isfinite(float(v)):
+            raise ValueError(f"{field}[{idx}]: expected a finite number, found {v}")
+        out[idx] = Fraction(repr(float(v))) if a.dtype.kind == "f" else Fraction(int(v))
+    return out
+
+
+class DynamicsView:
+    """Dynamics of ``model`` in one numeric mode: as stored, float64, or exact Fractions."""
+
+    def __init__(self, model, numeric: str | None = None):
+        if not isinstance(model, (POMDP, ActivePerceptionPOMDP)):
+            raise TypeError(f"model: expected a POMDP or ActivePerceptionPOMDP, found {type(model).__name__}")
+        self.model = model
+        self._numeric = numeric  # None (as stored), "float" or "exact"
+        self._actions = list(model.action_list())
+        self._index = {a: i for i, a in enumerate(self._actions)}
+        if isinstance(model, POMDP):  # a POMDP's actions may also be given by name
+            self._index.update({name: i for i, name in enumerate(model.actions) if name not in self._index})
+        self._cache: dict = {}
+
+    # the model's interface -------------------------------------------------------------------
+    @property
+    def numeric(self) -> str | None:
+        """The numeric mode: ``None`` (as stored), ``"float"`` or ``"exact"``."""
+        return self._numeric
+
+    @property
+    def n_states(self) -> int:
+        return self.model.n_states
+
+    @property
+    def states(self) -> list[str]:
+        return self.model.states
+
+    @property
+    def name(self):
+        return self.model.name
+
+    def action_list(self) -> list:
+        """The (normal) actions, as the model names them."""
+        return list(self._actions)
+
+    def action_index(self, action) -> int:
+        """Index of ``action``: a label of :meth:`action_list`, an index, or a POMDP action name."""
+        key = tuple(action) if isinstance(action, (list, tuple)) else action
+        if key in self._index:
+            return self._index[key]
+        if isinstance(key, (int, np.integer)) and 0 <= int(key) < len(self._actions):
+            return int(key)
+        raise ValueError(f"action: expected one of {self._actions[:8]}{'...' if len(self._actions) > 8 else ''}, "
+                         f"found {action!r}")
+
+    def action_label(self, action):
+        return self._actions[self.action_index(action)]
+
+    def _cast(self, arr, field):
+        if self._numeric == "float":
+            return np.asarray(arr, dtype=float)
+        if self._numeric == "exact":
+            return to_fraction_array(arr, field)
+        return arr
+
+    def _cached(self, key, make):
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    def transition(self, action) -> np.ndarray:
+        """``Pr(s' | s, 𝐚_n)``, shape (S, S)."""
+        a = self.action_label(action)
+        return self._cached(("T", a), lambda: self._cast(self.model.transition(a), "T"))
+
+    def observation(self, action) -> np.ndarray:
+        """``Pr(𝐳 | s', 𝐚_n)``, shape (S, Z_𝐚)."""
+        a = self.action_label(action)
+        return self._cached(("O", a), lambda: self._cast(self.model.observation(a), "O"))
+
+    @property
+    def discount(self):
+        d = self.model.discount
+        if self._numeric == "float":
+            return float(d)
+        if self._numeric == "exact" and not isinstance(d, Fraction):
+            return Fraction(repr(float(d)))
+        return d
+
+    @property
+    def initial_belief(self) -> np.ndarray:
+        return self._cast(self.model.initial_belief, "initial_belief")
+
+    def _rational(self) -> bool:
+        return self.model.exact and is_exact(np.asarray(self.model.initial_belief))
+
+    def _check_exact_rows(self) -> None:
+        for a in self._actions:
+            for field, mat in (("T", self.transition(a)), ("O", self.observation(a))):
+                sums = mat.sum(axis=1)
+                bad = [i for i, v in enumerate(sums) if v != 1]
+                if bad:
+                    raise ValueError(f"{field}[{a!r}][{bad[0]}, :]: expected a row summing to 1 exactly "
+                                     f"after reading floats as decimals, found {sums[bad[0]]}")
+        if sum(self.initial_belief) != 1:
+            raise ValueError("initial_belief: expected entries summing to 1 exactly")
