@@ -54,3 +54,22 @@ def test_greedy_pbvi_benchmark_runs_the_papers_indicator_rewards(tmp_path):
     most = sum(0.99 ** t for t in range(3))                   # V_0 = ρ̃ and 2 backups, each P(correct) ≤ 1
     for mx in ("exhaustive", "greedy", "lazy"):
         assert 1 / 5 <= row[mx]["value_b0"] <= most + 1e-12   # at least the uniform b0's guess
+
+
+def test_ab_backup_against_this_revision_finds_identical_backups(tmp_path):
+    import shutil
+    import subprocess
+
+    if shutil.which("git") is None or subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"],
+                                                    capture_output=True).returncode:
+        pytest.skip("needs the git history of this checkout")
+    ab = _load("ab_backup")
+    rows = ab.main(ab._args(["--base", "HEAD", "--beliefs", "12", "--horizon", "2", "--repeats", "1",
+                             "--out", str(tmp_path / "ab.json"), "5:2:0.05:lazy", "4:2:0:greedy"]))
+    assert [r["case"] for r in rows] == ["5:2:0.05:lazy", "4:2:0:greedy"]
+    clean = subprocess.run(["git", "-C", str(ROOT), "diff", "--quiet", "HEAD", "--", "solvers"]).returncode == 0
+    for r in rows:
+        assert r["base_ms"] > 0 and r["this_ms"] > 0 and r["vectors"] == 12 * 2
+        if clean:            # HEAD's solvers are this checkout's: the very same backups
+            assert r["same_sets"] and r["max_q_difference"] == 0 and r["vectors_differing"] == 0
+    assert json.loads((tmp_path / "ab.json").read_text())["rows"] == rows
