@@ -44,11 +44,18 @@ def _args(argv=None):
 
 
 def load_base(rev: str, where: Path):
-    """``backup`` of revision ``rev`` as a module (its greedy_backup beside it, renamed)."""
-    names = {"backup": "base_backup", "greedy_backup": "base_greedy_backup"}
+    """``backup`` of revision ``rev`` as a module, with its ``greedy_backup`` and (where the
+    revision has it) ``backup_model`` beside it, renamed so as not to clash with this checkout's."""
+    names = {"backup": "base_backup", "greedy_backup": "base_greedy_backup",
+             "backup_model": "base_backup_model"}
     for name, alias in names.items():
-        src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:solvers/{name}.py"], check=True,
-                             capture_output=True, text=True).stdout
+        shown = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:solvers/{name}.py"],
+                               capture_output=True, text=True)
+        if shown.returncode:
+            if name == "backup_model":          # older revisions: BackupModel lived in backup.py
+                continue
+            raise SystemExit(f"ab_backup: {rev}:solvers/{name}.py: {shown.stderr.strip()}")
+        src = shown.stdout
         for other, other_alias in names.items():
             src = src.replace(f"from solvers.{other} import", f"from {other_alias} import")
         (where / f"{alias}.py").write_text(src)

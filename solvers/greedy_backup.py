@@ -39,7 +39,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from solvers.backup import _BLOCK_FLOATS, row_values
+from solvers.backup import row_values
+from solvers.backup_model import _BLOCK_FLOATS
 
 __all__ = ["FactoredPosteriors", "DirectPosteriors", "greedy_select"]
 
