@@ -17,7 +17,7 @@ from apverify.rewards import PWLCReward
 from proofs_checks.decomposed_max import DecomposedMax
 from proofs_checks.thm1_rho_to_ir import Theorem1
 from proofs_checks.thm2_ir_to_rho import Theorem2
-from tests.apverify.test_frameworks import exact_ring, rational_tangents, tiger_like, unit_vectors
+from tests.apverify._framework_cases import exact_ring, rational_tangents, tiger_like, unit_vectors
 
 JSON_KEYS = {"claim", "verdict", "hypotheses", "figures", "instance", "seed", "witness"}
 
@@ -28,7 +28,7 @@ def shifted_reduction(state: int = 0, by=F(1, 10)):
         ir = reduce_rho_to_ir(rp)
         Rp = ir.prediction_rewards.copy()
         Rp[state, :] = Rp[state, :] + (by if Rp.dtype == object else float(by))
-        return POMDPIR(ir.model, Rp, ir.normal_rewards, numeric=ir._numeric)
+        return POMDPIR(ir.model, Rp, ir.normal_rewards, numeric=ir.numeric)
     return reduce
 
 
@@ -90,7 +90,7 @@ def test_theorem2_random_predictions_are_vacuous_with_a_gap():
 
 def test_theorem2_negative_control_is_violated():
     def broken(ir):  # ρ from the prediction rewards with one vector dropped
-        return RhoPOMDP(ir.model, PWLCReward(ir.prediction_rewards.T[1:]), ir.normal_rewards, numeric=ir._numeric)
+        return RhoPOMDP(ir.model, PWLCReward(ir.prediction_rewards.T[1:]), ir.normal_rewards, numeric=ir.numeric)
     res = Theorem2().check(tiger_like(), horizon=2, exact=True, predictions="states", reduction=broken)
     assert res.verdict == "violated" and res.witness["rho"] < res.witness["ir"]
 

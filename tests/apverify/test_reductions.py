@@ -1,0 +1,204 @@
+"""ρPOMDP ↔ POMDP-IR: reductions, policy translation, exact evaluation, decomposed maximisation.
+
+The core tests are differential: the value of a ρPOMDP and of its reduced POMDP-IR are computed
+on the belief tree through different reward paths (ρ(b) = max_α b·α on one side, the policy's own
+prediction action or the joint maximisation over A_n × A_p on the other) and must be *equal* in
+Fraction arithmetic.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from apverify.cli import main
+from apverify.evaluation import (as_policy, optimal_value, optimal_values, policy_values, random_belief_policy,
+                                 random_history_policy, table_policy)
+from apverify.frameworks import POMDPIR, RhoPOMDP, approximation_error, tangent_points, tangent_set_from_spec
+from apverify.io import load_model
+from apverify.problems import ring_tracking
+from apverify.reductions import (reduce_ir_to_rho, reduce_policy_ir_to_rho, reduce_policy_rho_to_ir,
+                                 reduce_rho_to_ir)
+from apverify.rewards import NegativeEntropy, PWLCReward
+from tests.apverify._framework_cases import exact_ring, fr, rational_tangents, tiger_like, unit_vectors
+
+
+# -- cases -----------------------------------------------------------------------------------------------
+
+HORIZONS = [1, 2, 3, 4]
+#: (cells, K, tangents per state, max horizon) — within the fast budget; bigger ones are slow.
+RING_CASES = [(3, 1, 1, 4), (3, 2, 4, 4), (4, 1, 2, 4), (4, 2, 3, 3), (5, 1, 3, 4), (5, 2, 1, 2), (5, 2, 2, 3)]
+RING_SLOW = [(4, 2, 2, 4), (5, 2, 4, 4)]
+
+
+def ring_case(cells, k, per_state):
+    return RhoPOMDP(exact_ring(cells, k), rational_tangents(cells, per_state))
+
+
+# -- Theorem 1: ρPOMDP → POMDP-IR, exact -------------------------------------------------------------
+
+def assert_theorem1_exact(rp: RhoPOMDP, horizons, n_policies=2, seed=0):
+    assert rp.exact
+    ir = reduce_rho_to_ir(rp)
+    assert ir.n_predictions == rp.gamma_rho.shape[0]
+    v_rho = optimal_values(rp, horizons)
+    v_ir_joint = optimal_values(ir, horizons, method="naive")
+    v_ir_dec = optimal_values(ir, horizons, method="decomposed")
+    for t in horizons:
+        assert isinstance(v_rho[t][0], F)
+        assert v_rho[t][0] == v_ir_joint[t][0] == v_ir_dec[t][0]
+    for i in range(n_policies):
+        pi = random_history_policy(rp.action_list(), seed + i)
+        a = policy_values(rp, pi, horizons)
+        b = policy_values(ir, reduce_policy_rho_to_ir(pi, ir), horizons)
+        for t in horizons:
+            assert a[t][0] == b[t][0], (t, pi)
+    pi = random_belief_policy(rp.action_list(), rp.n_states, seed)
+    a = policy_values(rp, pi, horizons)
+    b = policy_values(ir, reduce_policy_rho_to_ir(pi, ir), horizons)
+    assert all(a[t][0] == b[t][0] for t in horizons)
+
+
+@pytest.mark.parametrize("cells,k,per_state,h", RING_CASES)
+def test_theorem1_exact_on_the_ring(cells, k, per_state, h):
+    assert_theorem1_exact(ring_case(cells, k, per_state), list(range(1, h + 1)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cells,k,per_state,h", RING_SLOW)
+def test_theorem1_exact_on_the_ring_slow(cells, k, per_state, h):
+    assert_theorem1_exact(ring_case(cells, k, per_state), list(range(1, h + 1)))
+
+
+@pytest.mark.parametrize("hybrid", [False, True])
+@pytest.mark.parametrize("gamma", ["tangents-1", "tangents-4", "units"])
+def test_theorem1_exact_on_tiger_like_models(hybrid, gamma):
+    rho = unit_vectors(2) if gamma == "units" else rational_tangents(2, int(gamma[-1]))
+    assert_theorem1_exact(RhoPOMDP(tiger_like(hybrid), rho), HORIZONS, n_policies=3)
+
+
+def test_theorem1_from_sampled_roots_and_a_table_policy():
+    rp = RhoPOMDP(tiger_like(), rational_tangents(2, 2))
+    ir = reduce_rho_to_ir(rp)
+    roots = fr([[F(1, 2), F(1, 2)], [F(1, 10), F(9, 10)], [1, 0]])
+    listen, peek, reset = 0, 1, 2  # a POMDP's action labels are indices (names are accepted too)
+    table = {(): "listen", ((listen, 0),): reset, ((listen, 1),): "peek"}
+    pi = table_policy(table, default=listen)
+    a = policy_values(rp, pi, [1, 2, 3], beliefs=roots)
+    b = policy_values(ir, reduce_policy_rho_to_ir(pi, ir), [1, 2, 3], beliefs=roots)
+    for t in (1, 2, 3):
+        assert list(a[t]) == list(b[t])
+
+
+# -- Theorem 2: POMDP-IR → ρPOMDP, exact ---------------------------------------------------------------
+
+def random_ir(model, n_predictions, seed):
+    rng = np.random.default_rng(seed)
+    Rp = fr([[F(int(x), 10) for x in row] for row in rng.integers(-10, 11, size=(model.n_states, n_predictions))])
+    return POMDPIR(model, Rp)
+
+
+def myopic_ir_policy(ir, seed):
+    normal = random_history_policy(ir.action_list(), seed)
+    return as_policy(lambda b, h: (normal(b, h), int(ir.best_prediction(b))))
+
+
+@pytest.mark.parametrize("cells,k,h", [(3, 1, 4), (4, 2, 3), (5, 1, 3), (5, 2, 2)])
+@pytest.mark.parametrize("predictions", ["states", "random"])
+def test_theorem2_exact_on_the_ring(cells, k, h, predictions):
+    m = exact_ring(cells, k)
+    ir = POMDPIR(m, fr(np.eye(cells, dtype=int).tolist())) if predictions == "states" else random_ir(m, 3, cells)
+    rp = reduce_ir_to_rho(ir)
+    hs = list(range(1, h + 1))
+    assert all(a == b for t in hs for a, b in zip(optimal_values(rp, hs)[t], optimal_values(ir, hs, method="naive")[t]))
+    for seed in range(2):
+        pi_ir = myopic_ir_policy(ir, seed)
+        a = policy_values(ir, pi_ir, hs)
+        b = policy_values(rp, reduce_policy_ir_to_rho(pi_ir), hs)
+        assert all(a[t][0] == b[t][0] for t in hs)
+
+
+def test_theorem2_needs_myopic_predictions():
+    """The condition on a_p matters: a fixed non-myopic prediction loses value (negative control)."""
+    ir = POMDPIR(tiger_like(), fr([[1, 0], [0, 1]]))
+    rp = reduce_ir_to_rho(ir)
+    pi_ir = as_policy(lambda b, h: ("listen", 0))  # always predicts state 0, b0 = (2/5, 3/5)
+    a = policy_values(ir, pi_ir, [1, 2])
+    b = policy_values(rp, reduce_policy_ir_to_rho(pi_ir), [1, 2])
+    assert b[1][0] - a[1][0] == F(1, 5)  # max(2/5, 3/5) − 2/5 at the root
+    assert b[2][0] > a[2][0]
+
+
+# -- float mode and the paper's example -----------------------------------------------------------
+
+def test_float_mode_with_true_tangents_matches_and_gap_within_eta_bound():
+    m = ring_tracking(4, 1)
+    ent = RhoPOMDP(m)
+    gamma = tangent_set_from_spec("per-state:3", 4)
+    assert np.allclose(gamma.vectors, np.log(tangent_points(4, 3)))
+    rt = ent.with_reward(gamma)
+    ir = reduce_rho_to_ir(rt)
+    hs = [1, 2, 3]
+    a, b = optimal_values(rt, hs), optimal_values(ir, hs, method="naive")
+    assert all(abs(a[t][0] - b[t][0]) <= 1e-9 for t in hs)
+    eta, source = approximation_error(ent.rho, gamma)
+    assert eta > 0 and source
+    e = optimal_values(ent, hs)
+    for t in hs:
+        gap = abs(e[t][0] - b[t][0])
+        assert 0 < gap <= eta * sum(0.99 ** k for k in range(t + 1)) + 1e-12
+
+
+def test_paper_example_tangents_at_03_and_07():
+    """Eq. (ex): the paper prints −0.35 / −1.21; ln 0.7 = −0.3567 and ln 0.3 = −1.2040."""
+    pts = np.array([[0.3, 0.7], [0.7, 0.3]])
+    ir = reduce_rho_to_ir(RhoPOMDP(tiger_like().to_float(), PWLCReward(np.log(pts), pts)))
+    R = ir.prediction_rewards
+    assert R.shape == (2, 2)
+    assert math.isclose(R[0, 1], math.log(0.7)) and math.isclose(R[1, 0], math.log(0.7))
+    assert math.isclose(R[0, 0], math.log(0.3)) and math.isclose(R[1, 1], math.log(0.3))
+    assert round(R[0, 1], 2) == -0.36 and round(R[0, 0], 2) == -1.20  # not the printed −0.35 / −1.21
+
+
+# -- policies and translation ----------------------------------------------------------------------
+
+def test_policy_translation_breaks_ties_to_the_lowest_index():
+    ir = POMDPIR(tiger_like(), fr([[1, 0, 1], [0, 1, 0]]))
+    pi = reduce_policy_rho_to_ir(lambda b: "peek", ir)
+    assert pi(fr([F(1, 2), F(1, 2)])) == ("peek", 0)
+    assert pi(fr([F(1, 3), F(2, 3)])) == ("peek", 1)
+    assert pi(fr([F(2, 3), F(1, 3)])) == ("peek", 0)
+    assert reduce_policy_ir_to_rho(pi)(fr([F(1, 3), F(2, 3)])) == "peek"
+
+
+# -- guards ----------------------------------------------------------------------------------------
+
+def test_rho_to_ir_needs_pwlc_rho():
+    with pytest.raises(ValueError, match="not PWLC"):
+        reduce_rho_to_ir(RhoPOMDP(ring_tracking(3, 1)))
+    assert isinstance(RhoPOMDP(ring_tracking(3, 1)).rho, NegativeEntropy)
+
+
+# -- apverify reduce -------------------------------------------------------------------------------
+
+def test_reduce_command(tmp_path, capsys):
+    out = tmp_path / "ir.pomdp"
+    assert main(["reduce", "ring:cells=3,k=1", "--to", "ir", str(out)]) == 2
+    assert "--tangents per-state" in capsys.readouterr().err
+    assert main(["reduce", "ring:cells=3,k=1", "--to", "ir", str(out), "--tangents", "per-state:2", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["joint_actions"] == 24 and info["prediction_actions"] == 6
+    assert load_model(out).n_actions == 24
+    back = tmp_path / "rho.json"
+    assert main(["reduce", str(out), "--to", "rho", str(back)]) == 0
+    rho_model = load_model(back)
+    assert rho_model.belief_reward.n_vectors == 6 and rho_model.n_actions == 4
+    assert main(["reduce", str(out), "--to", "rho", str(tmp_path / "rho.pomdp")]) == 2
+    assert "no belief rewards" in capsys.readouterr().err
+    # the rhoPOMDP read back has the entropy model's tangent values
+    ent = RhoPOMDP(ring_tracking(3, 1)).with_reward(tangent_set_from_spec("per-state:2", 3))
+    assert abs(optimal_value(rho_model, 2) - optimal_value(ent, 2)) <= 1e-12
