@@ -122,19 +122,23 @@ class FactoredPosteriors:
             return row_values(self.U[b].reshape(-1, S), Gamma, M, self.rows_sparse,
                               stats=stats).reshape(len(b), -1).sum(1)
         n, Z, nz = len(b), self.U.shape[1], bm.OST.shape[1]
-        is_move = e >= bm.N
-        slot = np.where(is_move, bm.N, e)
+        is_move = e >= bm.N if bm.M else None
+        slot = np.where(is_move, bm.N, e) if bm.M else e
         out = np.empty(n)
         per = max(1, _BLOCK_FLOATS // (Z * nz * S))
         for i in range(0, n, per):
-            bb, ss, mm = b[i:i + per], slot[i:i + per], is_move[i:i + per]
-            if self.rows_sparse and not mm.any() and self._split(M) is not None:
+            bb, ss = b[i:i + per], slot[i:i + per]
+            mm = is_move[i:i + per] if bm.M else None
+            moves = mm is not None and mm.any()
+            if self.rows_sparse and not moves and self._split(M) is not None:
                 out[i:i + per] = self._future_split(bb, ss, Gamma, M, stats)
                 continue
-            base = self.U[bb]
-            if mm.any():
+            if moves:       # a movement: the current set's readings after another transition
+                base = self.U[bb]
                 base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
-            rows = _pair_rows(base, np.arange(len(bb)), bm.OST, ss)
+                rows = _pair_rows(base, np.arange(len(bb)), bm.OST, ss)
+            else:
+                rows = _pair_rows(self.U, bb, bm.OST, ss)
             out[i:i + per] = row_values(rows, Gamma, M, self.rows_sparse,
                                         stats=stats).reshape(len(bb), -1).sum(1)
         stats["candidate_evaluations"] += n
@@ -200,8 +204,10 @@ class FactoredPosteriors:
         n = len(slot)
         self.Ob = (self.Ob[:, :, None, :] * O).reshape(n, -1, bm.S)
         self.U = (self.U[:, :, None, :] * O).reshape(n, -1, bm.S)
-        self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
         self.n_real = self.n_real * bm.n_real[slot]
+        if not self.rows_sparse and not bm.M and bm.real[:-1].all():
+            return          # every reading of every sensor real, none impossible: nothing to drop
+        self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
         keep = self.Ob.any(axis=(0, 2)) if self.rows_sparse else self.real.any(axis=0)
         if not keep.all():
             self.Ob, self.U, self.real = self.Ob[:, keep], self.U[:, keep], self.real[:, keep]
@@ -235,12 +241,16 @@ class FactoredPosteriors:
     def commit(self, e) -> None:
         """Add element ``e[b]`` (a sensor or a movement) to each belief's set."""
         bm = self.bm
+        self.chosen[self.idx, e] = True
+        if not bm.M:
+            self.n_sensors += 1
+            self.extend(e)
+            return
         is_move = e >= bm.N
         if is_move.any():
             self.set_move(np.where(is_move, e - bm.N, self.move))
             self.has_move |= is_move
         self.n_sensors += ~is_move
-        self.chosen[self.idx, e] = True
         self.extend(np.where(is_move, bm.N, e))
 
 
