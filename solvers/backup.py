@@ -251,11 +251,20 @@ def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats, sparse: bool):
     return H, F
 
 
-def _set_names(chosen: np.ndarray) -> list:
-    """Sorted element tuples of the rows of a boolean membership matrix (one per distinct row)."""
+def _set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
+    """Sorted element tuples of the rows of a boolean membership matrix. With ``cache`` (a dict
+    kept by the caller across backups: bit code → tuple) each distinct set is spelt out once."""
     n = chosen.shape[1]
     if n < 63:
         codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
+        if cache is not None:
+            out = []
+            for code in codes.tolist():
+                name = cache.get(code)
+                if name is None:
+                    name = cache[code] = tuple(i for i in range(n) if code >> i & 1)
+                out.append(name)
+            return out
         uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
         rows = chosen[first]
     else:
@@ -356,7 +365,7 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", dec
 
         greedy_select(bm, post, q_fn, units_, maximizer == "lazy", tol, stats)
         groups = post.groups()
-        actions = _set_names(post.chosen)
+        actions = _set_names(post.chosen, bm.set_names)
         choice = None
     H, F = _backproject(bm, groups, Gamma, M, nB, stats, getattr(post, "rows_sparse", bm.sparse))
     # the prediction a_p (the reward vector of α_b): first within tol of the best, in both forms

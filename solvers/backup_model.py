@@ -128,6 +128,7 @@ class BackupModel:
             self.n_candidates = base.n_actions
         self.n_elements = self.N + self.M
         self._blocks = None
+        self.set_names: dict = {}      # bit code of an element set → its sorted tuple (greedy's action names)
 
     # candidates ------------------------------------------------------------------------------
     def action(self, index: int):
