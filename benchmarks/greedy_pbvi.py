@@ -312,7 +312,7 @@ def main(args) -> dict:
     print_summary(every)
     result["decomposed_vs_naive"] = decomposed_vs_naive(args)
     print("\ndecomposed vs naive POMDP-IR backups (ring, false_positive = 0.05, mean of 3 backups)")
-    print("| N | K | maximizer | |A_p| | decomposed ms | naive ms | ratio | max |ΔV| |")
+    print("| N | K | maximizer | \\|A_p\\| | decomposed ms | naive ms | ratio | max \\|ΔV\\| |")
     print("|---|---|---|---|---|---|---|---|")
     for r in result["decomposed_vs_naive"]:
         print(f"| {r['N']} | {r['K']} | {r['maximizer']} | {r['n_prediction_actions']} | {r['decomposed_s'] * 1e3:.1f} | "
