@@ -18,7 +18,8 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["add_json_flag", "add_model_argument", "emit", "to_jsonable", "parse_belief", "progress"]
+__all__ = ["add_json_flag", "add_model_argument", "add_output_argument", "output_path", "emit", "to_jsonable",
+           "parse_belief", "progress"]
 
 
 def add_json_flag(parser) -> None:
@@ -28,6 +29,24 @@ def add_json_flag(parser) -> None:
 def add_model_argument(parser, name: str = "model") -> None:
     parser.add_argument(name, metavar=name.upper(),
                         help="a model file (.pomdp, .json) or a generator spec such as ring:cells=5,k=2,p=0.7")
+
+
+def add_output_argument(parser, help: str = "output file (.pomdp or .json)") -> None:
+    """``OUT`` and ``--force``: a command that writes a file never overwrites one unasked."""
+    parser.add_argument("output", metavar="OUT", help=help)
+    parser.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+
+
+def output_path(args):
+    """``args.output`` as a Path; a UsageError (exit 2) if it exists and ``--force`` is not given."""
+    from pathlib import Path
+
+    from apverify.errors import UsageError
+
+    out = Path(args.output)
+    if out.exists() and not args.force:
+        raise UsageError(f"{out} exists; pass --force to overwrite")
+    return out
 
 
 def to_jsonable(obj):

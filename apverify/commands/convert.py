@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from apverify.commands import add_json_flag, emit
+from apverify.commands import add_json_flag, add_output_argument, emit, output_path
 from apverify.io import load_model, save_model
 
 NAME = "convert"
@@ -13,17 +11,12 @@ HELP = "convert a model between formats, chosen by file extension (.pomdp, .json
 
 def configure(parser) -> None:
     parser.add_argument("input", metavar="IN", help="model file or generator spec")
-    parser.add_argument("output", metavar="OUT", help="output file (.pomdp or .json)")
-    parser.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    add_output_argument(parser)
     add_json_flag(parser)
 
 
 def run(args) -> int:
-    from apverify.errors import UsageError
-
-    out = Path(args.output)
-    if out.exists() and not args.force:
-        raise UsageError(f"{out} exists; pass --force to overwrite")
+    out = output_path(args)
     model = load_model(args.input)
     save_model(model, out)
     emit(args, {"input": args.input, "output": str(out)}, f"wrote {out}")

@@ -12,9 +12,7 @@ inferred from the ``<normal>-<prediction>`` action names) and writes the ρPOMDP
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from apverify.commands import add_json_flag, add_model_argument, emit
+from apverify.commands import add_json_flag, add_model_argument, add_output_argument, emit, output_path
 from apverify.errors import UsageError
 
 NAME = "reduce"
@@ -24,12 +22,11 @@ HELP = "reduce a rhoPOMDP to a POMDP-IR (--to ir) or a POMDP-IR to a rhoPOMDP (-
 def configure(parser) -> None:
     add_model_argument(parser)
     parser.add_argument("--to", required=True, choices=("ir", "rho"), help="target framework")
-    parser.add_argument("output", metavar="OUT", help="output model file (.pomdp or .json)")
+    add_output_argument(parser, help="output model file (.pomdp or .json)")
     parser.add_argument("--tangents", metavar="per-state:K",
                         help="tangent set replacing a non-PWLC rho (K tangents of -H per state)")
     parser.add_argument("--predictions", type=int, metavar="P",
                         help="--to rho: number of prediction actions of the naive POMDP-IR MODEL")
-    parser.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
     add_json_flag(parser)
 
 
@@ -39,9 +36,7 @@ def run(args) -> int:
     from apverify.model import POMDP
     from apverify.reductions import reduce_ir_to_rho, reduce_rho_to_ir
 
-    out = Path(args.output)
-    if out.exists() and not args.force:
-        raise UsageError(f"{out} exists; pass --force to overwrite")
+    out = output_path(args)
     model = load_model(args.model)
     info = {"input": args.model, "output": str(out), "to": args.to}
     if args.to == "ir":

@@ -53,6 +53,18 @@ def test_convert_round_trip_through_json_and_pomdp(tmp_path, capsys):
     assert "--force" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv", [["convert", "ring:cells=3,k=1"], ["reduce", "ring:cells=3,k=1", "--to", "ir",
+                                                                 "--tangents", "per-state:1"]])
+def test_commands_that_write_a_file_keep_an_existing_one_unless_forced(tmp_path, capsys, argv):
+    out = tmp_path / "out.json"
+    out.write_text("keep me")
+    assert main(argv + [str(out)]) == 2
+    assert "exists; pass --force to overwrite" in capsys.readouterr().err
+    assert out.read_text() == "keep me"
+    assert main(argv + [str(out), "--force"]) == 0
+    assert out.read_text() != "keep me"
+
+
 def test_active_model_converts_to_pomdp_file(tmp_path, capsys):
     out = tmp_path / "ring.json"
     assert main(["convert", "ring:cells=3,k=1", str(out)]) == 0
