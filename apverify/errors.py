@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from apverify.model import ModelError
 
-__all__ = ["UsageError", "FormatError", "ModelError", "INPUT_ERRORS"]
+__all__ = ["UsageError", "FormatError", "ModelError", "ResourceLimitExceeded", "TreeTooLarge", "INPUT_ERRORS"]
 
 
 class UsageError(ValueError):
@@ -23,6 +23,24 @@ class FormatError(ValueError):
         self.detail = message
         where = self.path if line is None else f"{self.path}:{line}"
         super().__init__(f"{where}: {message}")
+
+
+class ResourceLimitExceeded(ValueError):
+    """A request whose size (memory, nodes, work) exceeds a stated limit; refused, never attempted."""
+
+
+class TreeTooLarge(ResourceLimitExceeded):
+    """A belief or policy tree would exceed ``max_nodes`` at some level.
+
+    The one tree-size error of apverify: every exact engine raises it, every check catches it.
+    ``depth`` (levels already built), ``nodes`` (the level's size) and ``max_nodes`` are set when
+    known.
+    """
+
+    def __init__(self, message: str, *, depth: int | None = None, nodes: int | None = None,
+                 max_nodes: int | None = None):
+        self.depth, self.nodes, self.max_nodes = depth, nodes, max_nodes
+        super().__init__(message)
 
 
 #: Exceptions that mean "bad input" (exit 2), never a bug.

@@ -46,6 +46,7 @@ from typing import Any, Callable
 import numpy as np
 
 from apverify.frameworks import POMDPIR, RhoPOMDP
+from apverify.errors import TreeTooLarge
 from apverify.model import POMDP, ActivePerceptionPOMDP, is_exact
 
 __all__ = [
@@ -57,12 +58,9 @@ __all__ = [
 TERMINALS = ("rho", "zero")
 
 
-class TreeTooLarge(RuntimeError):
-    """The belief tree would exceed ``max_nodes`` at some depth (``depth`` levels were built)."""
-
-    def __init__(self, depth: int, nodes: int, max_nodes: int):
-        self.depth = depth
-        super().__init__(f"belief tree: level {depth + 1} would hold {nodes} nodes (max_nodes={max_nodes})")
+def _too_large(depth: int, nodes: int, max_nodes: int) -> TreeTooLarge:
+    return TreeTooLarge(f"belief tree: level {depth + 1} would hold {nodes} nodes (max_nodes={max_nodes})",
+                        depth=depth, nodes=nodes, max_nodes=max_nodes)
 
 
 # -- policies ------------------------------------------------------------------------------------
@@ -329,7 +327,7 @@ def policy_values(problem, policy, horizons, *, beliefs=None, terminal="rho", ex
             hist.extend(lev["hist"][rows[i]] + ((label, int(z)),) for i, z in zip(p_idx, z_idx))
         lev["reward"], lev["child_parent"], lev["child_prob"] = reward, np.concatenate(par), np.concatenate(pr)
         if len(lev["child_parent"]) > max_nodes:
-            raise TreeTooLarge(d, len(lev["child_parent"]), max_nodes)
+            raise _too_large(d, len(lev["child_parent"]), max_nodes)
         levels.append(dict(B=np.concatenate(Bn), hist=hist, root=lev["root"][lev["child_parent"]]))
     gamma = prob.discount
 
@@ -413,7 +411,7 @@ def optimal_values(problem, horizons, *, beliefs=None, terminal="rho", exact=Non
             dyn.append(np.full(len(p_idx), k))
             prob_.append(probs)
         if len(nxt_rows) > max_nodes:
-            raise TreeTooLarge(d, len(nxt_rows), max_nodes)
+            raise _too_large(d, len(nxt_rows), max_nodes)
         levels[-1].update(parent=np.concatenate(par), dyn=np.concatenate(dyn), prob=np.concatenate(prob_),
                           child=np.array(child, dtype=int))
         levels.append(dict(B=np.array(nxt_rows, dtype=B.dtype).reshape(len(nxt_rows), -1)))

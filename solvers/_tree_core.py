@@ -27,16 +27,13 @@ from fractions import Fraction
 import numpy as np
 
 from apverify.beliefs import update
+from apverify.errors import TreeTooLarge
 from apverify.model import ActivePerceptionPOMDP
 
 __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "build_levels",
            "backward", "policy_values", "to_fraction"]
 
 TERMINALS = ("rho", "zero")
-
-
-class TreeTooLarge(ValueError):
-    """The reachable belief tree has more nodes than the solver's ``max_nodes``."""
 
 
 def to_fraction(x) -> Fraction:
