@@ -1,9 +1,14 @@
 """The ``apverify`` command.
 
 Subcommands are the modules of :mod:`apverify.commands`. :func:`main` returns the exit code
-(0 success, 1 a checked claim was violated, 2 bad input or usage) instead of exiting, so tests
-can call it; the console script exits with it. Bad input is reported as one line on stderr,
-``apverify: error: ...``, without a traceback.
+instead of exiting, so tests can call it; the console script exits with it:
+
+* 0 — success; every check holds, is vacuous or inconclusive;
+* 1 — a checked claim was violated (never a crash);
+* 2 — bad input or usage, or a request over a resource limit (``--max-memory``, ``--max-nodes``):
+  one line on stderr, ``apverify: error: ...``, without a traceback;
+* 3 — a check could not run (a suite's error results), or apverify itself failed (an internal
+  error: the traceback is printed, please report it).
 """
 
 from __future__ import annotations
@@ -14,11 +19,15 @@ import pkgutil
 import sys
 
 from apverify import __version__
-from apverify.errors import INPUT_ERRORS
+from apverify.errors import INPUT_ERRORS, ResourceLimitExceeded
 
-__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_VIOLATED", "EXIT_USAGE"]
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_VIOLATED", "EXIT_USAGE", "EXIT_ERROR", "EXIT_CODES"]
 
-EXIT_OK, EXIT_VIOLATED, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_VIOLATED, EXIT_USAGE, EXIT_ERROR = 0, 1, 2, 3
+
+EXIT_CODES = ("exit codes: 0 every check holds, is vacuous or inconclusive; 1 a claim was violated; "
+              "2 bad input, usage or a request over --max-memory/--max-nodes; 3 a check could not run "
+              "(error results) or an internal error")
 
 
 class _UsageExit(Exception):
@@ -42,13 +51,16 @@ def _command_modules():
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from apverify.commands import add_limit_options
+
     parser = _Parser(prog="apverify", description="Active-perception POMDPs under test "
-                     "(Satsangi, Whiteson, Oliehoek, Spaan).")
+                     "(Satsangi, Whiteson, Oliehoek, Spaan).", epilog=EXIT_CODES)
     parser.add_argument("--version", action="version", version=f"apverify {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for mod in _command_modules():
-        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP, epilog=EXIT_CODES)
         mod.configure(p)
+        add_limit_options(p)
         p.set_defaults(_run=mod.run)
     return parser
 
@@ -60,21 +72,36 @@ def main(argv=None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         if getattr(args, "_run", None) is None:
-            parser.print_help(sys.stderr)
-            return EXIT_USAGE
-        return int(args._run(args))
+            raise _UsageExit("a COMMAND is required (see 'apverify --help')")
+        from apverify import resources
+        from apverify.commands import limits_from_args
+
+        with resources.using(limits_from_args(args)):
+            return int(args._run(args))
     except SystemExit as exc:  # --help, --version, --list: argparse's own clean exits
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)
     except _UsageExit as exc:
         sys.stderr.write(f"apverify: error: {exc}\n")
         return EXIT_USAGE
-    except INPUT_ERRORS as exc:
-        msg = str(exc).replace("\n", " ")
+    except INPUT_ERRORS + (ResourceLimitExceeded,) as exc:
+        msg = " ".join(str(exc).split())
         sys.stderr.write(f"apverify: error: {msg}\n")
+        return EXIT_USAGE
+    except MemoryError:
+        sys.stderr.write("apverify: error: out of memory although the estimate was within --max-memory; "
+                         "lower --max-memory or --max-nodes, or use a smaller model\n")
         return EXIT_USAGE
     except KeyboardInterrupt:
         sys.stderr.write("apverify: interrupted\n")
         return 130
+    except BrokenPipeError:   # `apverify ... | head`
+        return EXIT_OK
+    except Exception:   # noqa: BLE001 - a bug: never exit 1, which means "violated"
+        import traceback
+
+        traceback.print_exc()
+        sys.stderr.write("apverify: internal error (exit 3); please report the traceback above\n")
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

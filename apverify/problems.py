@@ -193,40 +193,87 @@ def is_spec(text: str) -> bool:
     return text.split(":", 1)[0] in GENERATORS
 
 
+def _did_you_mean(word: str, choices) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _typed(name: str, key: str, default, raw: str):
+    """``raw`` as the type of ``default``; a UsageError names the key (non-finite floats refused)."""
+    import math
+
+    raw = raw.strip()
+    try:
+        if isinstance(default, bool):
+            low = raw.lower()
+            if low not in ("1", "true", "yes", "0", "false", "no"):
+                raise ValueError
+            return low in ("1", "true", "yes")
+        if isinstance(default, int):
+            return int(raw)
+        if isinstance(default, float):
+            from apverify.resources import MAX_MAGNITUDE
+
+            value = float(raw)
+            if not abs(value) <= MAX_MAGNITUDE:
+                raise UsageError(f"{name}: {key} must be a finite number of magnitude at most "
+                                 f"{MAX_MAGNITUDE:g}, found {raw!r}")
+            return value
+    except ValueError:
+        raise UsageError(f"{name}: {key} expects a {type(default).__name__}, found {raw!r}") from None
+    return raw
+
+
 def parse_spec(text: str) -> tuple[str, dict]:
-    """Split ``NAME:k=v,...`` into the generator name and typed keyword arguments."""
+    """Split ``NAME:k=v,...`` into the generator name and typed keyword arguments.
+
+    Every key must be a parameter of the generator (a misspelt one is refused with the closest
+    name), given once; integers must be non-negative where a negative value has no meaning
+    (``seed``, sizes), floats finite.
+    """
     name, _, rest = text.partition(":")
     if name not in GENERATORS:
-        raise UsageError(f"unknown model generator {name!r}; known: {', '.join(sorted(GENERATORS))}")
+        raise UsageError(f"unknown model generator {name!r}{_did_you_mean(name, GENERATORS)}; "
+                         f"known: {', '.join(sorted(GENERATORS))}")
     fn = GENERATORS[name]
     params = inspect.signature(fn).parameters
     kwargs: dict = {}
-    for item in filter(None, (x.strip() for x in rest.split(","))):
+    for item in (x.strip() for x in rest.split(",")):
+        if not item:
+            if rest.strip():
+                raise UsageError(f"{name}: empty item in spec {text!r}")
+            continue
         key, eq, raw = item.partition("=")
         key = key.strip().replace("-", "_")
         if not eq:
             raise UsageError(f"{name}: expected key=value in spec, found {item!r}")
-        if key not in params:
-            raise UsageError(f"{name}: unknown key {key!r}; known: {', '.join(params)}")
+        if key not in params or key == "self":
+            raise UsageError(f"{name}: unknown key {key!r}{_did_you_mean(key, params)}; known: {', '.join(params)}")
+        if key in kwargs:
+            raise UsageError(f"{name}: key {key!r} given twice in spec {text!r}")
         default = params[key].default
-        try:
-            if isinstance(default, bool):
-                value = raw.strip().lower() in ("1", "true", "yes")
-            elif isinstance(default, int):
-                value = int(raw)
-            elif isinstance(default, float):
-                value = float(raw)
-            else:
-                value = raw.strip()
-        except ValueError:
-            raise UsageError(f"{name}: {key} expects a {type(default).__name__}, found {raw!r}") from None
+        value = _typed(name, key, default, raw)
+        if isinstance(value, int) and not isinstance(value, bool) and value < 0 and key not in _SIGNED_INTS:
+            raise UsageError(f"{name}: {key} must be >= 0, found {value}")
         kwargs[key] = value
     return name, kwargs
 
 
+#: Integer parameters that may be negative (none of the built-in generators has one).
+_SIGNED_INTS: frozenset = frozenset()
+
+
 def from_spec(text: str):
-    """Build the model named by a generator spec."""
+    """Build the model named by a generator spec, after checking its declared size against the
+    limits of :mod:`apverify.resources` (a refusal costs nothing)."""
+    from apverify import resources
+
     name, kwargs = parse_spec(text)
+    shape = resources.spec_shape(name, kwargs)
+    if shape is not None:
+        resources.check_shape(shape, text)
     return GENERATORS[name](**kwargs)
 
 

@@ -11,6 +11,17 @@ Tasks run on local processes (:class:`concurrent.futures.ProcessPoolExecutor`) b
 the calling process with ``workers=1``, or on a ``dask.distributed`` cluster when a scheduler
 address is given (``pip install 'apverify[dask]'``).
 
+Processes end together. A local worker dies with the suite, whatever ends the suite (SIGKILL
+included): on Linux the worker asks the kernel for SIGKILL when its parent dies
+(``prctl(PR_SET_PDEATHSIG)``), and on every platform a watchdog thread in the worker exits it
+once its parent is gone (:data:`WATCHDOG_SECONDS`). A worker that dies while running a task (a
+segfault, the OOM killer, a kill) breaks the pool: the tasks that were running are retried once
+in a fresh pool, and a task whose worker dies again is recorded as an ``error`` result
+(``"error": "WorkerDied: ..."``) — the suite finishes cleanly. One suite at a time writes a
+directory: :func:`run_suite` holds an advisory lock (``fcntl.flock``) on ``DIR/.lock``, which
+holds its pid, and a second suite on the same directory is refused (:class:`SuiteLocked`, a
+UsageError: exit 2) instead of running every task again and writing every key twice.
+
 BLAS threads. numpy's BLAS (OpenBLAS, MKL) and OpenMP start a thread pool per process, as wide
 as the machine; with one worker per core those pools oversubscribe the cores (on two cores, two
 workers run four BLAS threads). Local workers therefore run with ``blas_threads=1`` thread each
@@ -37,10 +48,18 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Iterable
 
+from apverify.errors import UsageError
+
 __all__ = ["Task", "default_tasks", "run_task", "run_suite", "read_results", "RESULTS_FILE",
-           "DEFAULT_MODELS", "BLAS_THREAD_VARIABLES"]
+           "DEFAULT_MODELS", "BLAS_THREAD_VARIABLES", "SuiteLocked", "LOCK_FILE", "WATCHDOG_SECONDS",
+           "MAX_ATTEMPTS"]
 
 RESULTS_FILE = "results.jsonl"
+LOCK_FILE = ".lock"
+#: How often a worker's watchdog checks that its parent is alive (seconds).
+WATCHDOG_SECONDS = 0.5
+#: Attempts of a task whose worker process dies (the first and one retry).
+MAX_ATTEMPTS = 2
 
 #: The variables that size the thread pools of OpenBLAS, OpenMP and MKL (module docstring).
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -135,10 +154,56 @@ def read_results(out_dir) -> list[dict]:
     return records
 
 
-class _Writer:
-    """Appends records durably; truncates a torn tail left by a killed run first."""
+def _usage_error(message: str):
+    return UsageError(message)
 
-    def __init__(self, path: Path):
+
+class SuiteLocked(UsageError):
+    """Another suite holds the lock of the output directory (reported as exit 2)."""
+
+
+class _Lock:
+    """An advisory lock (``fcntl.flock``) on ``DIR/.lock`` naming the holder's pid; released
+    when the process ends, however it ends."""
+
+    def __init__(self, out: Path):
+        self.path = out / LOCK_FILE
+        self.fh = None
+
+    def __enter__(self):
+        try:
+            import fcntl
+        except ImportError:   # not POSIX: no lock
+            return self
+        fh = open(self.path, "a+")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise SuiteLocked(f"{self.path.parent}: another suite (pid {holder}) is writing this directory; "
+                              "wait for it or choose another --out") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self.fh = fh
+        return self
+
+    def __exit__(self, *exc):
+        if self.fh is not None:
+            self.fh.seek(0)
+            self.fh.truncate()
+            self.fh.close()   # closing releases the flock
+            self.fh = None
+
+
+class _Writer:
+    """Appends records durably; truncates a torn tail left by a killed run first; never writes
+    a key twice."""
+
+    def __init__(self, path: Path, done: set | None = None):
         self.path = path
         if path.exists():
             data = path.read_bytes()
@@ -146,8 +211,13 @@ class _Writer:
                 with path.open("r+b") as fh:
                     fh.truncate(data.rfind(b"\n") + 1)
         self.fh = path.open("a")
+        self.keys = set(done or ())
 
     def write(self, record: dict) -> None:
+        key = record.get("task", {}).get("key")
+        if key in self.keys:
+            return
+        self.keys.add(key)
         self.fh.write(json.dumps(record) + "\n")
         self.fh.flush()
         os.fsync(self.fh.fileno())
@@ -187,25 +257,33 @@ def run_suite(tasks: list[Task], out_dir, *, workers: int | None = None,
                                      or blas_threads < 1):
         raise ValueError(f"blas_threads: expected an integer >= 1 or None, found {blas_threads!r}")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    done = {r["task"]["key"] for r in read_results(out)}
-    unique = {t.key: t for t in tasks}
-    todo = [t for k, t in unique.items() if k not in done]
-    writer = _Writer(out / RESULTS_FILE)
-    bar = _progress(len(unique), len(unique) - len(todo), progress)
+    if out.exists() and not out.is_dir():
+        raise _usage_error(f"{out}: not a directory")
     try:
-        if scheduler:
-            _run_dask(todo, scheduler, writer, bar)
-        elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
-            for t in todo:
-                writer.write(run_task(t))
-                bar.update(1)
-        else:
-            _run_local(todo, workers or os.cpu_count() or 1, writer, bar, blas_threads)
-    finally:
-        bar.close()
-        writer.close()
-    return read_results(out)
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _usage_error(f"{out}: cannot create the directory ({exc.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise _usage_error(f"{out}: the directory is not writable")
+    with _Lock(out):
+        done = {r["task"]["key"] for r in read_results(out)}
+        unique = {t.key: t for t in tasks}
+        todo = [t for k, t in unique.items() if k not in done]
+        writer = _Writer(out / RESULTS_FILE, done)
+        bar = _progress(len(unique), len(unique) - len(todo), progress)
+        try:
+            if scheduler:
+                _run_dask(todo, scheduler, writer, bar)
+            elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
+                for t in todo:
+                    writer.write(run_task(t))
+                    bar.update(1)
+            else:
+                _run_local(todo, workers or os.cpu_count() or 1, writer, bar, blas_threads)
+        finally:
+            bar.close()
+            writer.close()
+        return read_results(out)
 
 
 def _limit_threads(n: int, env: dict) -> None:
@@ -223,33 +301,111 @@ def _limit_threads(n: int, env: dict) -> None:
         threadpool_limits(limits=limits)   # holds for the process: the returned object is not exited
 
 
+def _die_with_parent(parent: int) -> None:
+    """Worker side: end this process when ``parent`` ends (module docstring)."""
+    import signal
+    import threading
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            PR_SET_PDEATHSIG = 1
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):   # no prctl: the watchdog below still works
+            pass
+    if os.getppid() != parent:   # the parent died before the request took effect
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(WATCHDOG_SECONDS)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="apverify-parent-watchdog", daemon=True).start()
+
+
+def _worker_init(parent: int, blas_threads, env) -> None:
+    _die_with_parent(parent)
+    if blas_threads is not None:
+        _limit_threads(blas_threads, env)
+
+
 def _worker_start(blas_threads) -> dict:
-    """The pool's keyword arguments for ``blas_threads`` (module docstring)."""
-    if blas_threads is None:
-        return {}
-    env = {v: str(blas_threads) for v in BLAS_THREAD_VARIABLES if v not in os.environ}
-    return {"initializer": _limit_threads, "initargs": (blas_threads, env)}
+    """The pool's keyword arguments for ``blas_threads`` (module docstring) and the parent watch."""
+    env = {} if blas_threads is None else {v: str(blas_threads) for v in BLAS_THREAD_VARIABLES
+                                           if v not in os.environ}
+    return {"initializer": _worker_init, "initargs": (os.getpid(), blas_threads, env)}
+
+
+def _died_record(task: Task, attempts: int, detail: str) -> dict:
+    return {"task": task.to_json(), "verdict": "error", "seconds": 0.0, "attempts": attempts,
+            "error": f"WorkerDied: the worker process running this task died {attempts} times ({detail})"}
 
 
 def _run_local(todo, workers, writer, bar, blas_threads=1) -> None:
+    from concurrent.futures.process import BrokenProcessPool
+
     pending = list(todo)
-    with ProcessPoolExecutor(max_workers=workers, **_worker_start(blas_threads)) as pool:
+    while pending:
         running = {}
+        broken = None
+        pool = ProcessPoolExecutor(max_workers=workers, **_worker_start(blas_threads))
         try:
             while pending or running:
                 while pending and len(running) < 2 * workers:
                     t = pending.pop(0)
-                    running[pool.submit(run_task, t)] = t
+                    try:
+                        running[pool.submit(run_task, t)] = t
+                    except BrokenProcessPool as exc:
+                        pending.insert(0, t)
+                        broken = exc
+                        break
+                if broken is not None or not running:
+                    break
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
                 for fut in finished:
-                    running.pop(fut)
-                    writer.write(fut.result())
+                    t = running.pop(fut)
+                    try:
+                        rec = fut.result()
+                    except BrokenProcessPool as exc:   # a worker died: retry what was running
+                        broken = exc
+                        running[fut] = t
+                        continue
+                    writer.write(rec)
                     bar.update(1)
+                if broken is not None:
+                    break
         except KeyboardInterrupt:
             for fut in running:
                 fut.cancel()
             pool.shutdown(wait=False, cancel_futures=True)
             raise
+        if broken is None:
+            pool.shutdown(wait=True)
+            continue
+        pool.shutdown(wait=False, cancel_futures=True)
+        detail = str(broken) or type(broken).__name__
+        for fut, t in running.items():
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
+                writer.write(fut.result())
+            else:   # retried alone, so that only the task that kills its worker is charged
+                rec = _run_alone(t, blas_threads)
+                writer.write(_died_record(t, MAX_ATTEMPTS, detail) if rec is None else rec)
+            bar.update(1)
+
+
+def _run_alone(task: Task, blas_threads) -> dict | None:
+    """``task`` in a fresh one-worker pool; None when that worker dies too."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    with ProcessPoolExecutor(max_workers=1, **_worker_start(blas_threads)) as pool:
+        try:
+            return pool.submit(run_task, task).result()
+        except BrokenProcessPool:
+            return None
 
 
 def _run_dask(todo, address, writer, bar) -> None:

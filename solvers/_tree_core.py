@@ -304,16 +304,18 @@ def _expected_terminal(view: ModelView, B, T, O) -> np.ndarray:
 
 def _expand(view: ModelView, B, actions, max_nodes: int):
     """Children of every belief under every action, deduplicated (one update per action)."""
-    parts, layout = [], []
+    parts, layout, total = [], [], 0
     for a in actions:
         T, O, _ = view.kernel(a)
         post, probs = update(B, T, O)
         live = (probs > 0).astype(bool)
         parts.append(post[live])
         layout.append((live, probs))
-    total = sum(len(p) for p in parts)
+        total += len(parts[-1])
+        if total > max_nodes:   # stop as soon as the level is known to be too large
+            break
     if total > max_nodes:
-        raise TreeTooLarge(f"belief tree: a level would hold {total} nodes before deduplication "
+        raise TreeTooLarge(f"belief tree: a level would hold at least {total} nodes before deduplication "
                            f"(max_nodes={max_nodes}); use a shorter horizon or raise max_nodes")
     kids, inv = view.unique(np.concatenate(parts) if parts else B[:0])
     out, off = [], 0

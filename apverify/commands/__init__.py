@@ -19,7 +19,107 @@ from fractions import Fraction
 import numpy as np
 
 __all__ = ["add_json_flag", "add_model_argument", "add_output_argument", "output_path", "emit", "to_jsonable",
-           "parse_belief", "progress"]
+           "parse_belief", "progress", "add_limit_options", "limits_from_args", "load_cli_model",
+           "finite_number", "check_finite_options", "output_directory"]
+
+
+def add_limit_options(parser) -> None:
+    """``--max-memory`` and ``--max-nodes`` (:mod:`apverify.resources`), on every command."""
+    from apverify import resources
+
+    parser.add_argument("--max-memory", metavar="BYTES", default=None,
+                        help="refuse requests estimated to need more memory (e.g. 4G, 500M; default "
+                             f"{resources.DEFAULT_MEMORY_FRACTION:g} of this machine's RAM, "
+                             f"{resources.format_bytes(resources.default_limits().max_memory)})")
+    parser.add_argument("--max-nodes", metavar="N", type=int, default=None,
+                        help="refuse belief trees and sensor-set enumerations larger than N nodes "
+                             f"(default {resources.DEFAULT_MAX_NODES:,})")
+    parser.add_argument("--max-work", metavar="N", type=float, default=None,
+                        help="refuse point-based solves estimated to need more than N multiply-adds "
+                             f"(default {float(resources.DEFAULT_MAX_WORK):g})")
+
+
+def limits_from_args(args):
+    """The :class:`~apverify.resources.Limits` of ``--max-memory`` / ``--max-nodes``."""
+    from apverify import resources
+    from apverify.errors import UsageError
+
+    lim = resources.default_limits()
+    mem, nodes = getattr(args, "max_memory", None), getattr(args, "max_nodes", None)
+    if mem is not None:
+        try:
+            mem = resources.parse_bytes(mem)
+        except ValueError as exc:
+            raise UsageError(f"--max-memory: {exc}") from None
+    if nodes is not None and nodes < 1:
+        raise UsageError(f"--max-nodes: expected an integer >= 1, found {nodes}")
+    work = getattr(args, "max_work", None)
+    if work is not None and not (math.isfinite(work) and work >= 1):
+        raise UsageError(f"--max-work: expected a finite number >= 1, found {work}")
+    return resources.Limits(max_memory=lim.max_memory if mem is None else mem,
+                            max_nodes=lim.max_nodes if nodes is None else nodes,
+                            max_work=lim.max_work if work is None else int(work))
+
+
+def load_cli_model(source: str, *, people: bool = False):
+    """:func:`apverify.io.load_model` for a command, which then refuses what it cannot honour.
+
+    A multi-person model (``multi:people=P``, P > 1) is refused unless the command handles
+    several people (``people=True``: ``simulate``): the others would silently use one person.
+    """
+    from apverify.errors import UsageError
+    from apverify.io import load_model
+
+    model = load_model(source)
+    n = getattr(model, "people", None)
+    if n is not None and n > 1 and not people:
+        raise UsageError(f"{source}: a {n}-person model is supported by 'apverify simulate' only; this "
+                         "command would use one person (use multi:people=1 or the single-person spec)")
+    return model
+
+
+def finite_number(field: str, value):
+    """``value`` if it is not a float or a finite one; a UsageError naming ``field`` otherwise.
+    Lists and dicts are checked element by element."""
+    from apverify.errors import UsageError
+
+    from apverify.resources import MAX_MAGNITUDE
+
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and not abs(value) <= MAX_MAGNITUDE:
+        raise UsageError(f"{field}: expected a finite number of magnitude at most {MAX_MAGNITUDE:g}, found {value:.6g}")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            finite_number(f"{field}.{k}", v)
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            finite_number(f"{field}[{i}]", v)
+    return value
+
+
+def check_finite_options(options: dict, flag: str = "--option") -> dict:
+    """Every value of ``options`` finite (:func:`finite_number`), the key named."""
+    for key, value in options.items():
+        finite_number(f"{flag} {key}", value)
+    return options
+
+
+def output_directory(path, flag: str = "--out"):
+    """``path`` as a Path to a writable directory (created if missing); a UsageError otherwise."""
+    import os
+    from pathlib import Path
+
+    from apverify.errors import UsageError
+
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{flag} {path}: not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{flag} {path}: cannot create the directory ({exc.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} {path}: the directory is not writable")
+    return out
 
 
 def add_json_flag(parser) -> None:
@@ -90,11 +190,14 @@ def parse_belief(text: str | None, n_states: int):
         return None
     try:
         values = [Fraction(x.strip()) if "/" in x else float(x) for x in text.split(",")]
-    except ValueError:
+    except (ValueError, ZeroDivisionError):
         raise UsageError(f"--belief: expected comma-separated numbers, found {text!r}") from None
     if len(values) != n_states:
         raise UsageError(f"--belief: expected {n_states} numbers (one per state), found {len(values)}")
     b = np.array([float(v) for v in values])
+    if not np.all(np.isfinite(b)):
+        i = int(np.flatnonzero(~np.isfinite(b))[0])
+        raise UsageError(f"--belief: entry {i} must be a finite number, found {values[i]}")
     if np.any(b < 0) or abs(b.sum() - 1.0) > 1e-9:
         raise UsageError(f"--belief: expected a distribution (non-negative, sum 1), found sum {b.sum():g}")
     return b

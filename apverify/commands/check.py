@@ -6,9 +6,8 @@ import argparse
 import json
 import sys
 
-from apverify.commands import add_json_flag, add_model_argument, emit
+from apverify.commands import add_json_flag, add_model_argument, check_finite_options, emit, load_cli_model
 from apverify.errors import UsageError
-from apverify.io import load_model
 
 NAME = "check"
 HELP = "check one claim of the paper on a model (exit 0 holds/vacuous/inconclusive, 1 violated)"
@@ -69,8 +68,11 @@ def run(args) -> int:
     if args.horizon < 1:
         raise UsageError(f"--horizon: expected >= 1, found {args.horizon}")
     claim = load_claim(args.claim)
-    model = load_model(args.model)
-    options = parse_options(args.option)
+    from apverify import resources
+
+    model = load_cli_model(args.model)
+    options = check_finite_options(parse_options(args.option))
+    resources.check_request(model, args.horizon)
     try:
         result = claim.check(model, horizon=args.horizon, seed=args.seed, **options)
     except TypeError as exc:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from apverify.commands import add_json_flag, add_output_argument, emit, output_path
-from apverify.io import load_model, save_model
+from apverify.commands import add_json_flag, add_output_argument, emit, load_cli_model, output_path
+from apverify.io import save_model
 
 NAME = "convert"
 HELP = "convert a model between formats, chosen by file extension (.pomdp, .json)"
@@ -17,7 +17,11 @@ def configure(parser) -> None:
 
 def run(args) -> int:
     out = output_path(args)
-    model = load_model(args.input)
+    model = load_cli_model(args.input)
+    if out.suffix.lower() == ".pomdp":   # flattened: one action per sensor set
+        from apverify import resources
+
+        resources.check_model(model, f"writing {out}")
     save_model(model, out)
     emit(args, {"input": args.input, "output": str(out)}, f"wrote {out}")
     return 0

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 
 from apverify import registry
-from apverify.commands import add_json_flag, emit, progress
+from apverify.commands import add_json_flag, emit, output_directory, progress
 from apverify.errors import UsageError
 
 NAME = "experiment"
@@ -77,12 +77,15 @@ def run(args) -> int:
         return _list(args)
     if not args.name:
         raise UsageError("experiment: give an experiment NAME (see 'apverify experiment --list')")
+    if args.name not in ("all",):
+        registry.get("experiment", args.name)   # an unknown name is the first thing to report
     if not args.out:
         raise UsageError("--out DIR is required (the figure and the JSON are written there)")
     size = _size(args)
     overrides = _overrides(args.param)
     names = registry.available("experiment") if args.name == "all" else [args.name]
     experiments = [(n, registry.get("experiment", n)) for n in names]   # unknown names fail first
+    output_directory(args.out)
     records = []
     for n, exp in experiments:
         rec = exp.run(args.out, size=size, seed=args.seed, overrides=overrides or None, log=progress)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from apverify.commands import add_json_flag, add_model_argument, emit
-from apverify.io import load_model
+from apverify import resources
+from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model
 from apverify.model import ActivePerceptionPOMDP
 
 NAME = "info"
@@ -23,14 +23,21 @@ def describe(model) -> dict:
            "exact": model.exact}
     if isinstance(model, ActivePerceptionPOMDP):
         ci, reason = model.is_conditionally_independent()
-        flat_obs = max(model.observation_matrix(a).shape[1] for a in model.actions())
+        # counted, not enumerated: C(N, <=K) sets can be far too many to list
+        N, K, mode = model.n_sensors, model.budget, model.budget_mode
+        sets = resources.sensor_set_count(N, K, mode)
+        top = sorted(model.sensor_sizes, reverse=True)[:K]
+        flat_obs = 1
+        for r in top:
+            flat_obs *= r
+        moves = max(model.n_movements, 1)
         out.update({
             "kind": "active-perception", "sensors": model.n_sensors,
             "sensor_names": model.sensor_names, "sensor_readings": model.sensor_sizes,
             "budget": model.budget, "budget_mode": model.budget_mode,
-            "movements": model.n_movements, "actions": model.n_actions,
+            "movements": model.n_movements, "actions": sets * moves,
             # the paper's A = {𝔞 : |𝔞| <= K} contains the empty set; this counts the others
-            "nonempty_actions": sum(1 for a in model.actions() if model.split(a)[0]),
+            "nonempty_actions": (sets - (1 if mode == "at_most" or K == 0 else 0)) * moves,
             "observations": flat_obs,
             "conditionally_independent": ci, "conditional_independence_reason": reason,
         })
@@ -60,7 +67,7 @@ def _text(d: dict) -> str:
 
 
 def run(args) -> int:
-    model = load_model(args.model)
+    model = load_cli_model(args.model)
     d = describe(model)
     emit(args, d, _text(d))
     return 0

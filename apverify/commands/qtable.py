@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import math
 
-from apverify.commands import add_json_flag, add_model_argument, emit, parse_belief
+from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, parse_belief
 from apverify.errors import UsageError
-from apverify.io import load_model
 from apverify.model import ActivePerceptionPOMDP
 from apverify.results import subset_of
 
@@ -45,7 +44,11 @@ def run(args) -> int:
 
     if args.horizon < 1:
         raise UsageError(f"--horizon: a Q table needs H >= 1, found {args.horizon}")
-    model = load_model(args.model)
+    from apverify import resources
+
+    model = load_cli_model(args.model)
+    resources.subsets_request(model)
+    resources.tree_request(model, args.horizon)
     b = parse_belief(args.belief, model.n_states)
     tree = registry.get("solver", "tree")(horizon=args.horizon, terminal=args.terminal)
     try:

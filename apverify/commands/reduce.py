@@ -32,12 +32,13 @@ def configure(parser) -> None:
 
 def run(args) -> int:
     from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
-    from apverify.io import load_model, save_model
+    from apverify.commands import load_cli_model
+    from apverify.io import save_model
     from apverify.model import POMDP
     from apverify.reductions import reduce_ir_to_rho, reduce_rho_to_ir
 
     out = output_path(args)
-    model = load_model(args.model)
+    model = load_cli_model(args.model)
     info = {"input": args.model, "output": str(out), "to": args.to}
     if args.to == "ir":
         if args.predictions is not None:

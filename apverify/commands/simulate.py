@@ -15,9 +15,8 @@ from __future__ import annotations
 import inspect
 
 from apverify import registry
-from apverify.commands import add_json_flag, add_model_argument, emit, progress
+from apverify.commands import add_json_flag, add_model_argument, check_finite_options, emit, load_cli_model, progress
 from apverify.errors import UsageError
-from apverify.io import load_model
 
 NAME = "simulate"
 HELP = "simulate a baseline or solved policy: cumulative reward and correct predictions over seeded episodes"
@@ -56,7 +55,7 @@ def _solver_options(items) -> dict:
         if not eq or not key.strip():
             raise UsageError(f"--solver-option: expected KEY=VALUE, found {item!r}")
         out[key.strip().replace("-", "_")] = _parse_value(raw.strip())
-    return out
+    return check_finite_options(out, "--solver-option")
 
 
 def _accepts(fn, name: str) -> bool:
@@ -110,7 +109,12 @@ def run(args) -> int:
         raise UsageError(f"--episodes: expected >= 1, found {args.episodes}")
     if args.steps < 0:
         raise UsageError(f"--steps: expected >= 0, found {args.steps}")
-    model = load_model(args.model)
+    from apverify import resources
+
+    model = load_cli_model(args.model, people=True)
+    resources.check_model(getattr(model, "base", model), f"{args.model}")
+    resources.simulate_request(getattr(model, "base", model), args.episodes, args.steps,
+                               getattr(model, "people", 1) or 1)
     policy, solver_params = build_policy(model, args)
     simulate = registry.get("simulator", "default")
     result = simulate(model, policy, episodes=args.episodes, steps=args.steps, seed=args.seed)

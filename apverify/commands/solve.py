@@ -15,16 +15,16 @@ from __future__ import annotations
 
 import inspect
 import json
+import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from apverify.commands import add_json_flag, add_model_argument, emit, progress, to_jsonable
+from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, progress, to_jsonable
 from apverify.errors import UsageError
-from apverify.io import load_model
 
-__all__ = ["NAME", "HELP", "configure", "run", "add_solver_options", "build_solver",
+__all__ = ["NAME", "HELP", "configure", "run", "add_solver_options", "build_solver", "solver_request",
            "result_to_json", "RESULT_FORMAT"]
 
 NAME = "solve"
@@ -64,6 +64,7 @@ def build_solver(args):
 
     if args.horizon is None or args.horizon < 0:
         raise UsageError(f"--horizon: expected an integer >= 0, found {args.horizon}")
+    _check_beliefs_option(args)
     cls = registry.get("solver", args.solver)
     if hasattr(cls, "from_cli"):
         return cls.from_cli(args)
@@ -71,6 +72,39 @@ def build_solver(args):
     kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed", "tangents")
           if k in params and getattr(args, k, None) is not None}
     return cls(**kw)
+
+
+def _check_beliefs_option(args) -> None:
+    """``--beliefs``: a count >= 1 or an existing file."""
+    raw = getattr(args, "beliefs", None)
+    if raw is None:
+        return
+    text = str(raw).strip()
+    if text.lstrip("+-").isdigit():
+        if int(text) < 1:
+            raise UsageError(f"--beliefs: expected a count >= 1 or a file of beliefs, found {raw}")
+        return
+    if not Path(text).is_file():
+        raise UsageError(f"--beliefs: {raw!r} is neither a count >= 1 nor an existing file of beliefs")
+
+
+def solver_request(model, args, solver) -> None:
+    """Refuse (exit 2) a solve whose estimate exceeds the limits (:mod:`apverify.resources`),
+    before it starts: the tree's levels, PBVI's backups, the sets a maximiser enumerates."""
+    from apverify import resources
+
+    h = int(args.horizon)
+    name = getattr(solver, "name", args.solver)
+    if name == "tree":
+        resources.tree_request(model, h)
+        if hasattr(solver, "max_nodes") and getattr(args, "max_nodes", None) is not None:
+            solver.max_nodes = args.max_nodes
+    elif name == "pbvi":
+        raw = getattr(args, "beliefs", None)
+        n = int(raw) if raw is not None and str(raw).strip().isdigit() else int(getattr(solver, "n_beliefs", 100) or 100)
+        resources.pbvi_request(model, h, n, getattr(solver, "maximizer", None) or "exhaustive")
+    else:
+        resources.check_model(model, f"{name}")
 
 
 def _values_at_b0(result, model) -> list:
@@ -127,8 +161,9 @@ def with_tangents(model, spec: str):
 
 
 def run(args) -> int:
-    model = load_model(args.model)
+    model = load_cli_model(args.model)
     solver = build_solver(args)
+    solver_request(model, args, solver)
     if args.tangents and "tangents" not in vars(solver):
         # the solver has no tangent option of its own: give it the PWLC model
         model = with_tangents(model, args.tangents)
@@ -140,6 +175,9 @@ def run(args) -> int:
         raise UsageError(f"{args.solver}: {exc}") from None
     elapsed = time.perf_counter() - start
     values = [float(v) for v in _values_at_b0(result, model)]
+    if not all(math.isfinite(v) for v in values):
+        raise UsageError(f"{args.solver}: the computed values {values} are not finite (overflow: a reward "
+                         "or offset too large in magnitude?)")
     data = {"solver": result.solver, "model": model.name, "horizon": result.horizon,
             "params": result.params, "value": values[-1], "values": values, "seed": result.seed,
             "vectors": [len(p) for p in result.policies], "time_s": elapsed}

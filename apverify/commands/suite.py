@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from apverify.commands import add_json_flag, emit
+from apverify.commands import add_json_flag, emit, load_cli_model, output_directory
 from apverify.errors import UsageError
 
 NAME = "suite"
@@ -24,7 +24,7 @@ def configure(parser) -> None:
 
 
 def run(args) -> int:
-    from apverify.io import load_model
+    from apverify import resources
     from apverify.report import write_report
     from apverify.suite import default_tasks, run_suite
 
@@ -32,8 +32,9 @@ def run(args) -> int:
         raise UsageError(f"--horizon: expected >= 1, found {args.horizon}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: expected >= 1, found {args.workers}")
-    for m in args.models:
-        load_model(m)  # fail fast on a bad model, before any work
+    output_directory(args.out)
+    for m in args.models:   # fail fast on a bad or too large model, before any work
+        resources.check_request(load_cli_model(m), args.horizon)
     claims = [c.strip() for c in args.claims.split(",") if c.strip()] if args.claims else None
     tasks = default_tasks(args.models or None, claims, args.horizon, args.seed)
     if not tasks:
@@ -47,4 +48,6 @@ def run(args) -> int:
     text = (f"{s['total']} checks: " + ", ".join(f"{k} {v}" for k, v in sorted(s["by_verdict"].items()))
             + f"\nreport: {args.out}/report.md")
     emit(args, {"out": args.out, "summary": s}, text)
-    return 1 if s["violations"] else 0
+    if s["violations"]:
+        return 1
+    return 3 if s["by_verdict"].get("error") else 0   # a check could not run (cli.EXIT_ERROR)

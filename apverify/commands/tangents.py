@@ -84,9 +84,9 @@ def compute(args) -> dict:
 
     model = None
     if args.model is not None:
-        from apverify.io import load_model
+        from apverify.commands import load_cli_model
 
-        model = load_model(args.model)
+        model = load_cli_model(args.model)
         if args.states is not None and args.states != model.n_states:
             raise UsageError(f"--states: the model has {model.n_states} states, found --states {args.states}")
         args.states = model.n_states

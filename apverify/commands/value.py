@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
-from apverify.commands import add_json_flag, add_model_argument, emit, parse_belief
+from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, parse_belief
 from apverify.commands.solve import add_solver_options, build_solver
 from apverify.errors import UsageError
-from apverify.io import load_model
+from apverify.commands.solve import solver_request
 
 __all__ = ["NAME", "HELP", "configure", "run"]
 
@@ -23,17 +24,21 @@ def configure(parser) -> None:
 
 
 def run(args) -> int:
-    model = load_model(args.model)
+    model = load_cli_model(args.model)
     b = parse_belief(args.belief, model.n_states)
     if b is None:
         b = model.initial_belief
     solver = build_solver(args)
+    solver_request(model, args, solver)
     try:
         result = solver.solve(model)
         raw = result.value_fn(b, args.horizon) if result.value_fn is not None else result.value(b, args.horizon)
     except ValueError as exc:
         raise UsageError(f"{args.solver}: {exc}") from None
     value = float(raw)
+    if not math.isfinite(value):
+        raise UsageError(f"value: V_{args.horizon}(b) = {value} is not finite (overflow: a reward or "
+                         "offset too large in magnitude?)")
     data = {"value": value, "horizon": args.horizon, "solver": result.solver,
             "terminal": result.params.get("terminal"), "belief": [float(x) for x in b], "model": model.name}
     if isinstance(raw, Fraction):

@@ -272,6 +272,10 @@ class _Parser:
             self.preamble_item()
         self.check_preamble(self.peek())
         S, A, Z = self.size["states"], self.size["actions"], self.size["observations"]
+        from apverify import resources   # the declared sizes, checked before any array exists
+
+        resources.require(f"{self.source}: states: {S}, actions: {A}, observations: {Z}",
+                          memory=resources.pomdp_file_bytes(S, A, Z) * (8 if self.exact else 1))
         self.T, self.O = self.filled((A, S, S), self.zero()), self.filled((A, S, Z), self.zero())
         self.T_line = np.zeros((A, S), dtype=int)
         self.O_line = np.zeros((A, S), dtype=int)
@@ -494,11 +498,20 @@ class _Parser:
         return self.zero() - R if self.values == "cost" else R   # 0 - x: no -0.0
 
     def build(self, name: str | None) -> POMDP:
+        from apverify.resources import MAX_MAGNITUDE
+
         self.check_rows("T", self.T, self.T_line, "state")
         self.check_rows("O", self.O, self.O_line, "end state")
         start = self.start
+        R = self.expected_rewards()
+        big = np.argwhere(~(np.abs(np.asarray(R, float)) <= MAX_MAGNITUDE))
+        if big.size:
+            s, a = (int(i) for i in big[0])
+            self.fail(None, f"R: the expected reward of state {self.label('states', s)!r} and action "
+                      f"{self.label('actions', a)!r} is {float(R[s, a]):.6g}; rewards must be finite and of "
+                      f"magnitude at most {MAX_MAGNITUDE:g}")
         try:
-            model = POMDP(self.T, self.O, self.expected_rewards(), discount=self.discount,
+            model = POMDP(self.T, self.O, R, discount=self.discount,
                           initial_belief=start, states=self.names["states"],
                           actions=self.names["actions"], observations=self.names["observations"],
                           atol=self.model_atol, name=name)

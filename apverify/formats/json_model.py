@@ -10,7 +10,9 @@ in the package (``apverify/schemas/model-v1.json``) and every file is validated 
 
 from __future__ import annotations
 
+import difflib
 import json
+import math
 from fractions import Fraction
 from functools import lru_cache
 from importlib import resources
@@ -20,13 +22,17 @@ import jsonschema
 import numpy as np
 
 from apverify.errors import FormatError
-from apverify.model import ActivePerceptionPOMDP, POMDP, is_exact
+from apverify.model import ActivePerceptionPOMDP, ModelError, POMDP, is_exact
+from apverify.resources import MAX_MAGNITUDE
 from apverify.rewards import reward_from_json
 
 __all__ = ["FORMAT", "model_to_json", "model_from_json", "read_json_model", "write_json_model",
            "schema"]
 
 FORMAT = "apverify/model@1"
+#: Memory of parsing JSON, per character of the file (a number of two characters, ``0,``,
+#: becomes a 32-byte Python float in a list, then a float64 and the model's copies).
+JSON_BYTES_PER_CHAR = 24
 
 
 @lru_cache(maxsize=None)
@@ -78,17 +84,75 @@ def model_to_json(model) -> dict:
     return out
 
 
+#: Deepest nesting of arrays and objects accepted (a tensor has one level per axis; a joint
+#: observation table of N sensors has N + 1).
+MAX_DEPTH = 40
+
+
+def _check_tree(data, source: str) -> None:
+    """Refuse nesting deeper than :data:`MAX_DEPTH` and non-finite numbers (``NaN``,
+    ``Infinity``, ``1e400``), naming the JSON path. Iterative: no recursion on hostile input."""
+    stack = [(data, (), 0)]
+    while stack:
+        x, path, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise FormatError(source, None, f"nested deeper than {MAX_DEPTH} levels at "
+                              f"{'/'.join(map(str, path[:6]))}/...")
+        if isinstance(x, dict):
+            stack.extend((v, path + (k,), depth + 1) for k, v in x.items())
+        elif isinstance(x, list):
+            stack.extend((v, path + (i,), depth + 1) for i, v in enumerate(x))
+        elif isinstance(x, (int, float)) and not isinstance(x, bool) and not abs(x) <= MAX_MAGNITUDE:
+            where = "/".join(map(str, path)) or "(top level)"
+            found = f"{x:.6g}" if isinstance(x, float) else f"an integer of {len(str(abs(x)))} digits"
+            raise FormatError(source, None, f"{where}: expected a finite number of magnitude at most "
+                              f"{MAX_MAGNITUDE:g}, found {found}")
+
+
+def _check_keys(obj: dict, allowed, where: str, source: str) -> None:
+    for key in obj:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), list(allowed), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise FormatError(source, None, f"unknown key {key!r} {where}{hint}; known: {', '.join(allowed)}")
+
+
 def model_from_json(data: dict, source: str = "<json>"):
-    """Validate ``data`` against the schema and build the model."""
+    """Validate ``data`` against the schema and build the model.
+
+    Unknown keys are refused with the closest known one ("did you mean"); so are numbers that are
+    not finite and nesting deeper than :data:`MAX_DEPTH`.
+    """
     if not isinstance(data, dict):
         raise FormatError(source, None, f"expected a JSON object, found {type(data).__name__}")
     if data.get("format") != FORMAT:
         raise FormatError(source, None, f"expected \"format\": \"{FORMAT}\", found {data.get('format')!r}")
+    _check_tree(data, source)
+    props = schema()["properties"]
+    _check_keys(data, props, "at the top level", source)
+    if isinstance(data.get("sensors"), list):
+        for i, sensor in enumerate(data["sensors"]):
+            if isinstance(sensor, dict):
+                _check_keys(sensor, props["sensors"]["items"]["properties"], f"in sensors/{i}", source)
     try:
         jsonschema.validate(data, schema())
     except jsonschema.ValidationError as exc:
         where = "/".join(str(p) for p in exc.absolute_path) or "(top level)"
         raise FormatError(source, None, f"schema violation at {where}: {exc.message}") from None
+    try:
+        return _build(data, source)
+    except ZeroDivisionError:
+        raise FormatError(source, None, "a fraction 'p/0' has a zero denominator") from None
+    except FormatError:
+        raise
+    except ValueError as exc:
+        if isinstance(exc, ModelError):
+            raise
+        raise FormatError(source, None, "an array with rows of different lengths (or entries that are not "
+                          "numbers)") from None
+
+
+def _build(data: dict, source: str):
     exact = any(isinstance(v, str) for v in _leaves(data.get("T", data.get("transition"))))
     disc = Fraction(data["discount"]) if isinstance(data["discount"], str) else data["discount"]
     common = dict(discount=disc, name=data.get("name"), states=data.get("states"))
@@ -124,11 +188,17 @@ def _leaves(x):
 
 def read_json_model(path):
     """Read an ``apverify/model@1`` file."""
+    from apverify import resources
+
     path = Path(path)
+    size = path.stat().st_size
+    resources.require(f"{path}: parsing {resources.format_bytes(size)} of JSON", memory=JSON_BYTES_PER_CHAR * size)
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_bytes().decode("utf-8", errors="replace"))
     except json.JSONDecodeError as exc:
         raise FormatError(path, exc.lineno, f"invalid JSON: {exc.msg}") from None
+    except RecursionError:
+        raise FormatError(path, None, f"invalid JSON: nested deeper than {MAX_DEPTH} levels") from None
     return model_from_json(data, source=str(path))
 
 

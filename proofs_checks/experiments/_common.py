@@ -118,7 +118,15 @@ def _check_type(name: str, key: str, default, value):
     if not ok:
         raise UsageError(f"{name}: parameter {key} expects a {kind.__name__} like {json.dumps(default)}, "
                          f"found {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise UsageError(f"{name}: parameter {key} must be finite, found {value!r}")
+    if key in POSITIVE_COUNTS and value < 1:
+        raise UsageError(f"{name}: parameter {key} must be >= 1, found {value!r}")
     return value
+
+
+#: Parameters that count something of which at least one is needed.
+POSITIVE_COUNTS = frozenset({"episodes", "steps", "beliefs", "repeats", "n_beliefs", "horizon"})
 
 
 @dataclass

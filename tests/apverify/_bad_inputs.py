@@ -1,0 +1,359 @@
+"""A corpus of bad inputs for ``apverify`` (files, generator specs, options).
+
+:func:`build_corpus` writes the files into a directory and returns :class:`Case` objects: an
+input (a file or a spec) with the commands it is run through, or a whole command line. Every
+case must end with exit 2 and a one-line message (``tests/apverify/test_bad_input_corpus.py``).
+Inputs that are bad as models run through ``info``, ``value``, ``check``, ``solve`` and
+``suite``; inputs that are valid models but too large for a command's work (``ring:cells=20,k=10``
+can be described, not solved) run through the commands that do that work.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ALL = ("info", "value", "check", "solve", "suite")
+WORK = ("value", "check", "solve", "suite")
+
+GOOD_POMDP = """discount: 0.95
+values: reward
+states: left right
+actions: listen open
+observations: hear-left hear-right
+start: uniform
+T: listen
+identity
+T: open
+uniform
+O: listen
+0.85 0.15
+0.15 0.85
+O: open
+uniform
+R: listen : * : * : * -1
+R: open : left : * : * -100
+R: open : right : * : * 10
+"""
+
+GOOD_AP = {
+    "format": "apverify/model@1", "kind": "active-perception", "name": "ring3", "discount": 0.99,
+    "initial_belief": [0.5, 0.25, 0.25], "states": ["c0", "c1", "c2"],
+    "belief_reward": {"kind": "neg-entropy", "offset": 0.0},
+    "transition": [[0.7, 0.15, 0.15], [0.15, 0.7, 0.15], [0.15, 0.15, 0.7]],
+    "sensors": [{"name": f"cam{i}", "O": [[0.7, 0.3] if s == i else [0.0, 1.0] for s in range(3)]}
+                for i in range(3)],
+    "joint_observation": None, "budget": 1, "budget_mode": "at_most",
+}
+
+GOOD_FLAT = {
+    "format": "apverify/model@1", "kind": "pomdp", "name": "tiny", "discount": 0.95,
+    "initial_belief": [0.5, 0.5], "states": ["l", "r"], "belief_reward": None,
+    "actions": ["listen", "open"], "observations": ["hl", "hr"],
+    "T": [[[1, 0], [0, 1]], [[0.5, 0.5], [0.5, 0.5]]],
+    "O": [[[0.85, 0.15], [0.15, 0.85]], [[0.5, 0.5], [0.5, 0.5]]],
+    "R": [[-1, -100], [-1, 10]],
+}
+
+
+@dataclass
+class Case:
+    """A bad input (``source``, run through ``commands``) or one whole bad command line (``argv``)."""
+
+    label: str
+    source: str | None = None
+    commands: tuple = ALL
+    argv: list | None = field(default=None)
+
+    def runs(self, out_dir: str) -> list[list[str]]:
+        """The command lines of this case (a suite gets its own output directory)."""
+        if self.argv is not None:
+            return [list(self.argv)]
+        lines = []
+        for cmd in self.commands:
+            if cmd == "info":
+                lines.append(["info", self.source])
+            elif cmd == "value":
+                lines.append(["value", self.source, "--horizon", "2"])
+            elif cmd == "check":
+                lines.append(["check", "thm4-greedy-bound", self.source, "--horizon", "2"])
+            elif cmd == "solve":
+                lines.append(["solve", self.source, "--solver", "tree", "--horizon", "2"])
+            elif cmd == "suite":
+                lines.append(["suite", self.source, "--claims", "thm4-greedy-bound", "--horizon", "2",
+                              "--workers", "1", "--no-plots", "--no-progress", "--out",
+                              str(Path(out_dir) / "suite")])
+        return lines
+
+
+def _pomdp_mutants() -> dict[str, str]:
+    g = GOOD_POMDP
+    big = g.replace("states: left right", "states: 100000000")
+    m = {
+        "states 1e8": big,
+        "actions 1e8": g.replace("actions: listen open", "actions: 100000000"),
+        "observations 1e8": g.replace("observations: hear-left hear-right", "observations: 100000000"),
+        "3000 cubed": "discount: 0.9\nvalues: reward\nstates: 3000\nactions: 3000\nobservations: 3000\n",
+        "states 10^30": g.replace("states: left right", "states: 1000000000000000000000000000000"),
+        "states 0": g.replace("states: left right", "states: 0"),
+        "states -1": g.replace("states: left right", "states: -1"),
+        "states 1e8 as float": g.replace("states: left right", "states: 1e8"),
+        "states 2.5": g.replace("states: left right", "states: 2.5"),
+        "discount 2": g.replace("discount: 0.95", "discount: 2"),
+        "discount 0": g.replace("discount: 0.95", "discount: 0"),
+        "discount nan": g.replace("discount: 0.95", "discount: nan"),
+        "discount inf": g.replace("discount: 0.95", "discount: inf"),
+        "discount 1/0": g.replace("discount: 0.95", "discount: 1/0"),
+        "values maybe": g.replace("values: reward", "values: maybe"),
+        "missing observations": g.replace("observations: hear-left hear-right\n", ""),
+        "missing states": g.replace("states: left right\n", ""),
+        "states twice": g.replace("actions:", "states: a b\nactions:"),
+        "duplicate state name": g.replace("states: left right", "states: left left"),
+        "row sums 1.5": g.replace("0.85 0.15\n0.15 0.85", "0.85 0.65\n0.15 0.85"),
+        "negative probability": g.replace("0.85 0.15\n0.15 0.85", "1.15 -0.15\n0.15 0.85"),
+        "nan probability": g.replace("0.85 0.15\n0.15 0.85", "nan nan\n0.15 0.85"),
+        "inf probability": g.replace("0.85 0.15\n0.15 0.85", "inf 0\n0.15 0.85"),
+        "probability 1e400": g.replace("0.85 0.15\n0.15 0.85", "1e400 0\n0.15 0.85"),
+        "fraction 1/0": g.replace("0.85 0.15\n0.15 0.85", "1/0 0\n0.15 0.85"),
+        "reward nan": g.replace("-100", "nan"),
+        "reward inf": g.replace("-100", "inf"),
+        "reward 1e309": g.replace("-100", "1e309"),
+        "reward 1e308": g.replace("-100", "1e308").replace(" 10\n", " 1e308\n"),
+        "reward -1e308": g.replace("-100", "-1e308"),
+        "unknown action in T": g.replace("T: open\n", "T: close\n"),
+        "action index 9": g.replace("T: open\n", "T: 9\n"),
+        "state index 7": g.replace("R: open : left", "R: open : 7"),
+        "T row too short": g.replace("T: listen\nidentity", "T: listen\n1 0\n0"),
+        "extra number": g.replace("0.15 0.85\nO: open", "0.15 0.85 0.5\nO: open"),
+        "unknown keyword": g + "Q: listen\n1 0\n",
+        "start sums 1.1": g.replace("start: uniform", "start: 0.6 0.5"),
+        "start nan": g.replace("start: uniform", "start: nan nan"),
+        "start negative": g.replace("start: uniform", "start: 1.5 -0.5"),
+        "start include unknown": g.replace("start: uniform", "start include: middle"),
+        "start wrong length": g.replace("start: uniform", "start: 0.2 0.3 0.5"),
+        "T missing rows": g.replace("T: open\nuniform\n", ""),
+        "O missing rows": g.replace("O: open\nuniform\n", ""),
+        "preamble after entries": g + "discount: 0.5\n",
+        "empty file": "",
+        "only comments": "# nothing here\n# at all\n",
+        "binary garbage": "\x00\x01\x02\xff\xfe discount \x00",
+        "colon soup": ":::: :: : :\n",
+        "T colon missing": g.replace("T: listen\n", "T listen\n"),
+        "O identity wrong size": g.replace("observations: hear-left hear-right", "observations: a b c")
+                                 .replace("O: listen\n0.85 0.15\n0.15 0.85", "O: listen\nidentity"),
+        "numbers as names": g.replace("states: left right", "states: 1 2 3"),
+        "very long line": g.replace("0.85 0.15\n0.15 0.85", "0.85 " + "0.0 " * 50000 + "0.15\n0.15 0.85"),
+        "truncated": g[: len(g) // 2],
+        "R before preamble": "R: * : * : * : * 1\n" + g,
+        "discount missing value": g.replace("discount: 0.95", "discount:"),
+        "huge exponent discount": g.replace("discount: 0.95", "discount: 1e-400"),
+        "unicode names": g.replace("states: left right", "states: l\u00e9ft r\u00efght")
+                          .replace("R: open : left", "R: open : nowhere"),
+    }
+    return m
+
+
+def _json_mutants() -> dict[str, object]:
+    ap, flat = GOOD_AP, GOOD_FLAT
+
+    def with_(base, **kw):
+        d = copy.deepcopy(base)
+        for k, v in kw.items():
+            if v is _DROP:
+                d.pop(k, None)
+            else:
+                d[k] = v
+        return d
+
+    def sensor(**kw):
+        d = copy.deepcopy(ap)
+        d["sensors"][0].update(kw)
+        return d
+
+    deep = "[" * 100_000 + "]" * 100_000
+    m: dict[str, object] = {
+        "intial_belief": with_(ap, intial_belief=[1, 0, 0]),
+        "budget_mod": with_(ap, budget_mod="exactly"),
+        "unknown key foo": with_(ap, foo=1),
+        "sensor key nmae": sensor(nmae="x"),
+        "transition 1/0": with_(ap, transition=[["1/0", "0", "0"], ["0", "1", "0"], ["0", "0", "1"]]),
+        "discount 1/0": with_(ap, discount="1/0"),
+        "discount 0": with_(ap, discount=0),
+        "discount 1.5": with_(ap, discount=1.5),
+        "discount string": with_(ap, discount="high"),
+        "format missing": with_(ap, format=_DROP),
+        "format other": with_(ap, format="apverify/model@9"),
+        "kind other": with_(ap, kind="mdp"),
+        "kind missing": with_(ap, kind=_DROP),
+        "budget -1": with_(ap, budget=-1),
+        "budget 1.5": with_(ap, budget=1.5),
+        "budget 99": with_(ap, budget=99),
+        "budget_mode sometimes": with_(ap, budget_mode="sometimes"),
+        "transition not square": with_(ap, transition=[[1, 0], [0, 1], [0.5, 0.5]]),
+        "transition row 1.2": with_(ap, transition=[[0.7, 0.35, 0.15], [0.15, 0.7, 0.15], [0.15, 0.15, 0.7]]),
+        "transition negative": with_(ap, transition=[[1.2, -0.2, 0], [0.15, 0.7, 0.15], [0.15, 0.15, 0.7]]),
+        "transition ragged": with_(ap, transition=[[1, 0, 0], [0, 1], [0, 0, 1]]),
+        "transition empty": with_(ap, transition=[]),
+        "transition scalar": with_(ap, transition=1),
+        "transition 4d": with_(ap, transition=[[[[1]]]]),
+        "sensor rows 2": sensor(O=[[1, 0], [0, 1]]),
+        "sensor no readings": sensor(O=[[], [], []]),
+        "sensors empty": with_(ap, sensors=[]),
+        "sensors not a list": with_(ap, sensors={"O": 1}),
+        "initial_belief short": with_(ap, initial_belief=[1, 0]),
+        "initial_belief sum 2": with_(ap, initial_belief=[1, 1, 0]),
+        "states wrong count": with_(ap, states=["a", "b"]),
+        "states duplicate": with_(ap, states=["a", "a", "b"]),
+        "belief_reward unknown kind": with_(ap, belief_reward={"kind": "happiness"}),
+        "belief_reward no kind": with_(ap, belief_reward={"offset": 1}),
+        "default_movement 5": with_(ap, default_movement=5),
+        "movements without axis": with_(ap, movements=["stay", "go"]),
+        "joint wrong shape": with_(ap, joint_observation=[[1]]),
+        "name number": with_(ap, name=5),
+        "flat T missing": with_(flat, T=_DROP),
+        "flat O wrong shape": with_(flat, O=[[[1, 0]]]),
+        "flat R wrong shape": with_(flat, R=[[1, 2, 3]]),
+        "flat actions wrong count": with_(flat, actions=["a"]),
+        "top level array": [1, 2, 3],
+        "top level string": "apverify",
+        "top level null": None,
+    }
+    texts = {
+        "nested 100000 deep": deep,
+        "nested 2000 deep in transition": json.dumps(ap).replace('"transition": [', '"transition": ' + "[" * 2000, 1)
+        .replace("]], \"sensors\"", "]]" + "]" * 1999 + ", \"sensors\"", 1),
+        "NaN in transition": json.dumps(ap).replace("0.7, 0.15, 0.15", "NaN, 0.15, 0.15", 1),
+        "Infinity discount": json.dumps(ap).replace('"discount": 0.99', '"discount": Infinity'),
+        "1e400 in sensors": json.dumps(ap).replace("0.7, 0.3", "1e400, 0.3", 1),
+        "offset NaN": json.dumps(ap).replace('"offset": 0.0', '"offset": NaN'),
+        "offset 1e308": json.dumps(ap).replace('"offset": 0.0', '"offset": 1e308'),
+        "offset -Infinity": json.dumps(ap).replace('"offset": 0.0', '"offset": -Infinity'),
+        "R 1e308": json.dumps(flat).replace("-100", "1e308"),
+        "R NaN": json.dumps(flat).replace("-100", "NaN"),
+        "invalid json": '{"format": "apverify/model@1", ',
+        "empty json": "",
+        "trailing garbage": json.dumps(ap) + " xyz",
+        "not utf8": "\xff\xfe{\x00",
+        "duplicate keys": json.dumps(ap)[:-1] + ', "budget": 2, "budget": "x"}',
+    }
+    m.update({k: ("text", v) for k, v in texts.items()})
+    return m
+
+
+_DROP = object()
+
+SPECS = [
+    "ring:cells=100000", "ring:cells=0", "ring:cells=-3", "ring:cells=5,cells=6", "ring:cels=5",
+    "ring:k=9", "ring:cells=5,k=-1", "ring:p=2", "ring:p=nan", "ring:p=inf", "ring:stay=-0.1",
+    "ring:discount=0", "ring:discount=nan", "ring:discount=2", "ring:offset=nan", "ring:offset=1e308",
+    "ring:offset=inf", "ring:mode=sometimes", "ring:cells=abc", "ring:cells=5.5", "ring:cells",
+    "ring:cells=5,,k=1", "ring:cells=1e9", "ring:cells=99999999999999999999", "ring:=5", "ring:p=",
+    "ring:false_positive=1.5", "random:seed=-1", "random:states=0", "random:sensors=0",
+    "random:readings=0", "random:concentration=0", "random:concentration=nan", "random:states=100000",
+    "random:states=3,states=4", "random:seeds=1", "xor:states=0", "xor:noise=2", "xor:stay=nan",
+    "parity:k=5", "parity:noise=-1", "parity:refresh=nan", "budget:cells=100000", "budget:uses=-1",
+    "budget:cells=40,k=20", "robot:cells=1000", "robot:cells=5,k=99", "mall:cameras=0",
+    "mall:rows=0", "mall:detect=nan", "important:important=99",
+    "important:cells=5,important=0+0+x", "multi:people=50", "multi:people=0", "multi:people=-2",
+    "multi:people=2,people=3", "rign:cells=5", "nosuch:x=1", "ring:cells=5:k=2", "ring:k=2;rm -rf",
+]
+
+#: Valid models whose work is too large: refused by the commands that do it (info describes them).
+TOO_LARGE = [
+    "ring:cells=20,k=10", "random:states=3,sensors=40,k=20", "random:states=10000,sensors=60,k=30",
+    "ring:cells=30,k=15", "mall:cameras=60,k=30", "mall:cameras=1000,k=500",
+]
+
+
+def build_corpus(root) -> list[Case]:
+    """Write the files of the corpus under ``root``; return every case."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    cases: list[Case] = []
+    for i, (label, text) in enumerate(_pomdp_mutants().items()):
+        path = root / f"m{i:03d}.pomdp"
+        path.write_bytes(text.encode("utf-8", errors="surrogateescape"))
+        cases.append(Case(f"pomdp: {label}", str(path)))
+    for i, (label, obj) in enumerate(_json_mutants().items()):
+        path = root / f"j{i:03d}.json"
+        if isinstance(obj, tuple) and obj and obj[0] == "text":
+            path.write_bytes(obj[1].encode("utf-8", errors="surrogateescape"))
+        else:
+            path.write_text(json.dumps(obj))
+        cases.append(Case(f"json: {label}", str(path)))
+    cases += [Case(f"spec: {s}", s) for s in SPECS]
+    cases += [Case(f"too large: {s}", s, WORK) for s in TOO_LARGE]
+    (root / "a-directory.json").mkdir(exist_ok=True)
+    cases += [Case("missing file", str(root / "nosuch.pomdp")), Case("missing json", str(root / "nosuch.json")),
+              Case("directory", str(root / "a-directory.json")), Case("unknown suffix", str(_touch(root / "x.txt")))]
+    out_file = _touch(root / "plain-file")
+    good = "ring:cells=3,k=1"
+    lines = {
+        "value horizon -1": ["value", good, "--horizon", "-1"],
+        "value horizon 100000": ["value", "ring:cells=5,k=2", "--horizon", "100000"],
+        "value horizon 6 ring20": ["value", "ring:cells=20,k=10", "--horizon", "6"],
+        "value horizon 30 ring5": ["value", "ring:cells=5,k=2", "--horizon", "30", "--max-nodes", "200000"],
+        "value belief nan": ["value", good, "--horizon", "2", "--belief", "nan,0.5,0.5"],
+        "value belief inf": ["value", good, "--horizon", "2", "--belief", "inf,0,0"],
+        "value belief 1/0": ["value", good, "--horizon", "2", "--belief", "1/0,0,0"],
+        "value belief count": ["value", good, "--horizon", "2", "--belief", "1,0"],
+        "value belief negative": ["value", good, "--horizon", "2", "--belief", "2,-1,0"],
+        "value belief words": ["value", good, "--horizon", "2", "--belief", "a,b,c"],
+        "value multi 50": ["value", "multi:people=50", "--horizon", "2"],
+        "check multi 50": ["check", "thm4-greedy-bound", "multi:people=50"],
+        "check thm4 ring10 h6": ["check", "thm4-greedy-bound", "ring:cells=10,k=5", "--horizon", "6"],
+        "check offset NaN": ["check", "thm6-nonnegative", good, "-o", "offset=NaN"],
+        "check offset 1e308": ["check", "thm6-nonnegative", good, "-o", "offset=1e308"],
+        "check offset Infinity": ["check", "thm6-nonnegative", good, "-o", "offset=Infinity"],
+        "check unknown claim": ["check", "thm99", good],
+        "check horizon 0": ["check", "thm4-greedy-bound", good, "--horizon", "0"],
+        "check bad option": ["check", "thm4-greedy-bound", good, "-o", "noequals"],
+        "solve beliefs 0": ["solve", good, "--solver", "pbvi", "--horizon", "2", "--beliefs", "0", "--tangents", "per-state:2"],
+        "solve beliefs -5": ["solve", good, "--solver", "pbvi", "--horizon", "2", "--beliefs", "-5", "--tangents", "per-state:2"],
+        "solve beliefs nofile": ["solve", good, "--solver", "pbvi", "--horizon", "2", "--beliefs", "nosuch.npy"],
+        "solve unknown solver": ["solve", good, "--solver", "magic", "--horizon", "2"],
+        "solve pbvi ring30": ["solve", "ring:cells=30,k=15", "--solver", "pbvi", "--beliefs", "100", "--horizon", "5",
+                              "--tangents", "per-state:2"],
+        "solve pbvi greedy ring30": ["solve", "ring:cells=30,k=15", "--solver", "pbvi", "--maximizer", "greedy",
+                                     "--beliefs", "100", "--horizon", "5", "--tangents", "per-state:2"],
+        "solve max-memory abc": ["solve", good, "--solver", "tree", "--horizon", "2", "--max-memory", "abc"],
+        "solve max-memory tiny": ["solve", good, "--solver", "tree", "--horizon", "2", "--max-memory", "10"],
+        "solve max-nodes 0": ["solve", good, "--solver", "tree", "--horizon", "2", "--max-nodes", "0"],
+        "solve max-work nan": ["solve", good, "--solver", "tree", "--horizon", "2", "--max-work", "nan"],
+        "qtable horizon 0": ["qtable", good, "--horizon", "0"],
+        "qtable ring 30": ["qtable", "ring:cells=30,k=2", "--horizon", "1"],
+        "simulate episodes 1e8": ["simulate", "ring:cells=5,k=1", "--policy", "coverage", "--episodes", "100000000"],
+        "simulate episodes 0": ["simulate", good, "--policy", "coverage", "--episodes", "0"],
+        "simulate steps -1": ["simulate", good, "--policy", "coverage", "--steps", "-1"],
+        "simulate unknown policy": ["simulate", good, "--policy", "psychic"],
+        "simulate solver option nan": ["simulate", good, "--policy", "pbvi", "--solver-option", "discount=nan"],
+        "suite out /dev/null": ["suite", good, "--claims", "thm4-greedy-bound", "--out", "/dev/null", "--no-progress"],
+        "suite out file": ["suite", good, "--claims", "thm4-greedy-bound", "--out", str(out_file), "--no-progress"],
+        "suite workers 0": ["suite", good, "--workers", "0", "--out", str(root / "s0")],
+        "suite horizon 0": ["suite", good, "--horizon", "0", "--out", str(root / "s1")],
+        "suite unknown claim": ["suite", good, "--claims", "thm99", "--out", str(root / "s2"), "--no-progress"],
+        "suite multi 50": ["suite", "multi:people=50", "--claims", "thm4-greedy-bound", "--out", str(root / "s3")],
+        "experiment nosuch": ["experiment", "nosuch"],
+        "experiment out /dev/null": ["experiment", "decomposed-vs-naive", "--quick", "--out", "/dev/null"],
+        "experiment episodes 0": ["experiment", "decomposed-vs-naive", "--quick", "--param", "episodes=0",
+                                  "--out", str(root / "e0")],
+        "experiment unknown param": ["experiment", "decomposed-vs-naive", "--quick", "--param", "nosuch=1",
+                                     "--out", str(root / "e1")],
+        "experiment no name": ["experiment", "--out", str(root / "e2")],
+        "convert out exists": ["convert", good, str(out_file)],
+        "convert bad suffix": ["convert", good, str(root / "out.txt")],
+        "reduce unknown target": ["reduce", good, "--to", "nowhere", str(root / "r.json")],
+        "tangents states 1": ["tangents", "--states", "1"],
+        "unknown command": ["frobnicate"],
+        "no command": [],
+        "horizon not int": ["value", good, "--horizon", "two"],
+    }
+    cases += [Case(f"argv: {k}", argv=v) for k, v in lines.items()]
+    return cases
+
+
+def _touch(path: Path) -> Path:
+    path.write_text("x\n")
+    return path
