@@ -17,13 +17,17 @@ from __future__ import annotations
 import json
 
 from apverify import registry
-from apverify.commands import add_json_flag, emit, output_directory, progress
+from apverify.commands import add_json_flag, check_finite_options, emit, output_directory, progress
 from apverify.errors import UsageError
 
 NAME = "experiment"
 HELP = "reproduce an experiment of the paper's Section 7: figure (PNG) and numbers (JSON)"
 
 SIZES = ("tiny", "quick", "full")
+
+#: Parameters that count something of which at least one is needed (checked before an
+#: experiment is even loaded, and again by ``Experiment.params``).
+POSITIVE_COUNTS = frozenset({"episodes", "steps", "beliefs", "repeats", "n_beliefs", "horizon"})
 
 
 def configure(parser) -> None:
@@ -47,11 +51,15 @@ def _overrides(items) -> dict:
         key, eq, raw = item.partition("=")
         if not eq or not key.strip():
             raise UsageError(f"--param: expected KEY=VALUE, found {item!r}")
+        key = key.strip().replace("-", "_")
         try:
-            out[key.strip().replace("-", "_")] = json.loads(raw)
+            out[key] = json.loads(raw)
         except json.JSONDecodeError:
-            out[key.strip().replace("-", "_")] = raw
-    return out
+            out[key] = raw
+        value = out[key]
+        if key in POSITIVE_COUNTS and isinstance(value, (int, float)) and not isinstance(value, bool) and value < 1:
+            raise UsageError(f"--param {key}: must be >= 1, found {value!r}")
+    return check_finite_options(out, "--param")
 
 
 def _list(args) -> int:
@@ -77,15 +85,15 @@ def run(args) -> int:
         return _list(args)
     if not args.name:
         raise UsageError("experiment: give an experiment NAME (see 'apverify experiment --list')")
-    if args.name not in ("all",):
+    if args.name != "all" and args.name not in registry.available("experiment"):
         registry.get("experiment", args.name)   # an unknown name is the first thing to report
     if not args.out:
         raise UsageError("--out DIR is required (the figure and the JSON are written there)")
+    output_directory(args.out)
     size = _size(args)
     overrides = _overrides(args.param)
     names = registry.available("experiment") if args.name == "all" else [args.name]
     experiments = [(n, registry.get("experiment", n)) for n in names]   # unknown names fail first
-    output_directory(args.out)
     records = []
     for n, exp in experiments:
         rec = exp.run(args.out, size=size, seed=args.seed, overrides=overrides or None, log=progress)

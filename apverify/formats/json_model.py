@@ -42,6 +42,14 @@ def schema() -> dict:
     return json.loads(text)
 
 
+@lru_cache(maxsize=None)
+def _validator():
+    """The schema's validator, built (and the schema checked) once."""
+    cls = jsonschema.validators.validator_for(schema())
+    cls.check_schema(schema())
+    return cls(schema())
+
+
 def _enc(arr):
     arr = np.asarray(arr)
     if is_exact(arr):
@@ -134,9 +142,8 @@ def model_from_json(data: dict, source: str = "<json>"):
         for i, sensor in enumerate(data["sensors"]):
             if isinstance(sensor, dict):
                 _check_keys(sensor, props["sensors"]["items"]["properties"], f"in sensors/{i}", source)
-    try:
-        jsonschema.validate(data, schema())
-    except jsonschema.ValidationError as exc:
+    exc = jsonschema.exceptions.best_match(_validator().iter_errors(data))
+    if exc is not None:
         where = "/".join(str(p) for p in exc.absolute_path) or "(top level)"
         raise FormatError(source, None, f"schema violation at {where}: {exc.message}") from None
     try:

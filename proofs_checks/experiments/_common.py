@@ -34,6 +34,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from apverify import __version__
+from apverify.commands.experiment import POSITIVE_COUNTS
 from apverify.errors import UsageError
 
 __all__ = ["SCHEMA", "SIZES", "Experiment", "Outcome", "Seeds", "derive_seed", "mean_se", "paired",
@@ -124,9 +125,6 @@ def _check_type(name: str, key: str, default, value):
         raise UsageError(f"{name}: parameter {key} must be >= 1, found {value!r}")
     return value
 
-
-#: Parameters that count something of which at least one is needed.
-POSITIVE_COUNTS = frozenset({"episodes", "steps", "beliefs", "repeats", "n_beliefs", "horizon"})
 
 
 @dataclass

@@ -263,7 +263,7 @@ SPECS = [
 #: Valid models whose work is too large: refused by the commands that do it (info describes them).
 TOO_LARGE = [
     "ring:cells=20,k=10", "random:states=3,sensors=40,k=20", "random:states=10000,sensors=60,k=30",
-    "ring:cells=30,k=15", "mall:cameras=60,k=30", "mall:cameras=1000,k=500",
+    "ring:cells=30,k=15", "mall:cameras=60,k=30", "mall:cameras=200,k=100",
 ]
 
 

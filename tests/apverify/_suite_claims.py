@@ -37,6 +37,20 @@ class CellsClaim(Claim):
         return self.result(model, hyp, ok, horizon=horizon, seed=seed, witness={"states": model.n_states})
 
 
+class DieClaim(Claim):
+    """Kills the process that runs it (SIGKILL), as a segfault or the OOM killer would."""
+
+    id = "test-die"
+    statement = "a worker survives its task"
+
+    def check(self, model, *, horizon=2, seed=0, **options):
+        import os
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 def install_all():
     install()
     registry.register("check", CellsClaim.id, CellsClaim)
+    registry.register("check", DieClaim.id, DieClaim)

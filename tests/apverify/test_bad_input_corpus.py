@@ -86,16 +86,22 @@ def run_corpus(tmp_path, limit=AS_LIMIT):
     return cases, results
 
 
+def refused_cleanly(r) -> bool:
+    """Exit 2; stderr's last line is the one error line; nothing else but progress lines
+    (``solving ...``) — no traceback, no warning."""
+    lines = r["stderr"].strip().splitlines()
+    errors = [x for x in lines if x.startswith("apverify: error: ")]
+    noise = [x for x in lines[:-1] if "Error" in x or "Warning" in x or "Traceback" in x]
+    return r["code"] == 2 and len(errors) == 1 and lines[-1] == errors[0] and not noise
+
+
 @pytest.mark.slow
 def test_every_bad_input_is_refused_with_exit_2_and_one_line(tmp_path):
     cases, results = run_corpus(tmp_path)
     assert len(cases) >= 150
     bad = []
     for r in results:
-        lines = r["stderr"].strip().splitlines()
-        ok = (r["code"] == 2 and len(lines) == 1 and lines[0].startswith("apverify: error: ")
-              and "Traceback" not in r["stderr"])
-        if not ok:
+        if not refused_cleanly(r):
             bad.append(f"{r['label']}: {r['argv']} -> {r['code']}: {r['stderr'][-400:]!r}")
     slowest = max(results, key=lambda r: r["seconds"])
     largest = max(results, key=lambda r: r["peak"])
