@@ -42,8 +42,12 @@ def load_model(source):
         return problems.from_spec(text)
     if path.suffix.lower() in MODEL_SUFFIXES:
         raise FileNotFoundError(f"{text}: no such model file")
+    import difflib
+
+    close = difflib.get_close_matches(text.split(":", 1)[0], list(problems.GENERATORS), n=1)
+    hint = f"; did you mean the generator {close[0]!r}?" if close and ":" in text else ""
     raise UsageError(f"{text!r} is neither a model file nor a generator spec "
-                     f"(known generators: {', '.join(sorted(problems.GENERATORS))})")
+                     f"(known generators: {', '.join(sorted(problems.GENERATORS))}){hint}")
 
 
 def save_model(model, path) -> None:

@@ -214,16 +214,17 @@ def _typed(name: str, key: str, default, raw: str):
         if isinstance(default, int):
             return int(raw)
         if isinstance(default, float):
-            from apverify.resources import MAX_MAGNITUDE
-
             value = float(raw)
-            if not abs(value) <= MAX_MAGNITUDE:
-                raise UsageError(f"{name}: {key} must be a finite number of magnitude at most "
-                                 f"{MAX_MAGNITUDE:g}, found {raw!r}")
-            return value
+        else:
+            return raw
     except ValueError:
         raise UsageError(f"{name}: {key} expects a {type(default).__name__}, found {raw!r}") from None
-    return raw
+    from apverify.resources import MAX_MAGNITUDE
+
+    if not abs(value) <= MAX_MAGNITUDE:
+        raise UsageError(f"{name}: {key} must be a finite number of magnitude at most "
+                         f"{MAX_MAGNITUDE:g}, found {raw!r}")
+    return value
 
 
 def parse_spec(text: str) -> tuple[str, dict]:
