@@ -7,7 +7,7 @@ from pathlib import Path
 from apverify.errors import FormatError, UsageError
 from apverify.model import ActivePerceptionPOMDP
 
-__all__ = ["load_model", "save_model", "MODEL_SUFFIXES"]
+__all__ = ["load_model", "save_model", "writable_directory", "MODEL_SUFFIXES"]
 
 #: File suffixes (lower case) and their formats.
 MODEL_SUFFIXES = {".pomdp": "cassandra", ".json": "json"}
@@ -48,6 +48,24 @@ def load_model(source):
     hint = f"; did you mean the generator {close[0]!r}?" if close and ":" in text else ""
     raise UsageError(f"{text!r} is neither a model file nor a generator spec "
                      f"(known generators: {', '.join(sorted(problems.GENERATORS))}){hint}")
+
+
+def writable_directory(path, label: str | None = None) -> Path:
+    """``path`` as a writable directory, created if missing; a UsageError (exit 2) naming
+    ``label`` (e.g. ``--out``) and the reason otherwise (``/dev/null``, a file, no permission)."""
+    import os
+
+    out = Path(path)
+    where = f"{label} {path}" if label else str(path)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{where}: not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{where}: cannot create the directory ({exc.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"{where}: the directory is not writable")
+    return out
 
 
 def save_model(model, path) -> None:

@@ -154,10 +154,6 @@ def read_results(out_dir) -> list[dict]:
     return records
 
 
-def _usage_error(message: str):
-    return UsageError(message)
-
-
 class SuiteLocked(UsageError):
     """Another suite holds the lock of the output directory (reported as exit 2)."""
 
@@ -256,15 +252,9 @@ def run_suite(tasks: list[Task], out_dir, *, workers: int | None = None,
     if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
                                      or blas_threads < 1):
         raise ValueError(f"blas_threads: expected an integer >= 1 or None, found {blas_threads!r}")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise _usage_error(f"{out}: not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _usage_error(f"{out}: cannot create the directory ({exc.strerror})") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise _usage_error(f"{out}: the directory is not writable")
+    from apverify.io import writable_directory
+
+    out = writable_directory(out_dir)
     with _Lock(out):
         done = {r["task"]["key"] for r in read_results(out)}
         unique = {t.key: t for t in tasks}

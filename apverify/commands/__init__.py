@@ -105,21 +105,9 @@ def check_finite_options(options: dict, flag: str = "--option") -> dict:
 
 def output_directory(path, flag: str = "--out"):
     """``path`` as a Path to a writable directory (created if missing); a UsageError otherwise."""
-    import os
-    from pathlib import Path
+    from apverify.io import writable_directory
 
-    from apverify.errors import UsageError
-
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"{flag} {path}: not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"{flag} {path}: cannot create the directory ({exc.strerror})") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise UsageError(f"{flag} {path}: the directory is not writable")
-    return out
+    return writable_directory(path, flag)
 
 
 def add_json_flag(parser) -> None:

@@ -162,3 +162,18 @@ def test_exit_codes_are_documented_in_help(capsys):
     assert main(["suite", "--help"]) == 0
     out = capsys.readouterr().out
     assert "3 a check could not run" in " ".join(out.split())
+
+
+def test_a_suite_whose_check_could_not_run_exits_3_not_0(tmp_path, capsys):
+    """The issue's case: thm5-submodular on a plain POMDP is an error result, not a success."""
+    from tests.conftest import DATA
+
+    code = main(["suite", str(DATA / "peer-models" / "tiger.95.POMDP"), "--claims", "thm5-submodular",
+                 "--workers", "1", "--out", str(tmp_path), "--no-plots", "--no-progress"])
+    assert "error 1" in capsys.readouterr().out
+    assert code == EXIT_ERROR
+
+
+def test_an_unknown_experiment_is_named_before_the_missing_out(capsys):
+    assert main(["experiment", "nosuch"]) == EXIT_USAGE
+    assert "nosuch" in _err(capsys)
