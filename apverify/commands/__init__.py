@@ -15,6 +15,7 @@ import json
 import math
 import sys
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 
@@ -61,15 +62,25 @@ def limits_from_args(args):
                             max_work=lim.max_work if work is None else int(work))
 
 
-def load_cli_model(source: str, *, people: bool = False):
+def load_cli_model(source: str, *, people: bool = False, enumerates: bool = False):
     """:func:`apverify.io.load_model` for a command, which then refuses what it cannot honour.
 
     A multi-person model (``multi:people=P``, P > 1) is refused unless the command handles
     several people (``people=True``: ``simulate``): the others would silently use one person.
+    ``enumerates``: the command lists every feasible sensor set, so a generator spec whose
+    C(N, <=K) sets exceed ``--max-nodes`` is refused before the model is even built.
     """
+    from apverify import problems, resources
     from apverify.errors import UsageError
     from apverify.io import load_model
 
+    text = str(source)
+    if enumerates and problems.is_spec(text) and not Path(text).is_file():
+        name, kwargs = problems.parse_spec(text)
+        shape = resources.spec_shape(name, kwargs)
+        if shape is not None and "flat_actions" not in shape:
+            sets = resources.sensor_set_count(shape["sensors"], shape["budget"], shape["mode"])
+            resources.require(f"{text}: enumerating its {sets:,} sensor sets", nodes=sets)
     model = load_model(source)
     n = getattr(model, "people", None)
     if n is not None and n > 1 and not people:

@@ -70,7 +70,7 @@ def run(args) -> int:
     claim = load_claim(args.claim)
     from apverify import resources
 
-    model = load_cli_model(args.model)
+    model = load_cli_model(args.model, enumerates=True)
     options = check_finite_options(parse_options(args.option))
     resources.check_request(model, args.horizon)
     try:

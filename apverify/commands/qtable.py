@@ -46,7 +46,7 @@ def run(args) -> int:
         raise UsageError(f"--horizon: a Q table needs H >= 1, found {args.horizon}")
     from apverify import resources
 
-    model = load_cli_model(args.model)
+    model = load_cli_model(args.model, enumerates=True)
     resources.subsets_request(model)
     resources.tree_request(model, args.horizon)
     b = parse_belief(args.belief, model.n_states)

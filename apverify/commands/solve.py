@@ -161,7 +161,8 @@ def with_tangents(model, spec: str):
 
 
 def run(args) -> int:
-    model = load_cli_model(args.model)
+    greedy = args.solver == "pbvi" and args.maximizer in ("greedy", "lazy")   # ~N*K sets, not all
+    model = load_cli_model(args.model, enumerates=not greedy)
     solver = build_solver(args)
     solver_request(model, args, solver)
     if args.tangents and "tangents" not in vars(solver):

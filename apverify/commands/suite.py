@@ -34,7 +34,7 @@ def run(args) -> int:
         raise UsageError(f"--workers: expected >= 1, found {args.workers}")
     output_directory(args.out)
     for m in args.models:   # fail fast on a bad or too large model, before any work
-        resources.check_request(load_cli_model(m), args.horizon)
+        resources.check_request(load_cli_model(m, enumerates=True), args.horizon)
     claims = [c.strip() for c in args.claims.split(",") if c.strip()] if args.claims else None
     tasks = default_tasks(args.models or None, claims, args.horizon, args.seed)
     if not tasks:

@@ -24,7 +24,7 @@ def configure(parser) -> None:
 
 
 def run(args) -> int:
-    model = load_cli_model(args.model)
+    model = load_cli_model(args.model, enumerates=True)   # the tree lists every set
     b = parse_belief(args.belief, model.n_states)
     if b is None:
         b = model.initial_belief

@@ -94,7 +94,7 @@ def test_max_nodes_bounds_the_tree_and_greedy_pbvi_is_not_charged_c_n_k(capsys):
     argv = ["solve", "ring:cells=24,k=12", "--solver", "pbvi", "--beliefs", "2", "--horizon", "1",
             "--tangents", "per-state:1", "--json"]
     assert main(argv + ["--maximizer", "exhaustive"]) == EXIT_USAGE
-    assert "candidate sensor sets" in _err(capsys)
+    assert "sensor sets" in _err(capsys)
     with resources.using(resources.Limits(max_memory=1 << 30)):
         resources.pbvi_request(__import__("apverify.io").io.load_model("ring:cells=24,k=12"), 1, 2, "greedy")
 
