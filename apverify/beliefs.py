@@ -177,6 +177,19 @@ def sample_uniform(n: int, n_states: int, seed=None) -> np.ndarray:
     return as_rng(seed).dirichlet(np.ones(n_states), size=n)
 
 
+class _ActionsAt:
+    """``model.action_list()`` read by index (``len`` and ``[i]``), never built."""
+
+    def __init__(self, model):
+        self.model, self.n = model, model.n_actions
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i):
+        return self.model.action_at(int(i))
+
+
 def sample_reachable(model, n: int, depth: int, seed=None, b0=None, policy=None) -> np.ndarray:
     """``n`` beliefs reached by random walks of a policy from ``b0``.
 
@@ -185,7 +198,8 @@ def sample_reachable(model, n: int, depth: int, seed=None, b0=None, policy=None)
     index into that list) and the observation from Pr(z | b, a). Shape (n, S).
     """
     rng = as_rng(seed)
-    acts = model.action_list()
+    # an active-perception model names its i-th action without listing C(N, <=K) of them
+    acts = _ActionsAt(model) if hasattr(model, "action_at") else model.action_list()
     start = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
     B = np.tile(start, (n, 1))
     steps = rng.integers(0, depth + 1, size=n)

@@ -24,6 +24,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from apverify.rewards import BeliefReward, NegativeEntropy
+from apverify.sensor_sets import SensorSets
 
 __all__ = [
     "ModelError",
@@ -433,10 +434,23 @@ class ActivePerceptionPOMDP:
         return len(moves) == 1 if self.has_movements else not moves
 
     def sensor_sets(self) -> list[tuple[int, ...]]:
-        """Feasible sensor sets, by size then lexicographically."""
-        N, K = self.n_sensors, self.budget
-        sizes = [K] if self.budget_mode == "exactly" else range(K + 1)
-        return [c for k in sizes for c in itertools.combinations(range(N), k)]
+        """Feasible sensor sets, by size then lexicographically (a list: C(N, ≤K) tuples; see
+        :meth:`sensor_set_space` for the implicit sequence)."""
+        return list(self.sensor_set_space())
+
+    def sensor_set_space(self) -> SensorSets:
+        """The feasible sensor sets as an implicit sequence (length, index ↔ set, blocks),
+        in :meth:`sensor_sets` order, without listing them."""
+        K = self.budget
+        return SensorSets(self.n_sensors, [K] if self.budget_mode == "exactly" else range(K + 1))
+
+    def action_at(self, index: int) -> tuple[int, ...]:
+        """``action_list()[index]`` without building the list."""
+        space = self.sensor_set_space()
+        m, i = divmod(int(index), len(space))
+        if not 0 <= index < self.n_actions:
+            raise IndexError(f"action index {index} out of range for {self.n_actions} actions")
+        return space[i] + ((self.n_sensors + m,) if self.has_movements else ())
 
     def actions(self) -> list[tuple[int, ...]]:
         """Every feasible action as a sorted tuple of elements.
@@ -451,7 +465,7 @@ class ActivePerceptionPOMDP:
 
     @property
     def n_actions(self) -> int:
-        return len(self.actions())
+        return len(self.sensor_set_space()) * max(1, self.n_movements)
 
     def action_list(self) -> list[tuple[int, ...]]:
         """Same as :meth:`actions` (the common name with :class:`POMDP`)."""

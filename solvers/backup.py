@@ -19,14 +19,20 @@ for the chosen 𝔞:
 .. math:: α_b = α^ρ_{p^*} + γ\, T_𝔞 \sum_𝐳 O_𝔞[:, 𝐳] ∘ α_{𝐳}^*, \qquad
           α_𝐳^* = \arg\max_{α ∈ Γ_{t−1}} u_𝐳·α.
 
-Maximizers: ``exhaustive`` (every feasible action; one BLAS product per block of candidates over
-all beliefs), ``greedy`` (Algorithm 1 / Section 6.4's partition matroid, the posteriors of 𝔞
-extended by one sensor's columns per step and reused across steps) and ``lazy`` (Minoux's lazy
-greedy, batched over beliefs). Sparse rows — posteriors with one non-zero entry (the state is
+Maximizers are objects with one protocol, ``select(ctx) -> Selection``
+(:mod:`solvers.backup_context`): :class:`Exhaustive` (every feasible action, enumerated in blocks
+of candidates — one BLAS product per block over all beliefs — and refused with
+:class:`apverify.errors.ResourceLimitExceeded` when its table of Q values would exceed
+``max_floats``), :class:`~solvers.greedy_backup.Greedy` (Algorithm 1 / Section 6.4's partition
+matroid, the posteriors of 𝔞 extended by one sensor's columns per step and reused across steps)
+and :class:`~solvers.greedy_backup.LazyGreedy` (Minoux's lazy greedy, batched over beliefs). The
+names ``"exhaustive"``, ``"greedy"``, ``"lazy"`` (the command line's ``--maximizer``) map to them
+through :data:`MAXIMIZERS`. Sparse rows — posteriors with one non-zero entry (the state is
 known: max_α u·α = u(s)·max_α α(s)) or none (probability 0) — skip the matrix product when
 ``sparse`` is on; this is generic (it applies to any model with deterministic readings) and is
 used identically by every maximizer. Ties go to the lowest element index (greedy, lazy) or to
-the first action of ``model.action_list()`` (exhaustive) among values within ``tol`` of the best.
+the first action of ``model.action_list()`` (exhaustive) among values within the relative tie
+tolerance of the best (:func:`apverify.conventions.first_max`, one rule for every maximizer).
 """
 
 from __future__ import annotations
@@ -36,109 +42,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apverify.conventions import TIE_RTOL, first_max
+from apverify.errors import ResourceLimitExceeded
+from solvers.backup_context import BackupContext, Maximizer, Selection
+from solvers.backup_kernels import max_products, row_values
 from solvers.backup_model import BackupModel
+from solvers.greedy_backup import DirectPosteriors, FactoredPosteriors, Greedy, LazyGreedy
 
-__all__ = ["MAXIMIZERS", "BackupModel", "BackupResult", "pbvi_backup", "row_values"]
+__all__ = ["MAXIMIZERS", "BackupModel", "BackupResult", "Exhaustive", "Greedy", "LazyGreedy",
+           "as_maximizer", "maximizer_name", "pbvi_backup"]
 
-MAXIMIZERS = ("exhaustive", "greedy", "lazy")
-def _row_nnz(U: np.ndarray) -> np.ndarray:
-    """Non-zero entries of each row of U (a byte dot product: cheaper than ``count_nonzero``)."""
-    nz = U != 0
-    if U.shape[1] < 256:
-        return nz.view(np.uint8) @ np.ones(U.shape[1], np.uint8)
-    return np.count_nonzero(nz, axis=1)
+#: The maximizers by their command-line name.
+MAXIMIZERS = {"exhaustive": None, "greedy": Greedy, "lazy": LazyGreedy}   # "exhaustive" set below
 
-
-_ROW_CHUNK_FLOATS = 1 << 17   # entries of one Γ·Uᵀ chunk (1 MB): the max is taken while it is in cache
-_scratch = np.empty(0)         # the chunk's buffer, reused: a fresh 1 MB array per chunk costs page faults
-
-
-def _gamma_max(Gamma: np.ndarray, U: np.ndarray, best: bool):
-    """max_α α·u for each row u of U, and the first argmax (``best``), by chunks that stay in
-    cache: Γ·Uᵀ reduced over its rows for the max (a vectorised max across contiguous rows),
-    U·Γᵀ for the argmax (numpy's argmax is fast only along a contiguous axis)."""
-    global _scratch
-    n, nG = U.shape[0], Gamma.shape[0]
-    vals = np.empty(n)
-    arg = np.empty(n, np.intp) if best else None
-    if n == 0:
-        return vals, arg
-    step = min(n, max(64, _ROW_CHUNK_FLOATS // max(1, nG)))
-    if _scratch.size < nG * step:
-        _scratch = np.empty(nG * step)
-    for i in range(0, n, step):
-        Ui = U[i:i + step]
-        m = Ui.shape[0]
-        if best:
-            P = _scratch[: nG * m].reshape(m, nG)
-            np.matmul(Ui, Gamma.T, out=P)
-            a = P.argmax(axis=1)
-            arg[i:i + m] = a
-            vals[i:i + m] = P[np.arange(m), a]
-        else:
-            P = _scratch[: nG * m].reshape(nG, m)
-            np.matmul(Gamma, Ui.T, out=P)
-            np.max(P, axis=0, out=vals[i:i + m])
-    return vals, arg
-
-
-def row_values(U, Gamma, M=None, sparse: bool = True, best: bool = False, O_rows=None, stats=None):
-    """max_{α∈Γ} u·α for each row u of U (n, S); optionally the argmax (``best=True``).
-
-    Rows with one non-zero entry s are u(s)·max_α α(s) (bit-identical to the product, u ≥ 0);
-    rows of zeros are 0. For the argmax of a zero row (an observation of probability 0 at this
-    belief, whose back-projected term still matters elsewhere) the row of ``O_rows`` — the
-    observation likelihood — is used as the belief, else vector 0. The product is Γ Uᵀ, reduced
-    over its first axis (a vectorised max across contiguous rows), in column chunks that stay in cache.
-    """
-    n = U.shape[0]
-    if M is None:
-        M = Gamma.max(axis=0)
-    if sparse:
-        nnz = _row_nnz(U)
-        dense = np.flatnonzero(nnz > 1)
-        n_single = int(np.count_nonzero(nnz == 1))
-    else:
-        dense, n_single = None, 0
-    nd = n if dense is None else dense.size
-    if stats is not None:
-        stats["dense_branches"] += nd
-        stats["single_branches"] += n_single
-        stats["flops"] += 2.0 * nd * U.shape[1] * len(Gamma)
-    if nd == n:
-        vals, arg = _gamma_max(Gamma, U, best)
-        if not best:
-            return vals
-        zero = ~U.any(axis=1) if n else np.zeros(0, bool)
-    else:
-        vals = U @ M
-        if nd:
-            dv, da = _gamma_max(Gamma, U[dense], best)
-            vals[dense] = dv
-        if not best:
-            return vals
-        arg = Gamma.argmax(axis=0)[U.argmax(axis=1)]
-        if nd:
-            arg[dense] = da
-        zero = nnz == 0
-    if zero.any():
-        arg[zero] = (Gamma @ O_rows[zero].T).argmax(axis=0) if O_rows is not None else 0
-    return vals, arg
-
-
-def _max_products(W: np.ndarray, D: np.ndarray, nB: int, nG: int) -> np.ndarray:
-    """out[b, c] = max_α W[b·nG + α] · D[:, c], chunked so that the product stays in cache."""
-    nd = D.shape[1]
-    out = np.empty((nB, nd))
-    rb = max(1, 384 // nG)
-    cb = max(64, (1 << 19) // (rb * nG))
-    for b0 in range(0, nB, rb):
-        Wb = W[b0 * nG:(b0 + rb) * nG]
-        nb = Wb.shape[0] // nG
-        for c0 in range(0, nd, cb):
-            P = Wb @ D[:, c0:c0 + cb]
-            np.max(P.reshape(nb, nG, -1), axis=1, out=out[b0:b0 + nb, c0:c0 + cb])
-    return out
+#: Exhaustive's default limit on its table of Q values, |B| × candidates floats (1 GB).
+EXHAUSTIVE_MAX_FLOATS = 1 << 27
 
 
 def _exhaustive_future(bm: BackupModel, Bp, Gamma, M, stats, candidates=None) -> np.ndarray:
@@ -157,7 +75,7 @@ def _exhaustive_future(bm: BackupModel, Bp, Gamma, M, stats, candidates=None) ->
         if blk.D.shape[1]:
             if g not in W:
                 W[g] = (Bp[g][:, None, :] * Gamma[None]).reshape(nB * nG, -1)
-            vals = _max_products(W[g], blk.D, nB, nG)
+            vals = max_products(W[g], blk.D, nB, nG)
             Fb[:, blk.with_dense] += np.add.reduceat(vals, blk.dstarts, axis=1)
         F[:, blk.start:blk.start + blk.n] = Fb
         stats["dense_branches"] += nB * blk.D.shape[1]
@@ -167,10 +85,120 @@ def _exhaustive_future(bm: BackupModel, Bp, Gamma, M, stats, candidates=None) ->
     return F
 
 
-def _first_within(Q: np.ndarray, tol: float) -> np.ndarray:
-    """Per row, the first column within ``tol`` of the row's max (NaN/−inf columns never win)."""
-    Qn = np.where(np.isnan(Q), -np.inf, Q)
-    return np.argmax(Qn >= Qn.max(axis=1, keepdims=True) - tol, axis=1)
+def _exhaustive_posteriors(bm: BackupModel, Bp, choice):
+    """Posteriors of the chosen candidates, rebuilt one sensor at a time (factored models)."""
+    move, slots, _ = bm.unrank(choice)
+    post = FactoredPosteriors(bm, Bp)
+    if bm.M:
+        post.set_move(move)
+    for j in range(slots.shape[1]):
+        post.extend(slots[:, j])
+    return post
+
+
+def _pomdp_groups(bm: BackupModel, Bp, choice):
+    for a in np.unique(choice):
+        idx = np.flatnonzero(choice == a)
+        OT = bm.O[a].T
+        U = Bp[a, idx][:, None, :] * OT[None]
+        yield idx, U, np.broadcast_to(OT, U.shape), np.full(len(idx), a)
+
+
+def unit_sums(Q: np.ndarray, units) -> np.ndarray:
+    """Rows of Q summed over each unit (sorted unit ids), or Q itself without units."""
+    if units is None:
+        return Q
+    return np.add.reduceat(Q, np.searchsorted(units, np.arange(units[-1] + 1)), axis=0)
+
+
+class Exhaustive:
+    """The max over every feasible action (``model.action_list()`` order; ties to the first).
+
+    Candidates are compiled and evaluated block by block (:meth:`BackupModel.blocks`); the
+    table of Q values, |B| × candidates floats, is refused with
+    :class:`~apverify.errors.ResourceLimitExceeded` above ``max_floats`` before any work.
+    ``candidates`` restricts the max to these action indices (for timing a subset).
+    """
+
+    name = "exhaustive"
+
+    def __init__(self, max_floats: int | None = EXHAUSTIVE_MAX_FLOATS, candidates=None):
+        self.max_floats = max_floats
+        self.candidates = candidates
+
+    def check(self, bm: BackupModel, n_beliefs: int) -> None:
+        """Raise ResourceLimitExceeded when a backup at ``n_beliefs`` beliefs exceeds the limit."""
+        need = n_beliefs * bm.n_candidates
+        if self.max_floats is not None and need > self.max_floats:
+            raise ResourceLimitExceeded(
+                f"exhaustive maximizer: {bm.n_candidates} feasible actions x {n_beliefs} beliefs = "
+                f"{need:.3g} Q values ({need * 8 / 2**30:.3g} GiB) exceed the limit of {self.max_floats:.3g}; "
+                "use maximizer='greedy' or 'lazy' (no set list), or fewer beliefs")
+
+    def select(self, ctx: BackupContext) -> Selection:
+        bm, nB = ctx.bm, ctx.n_beliefs
+        self.check(bm, nB)
+        Q = ctx.q(slice(None), lambda: _exhaustive_future(bm, ctx.Bp, ctx.Gamma, ctx.M, ctx.stats,
+                                                          self.candidates))
+        if ctx.R_state is not None:
+            Q = ctx.R_state + Q
+        choice = first_max(unit_sums(Q, ctx.units), axis=1, rtol=ctx.rtol)
+        if ctx.units is not None:
+            choice = choice[ctx.units]
+        rows_sparse = bm.sparse
+        if not bm.active:
+            groups = _pomdp_groups(bm, ctx.Bp, choice)
+        elif bm.factored:
+            post = _exhaustive_posteriors(bm, ctx.Bp, choice)
+            groups, rows_sparse = post.groups(), post.rows_sparse
+        else:
+            post = DirectPosteriors(bm, ctx.Bp)
+            acts = [bm.action(c) for c in choice]
+            post.sets = [a[: len(a) - (1 if bm.M else 0)] for a in acts]
+            post.move = np.divmod(choice, bm.n_sets)[0] if bm.M else post.move
+            groups = post.groups()
+        uniq, inv = np.unique(choice, return_inverse=True)
+        names = [bm.action(c) for c in uniq]
+        return Selection(groups, [names[j] for j in inv.reshape(-1)], choice, rows_sparse)
+
+    def __repr__(self) -> str:
+        return f"Exhaustive(max_floats={self.max_floats!r})"
+
+
+MAXIMIZERS["exhaustive"] = Exhaustive
+
+
+def as_maximizer(maximizer) -> Maximizer:
+    """A maximizer object from its name (``MAXIMIZERS``) or an object with ``select``."""
+    if isinstance(maximizer, str):
+        cls = MAXIMIZERS.get(maximizer)
+        if cls is None:
+            raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {maximizer!r}")
+        return cls()
+    if not callable(getattr(maximizer, "select", None)):
+        raise ValueError(f"maximizer: expected a name ({', '.join(MAXIMIZERS)}) or an object with "
+                         f"select(ctx), found {maximizer!r}")
+    return maximizer
+
+
+def maximizer_name(maximizer) -> str:
+    return maximizer if isinstance(maximizer, str) else getattr(maximizer, "name", type(maximizer).__name__)
+
+
+def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats, sparse: bool):
+    """H_b = T (Σ_𝐳 O[:, 𝐳] ∘ α*_𝐳) and F_b = Σ_𝐳 max_α u_𝐳·α for the chosen actions."""
+    S = bm.S
+    H, F = np.zeros((nB, S)), np.zeros(nB)
+    for idx, U, Ob, trans in groups:
+        n, Z = U.shape[:2]
+        vals, best = row_values(U.reshape(-1, S), Gamma, M, sparse, best=True,
+                                O_rows=np.asarray(Ob).reshape(-1, S))
+        F[idx] = vals.reshape(n, Z).sum(1)
+        G = (np.asarray(Ob) * Gamma[best].reshape(n, Z, S)).sum(1)
+        for g in np.unique(trans):
+            sel = trans == g
+            H[idx[sel]] = G[sel] @ bm.T[g].T
+    return H, F
 
 
 @dataclass
@@ -205,78 +233,8 @@ def _new_stats() -> dict:
             "flops": 0.0}
 
 
-def _exhaustive_posteriors(bm: BackupModel, Bp, choice):
-    """Posteriors of the chosen candidates, rebuilt one sensor at a time (factored models)."""
-    from solvers.greedy_backup import FactoredPosteriors
-
-    nB = len(choice)
-    m, i = np.divmod(choice, bm.n_sets)
-    sizes = np.cumsum([0] + [len(c) for c in bm.combos])
-    k = np.searchsorted(sizes, i, side="right") - 1
-    kmax = max((bm.combos[j].shape[1] for j in np.unique(k)), default=0)
-    slots = np.full((nB, kmax), bm.N, dtype=np.intp)
-    for j in np.unique(k):
-        sel = k == j
-        c = bm.combos[j]
-        slots[sel, : c.shape[1]] = c[i[sel] - sizes[j]]
-    post = FactoredPosteriors(bm, Bp)
-    if bm.M:
-        post.set_move(m)
-    for j in range(kmax):
-        post.extend(slots[:, j])
-    return post
-
-
-def _pomdp_groups(bm: BackupModel, Bp, choice):
-    for a in np.unique(choice):
-        idx = np.flatnonzero(choice == a)
-        OT = bm.O[a].T
-        U = Bp[a, idx][:, None, :] * OT[None]
-        yield idx, U, np.broadcast_to(OT, U.shape), np.full(len(idx), a)
-
-
-def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats, sparse: bool):
-    """H_b = T (Σ_𝐳 O[:, 𝐳] ∘ α*_𝐳) and F_b = Σ_𝐳 max_α u_𝐳·α for the chosen actions."""
-    S = bm.S
-    H, F = np.zeros((nB, S)), np.zeros(nB)
-    for idx, U, Ob, trans in groups:
-        n, Z = U.shape[:2]
-        vals, best = row_values(U.reshape(-1, S), Gamma, M, sparse, best=True,
-                                O_rows=np.asarray(Ob).reshape(-1, S))
-        F[idx] = vals.reshape(n, Z).sum(1)
-        G = (np.asarray(Ob) * Gamma[best].reshape(n, Z, S)).sum(1)
-        for g in np.unique(trans):
-            sel = trans == g
-            H[idx[sel]] = G[sel] @ bm.T[g].T
-    return H, F
-
-
-def _set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
-    """Sorted element tuples of the rows of a boolean membership matrix. With ``cache`` (a dict
-    kept by the caller across backups: bit code → tuple) each distinct set is spelt out once."""
-    n = chosen.shape[1]
-    if n < 63:
-        codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
-        if cache is not None:
-            out = []
-            for code in codes.tolist():
-                name = cache.get(code)
-                if name is None:
-                    name = cache[code] = tuple(i for i in range(n) if code >> i & 1)
-                out.append(name)
-            return out
-        uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
-        rows = chosen[first]
-    else:
-        rows, inv = np.unique(chosen, axis=0, return_inverse=True)
-    r, c = np.nonzero(rows)
-    ends, c = np.cumsum(np.bincount(r, minlength=len(rows))).tolist(), c.tolist()
-    names = [tuple(c[a:b]) for a, b in zip([0] + ends[:-1], ends)]
-    return [names[j] for j in inv.reshape(-1)]
-
-
-def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", decomposed: bool = True,
-                discount: float | None = None, units=None, tie_tol: float = 1e-12,
+def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed: bool = True,
+                discount: float | None = None, units=None, tie_tol: float = TIE_RTOL,
                 candidates=None) -> BackupResult:
     r"""One backup Γ_t = {α_b : b ∈ B} from Γ_{t−1} = ``Gamma`` (eqs. ``pbvistep``–``pbvifinstep``).
 
@@ -286,8 +244,10 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", dec
     B : array (nB, S)
     Gamma : array (n, S)
         Γ_{t−1}.
-    maximizer : {"exhaustive", "greedy", "lazy"}
-        Plain POMDPs and (for "exhaustive") any model: the max over ``model.action_list()``.
+    maximizer : "exhaustive", "greedy", "lazy" or a maximizer object
+        An object with ``select(ctx)`` (:mod:`solvers.backup_context`), or its name in
+        :data:`MAXIMIZERS`. Plain POMDPs are always maximized exhaustively (over
+        ``model.action_list()``).
     decomposed : bool
         Max over Γρ apart from the max over actions (Section 5) or over joint actions (naive).
     discount : float, optional
@@ -295,15 +255,19 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", dec
     units : array (nB,), optional
         Sorted unit ids: beliefs of a unit share one action chosen for the sum of their Q.
     tie_tol : float
-        Ties: values within ``tie_tol · (1 + max|r| + γ max|Γ|)`` of the best go to the lowest
-        element index / the first action. The default is far above the rounding of a Q value
-        (about |S|·|Z|·2⁻⁵² of that scale) and far below a difference that matters.
+        Relative tie tolerance (:func:`apverify.conventions.first_max`): values within
+        ``tie_tol · max(1, |best|)`` of the best go to the lowest element index / the first action.
     candidates : array of int, optional
-        Exhaustive only: restrict the max to these action indices (for timing a subset).
+        Exhaustive only (by name): restrict the max to these action indices (for timing a subset).
     """
     t0 = time.perf_counter()
-    if maximizer not in MAXIMIZERS:
-        raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {maximizer!r}")
+    mx = as_maximizer(maximizer)
+    if not bm.active and not isinstance(mx, Exhaustive):
+        mx = Exhaustive()
+    if candidates is not None:
+        if not isinstance(mx, Exhaustive):
+            raise ValueError("candidates: only the exhaustive maximizer takes a candidate subset")
+        mx = Exhaustive(mx.max_floats, candidates)
     gamma = bm.discount if discount is None else float(discount)
     B = np.atleast_2d(np.asarray(B, float))
     Gamma = np.atleast_2d(np.asarray(Gamma, float))
@@ -315,67 +279,18 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer: str = "exhaustive", dec
     r = Rb.max(axis=1)
     naive = not decomposed and Rb.shape[1] > 1
     R_state = B @ bm.R if bm.R is not None else None
-    tol = tie_tol * (1.0 + np.abs(Rb).max() + (0 if R_state is None else np.abs(R_state).max())
-                     + gamma * np.abs(Gamma).max())
     units_ = None if units is None else np.asarray(units, np.intp)
-
-    def unit_sum(Q):
-        return Q if units_ is None else np.add.reduceat(Q, np.searchsorted(units_, np.arange(units_[-1] + 1)), axis=0)
-
-    post = None
-    if maximizer == "exhaustive" or not bm.active:
-        def q_all(F):
-            return F if R_state is None else R_state + F
-        if naive:
-            Q = np.full((nB, bm.n_candidates), -np.inf)
-            for p in range(Rb.shape[1]):       # every (𝔞, a_p) its own action: recompute F
-                F = _exhaustive_future(bm, Bp, Gamma, M, stats, candidates)
-                Q = np.fmax(Q, q_all(Rb[:, p, None] + gamma * F))
-        else:
-            F = _exhaustive_future(bm, Bp, Gamma, M, stats, candidates)
-            Q = q_all(r[:, None] + gamma * F)
-        choice = _first_within(unit_sum(Q), tol)
-        if units_ is not None:
-            choice = choice[units_]
-        if not bm.active:
-            groups = _pomdp_groups(bm, Bp, choice)
-        elif bm.factored:
-            post = _exhaustive_posteriors(bm, Bp, choice)
-            groups = post.groups()
-        else:
-            from solvers.greedy_backup import DirectPosteriors
-            post = DirectPosteriors(bm, Bp)
-            post.sets = [bm.action(c)[: len(bm.action(c)) - (1 if bm.M else 0)] for c in choice]
-            post.move = np.divmod(choice, bm.n_sets)[0] if bm.M else post.move
-            groups = post.groups()
-        uniq, inv = np.unique(choice, return_inverse=True)
-        names = [bm.action(c) for c in uniq]
-        actions = [names[j] for j in inv]
-    else:
-        from solvers.greedy_backup import DirectPosteriors, FactoredPosteriors, greedy_select
-        post = (FactoredPosteriors if bm.factored else DirectPosteriors)(bm, Bp)
-
-        def q_fn(b, e):
-            if not naive:
-                return r[b] + gamma * post.future(b, e, Gamma, M, stats)
-            q = np.full(len(b), -np.inf)
-            for p in range(Rb.shape[1]):
-                q = np.fmax(q, Rb[b, p] + gamma * post.future(b, e, Gamma, M, stats))
-            return q
-
-        greedy_select(bm, post, q_fn, units_, maximizer == "lazy", tol, stats)
-        groups = post.groups()
-        actions = _set_names(post.chosen, bm.set_names)
-        choice = None
-    H, F = _backproject(bm, groups, Gamma, M, nB, stats, getattr(post, "rows_sparse", bm.sparse))
-    # the prediction a_p (the reward vector of α_b): first within tol of the best, in both forms
+    ctx = BackupContext(bm, B, Bp, Gamma, M, Rb, r, naive, R_state, gamma, units_, float(tie_tol), stats)
+    sel = mx.select(ctx)
+    H, F = _backproject(bm, sel.groups, Gamma, M, nB, stats, sel.rows_sparse)
+    # the prediction a_p (the reward vector of α_b): first within the tie tolerance, in both forms
     joint = Rb + gamma * F[:, None] if naive else Rb
-    pred = _first_within(joint, tol)
+    pred = first_max(joint, axis=1, rtol=float(tie_tol))
     vectors = gamma * H
     if bm.rho is not None:
         vectors += bm.rho[pred]
     if R_state is not None:
-        vectors += bm.R[:, choice].T
+        vectors += bm.R[:, sel.choice].T
     q = np.einsum("bs,bs->b", B, vectors)
     stats["time_s"] = time.perf_counter() - t0
-    return BackupResult(vectors, actions, pred if bm.rho is not None else np.full(nB, -1), q, stats)
+    return BackupResult(vectors, sel.actions, pred if bm.rho is not None else np.full(nB, -1), q, stats)

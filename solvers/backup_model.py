@@ -2,7 +2,9 @@ r"""A float view of a model for point-based backups (``DESIGN.md`` §5).
 
 :class:`BackupModel` holds what every maximizer needs, once per model: the transitions, the
 sensors' reading columns (with an identity "sensor" of one certain reading, slot ``N``), the
-candidate sensor sets (and movements) in ``model.action_list()`` order, their joint-observation
+candidate sensor sets (and movements) in ``model.action_list()`` order — implicit, an
+:class:`apverify.sensor_sets.SensorSets` that is counted, unranked and walked in blocks, never
+listed —, their joint-observation
 columns compiled into blocks split into dense, single-state and impossible columns (for the
 exhaustive maximizer), and the reward vectors Γρ or the state rewards.
 """
@@ -10,7 +12,7 @@ exhaustive maximizer), and the reward vectors Γρ or the state rewards.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import combinations
+from functools import cached_property
 
 import numpy as np
 
@@ -115,10 +117,9 @@ class BackupModel:
                 real[i, :n] = True
             real[self.N, 0] = True
             self.real, self.n_real = real, real.sum(axis=1)
-            sizes = [self.K] if base.budget_mode == "exactly" else range(self.K + 1)
-            self.combos = [np.array(list(combinations(range(self.N), k)), dtype=np.intp).reshape(-1, k)
-                           if k else np.zeros((1, 0), np.intp) for k in sizes]
-            self.n_sets = sum(len(c) for c in self.combos)
+            # the feasible sets stay implicit: counted, unranked and walked in blocks, never listed
+            self.sets = base.sensor_set_space()
+            self.n_sets = len(self.sets)
             self.n_candidates = self.n_sets * max(1, self.M)
             self.default_movement = base.default_movement
         else:
@@ -136,12 +137,35 @@ class BackupModel:
         if not self.active:
             return int(index)
         m, i = divmod(int(index), self.n_sets)
-        for c in self.combos:
-            if i < len(c):
-                s = tuple(int(x) for x in c[i])
-                return s + ((self.N + m,) if self.M else ())
-            i -= len(c)
-        raise IndexError(index)
+        return self.sets[i] + ((self.N + m,) if self.M else ())
+
+    def unrank(self, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(movement, sensor slots padded with the identity slot ``N`` (n, K), set sizes) of the
+        candidates ``index`` (active models)."""
+        m, i = np.divmod(np.asarray(index, np.int64), self.n_sets)
+        slots, k = self.sets.unrank(i)
+        return m.astype(np.intp), slots, k
+
+    @cached_property
+    def sensor_split(self):
+        """The reading columns of every sensor slot split into single-state and dense ones
+        (computed once per model): (Σ of the single-state columns (N + 1, S), Σ of all columns
+        (N + 1, S), the dense columns zero-padded (N + 1, k, S), whether every sensor's real
+        readings are dense, whether every real reading is positive in every state — then no
+        posterior loses support —, whether every dense reading is: then a dense posterior times
+        a dense reading is dense)."""
+        OST = self.OST
+        dcol = np.count_nonzero(OST, axis=2) > 1                       # (N + 1, nz)
+        osing = np.where(dcol[:, :, None], 0.0, OST).sum(1)           # (N + 1, S)
+        k = max(1, int(dcol.sum(1).max()))
+        order = np.argsort(~dcol, axis=1, kind="stable")[:, :k]
+        Od = np.take_along_axis(OST, order[:, :, None], axis=1)
+        Od *= np.take_along_axis(dcol, order, axis=1)[:, :, None]
+        real = self.real[:-1]
+        ocols_dense = bool(np.all(dcol[:-1] | ~real))
+        positive = bool(np.all((OST[:-1] > 0) | ~real[:, :, None]))
+        dense_positive = bool(np.all(OST[dcol] > 0))
+        return osing, OST.sum(1), Od, ocols_dense, positive, dense_positive
 
     def _compile(self, combos: np.ndarray, start: int, group: int) -> _Block:
         n, k = combos.shape
@@ -179,18 +203,18 @@ class BackupModel:
             yield from out
             return
         cache = True
+        Zmax = self.OS.shape[2] ** max(self.sets.sizes)
+        per = max(1, _BLOCK_FLOATS // (self.S * Zmax))
         for m in range(max(1, self.M)):
             off = m * self.n_sets
-            for c in self.combos:
-                Z = self.OS.shape[2] ** c.shape[1]
-                per = max(1, _BLOCK_FLOATS // (self.S * Z))
-                for i in range(0, len(c), per):
-                    blk = self._compile(c[i:i + per], off + i, m)
-                    size += blk.D.size + blk.single.size
-                    cache = cache and size <= _CACHE_FLOATS
-                    if cache:
-                        out.append(blk)
-                    yield blk
-                off += len(c)
+            for start, _, c in self.sets.blocks(per):
+                blk = self._compile(c, off + start, m)
+                size += blk.D.size + blk.single.size
+                cache = cache and size <= _CACHE_FLOATS
+                if cache:
+                    out.append(blk)
+                elif out:
+                    out = []
+                yield blk
         if cache:
             self._blocks = out

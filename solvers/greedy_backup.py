@@ -39,45 +39,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from solvers.backup import row_values
+from apverify.conventions import first_max, tie_tolerance
+from solvers.backup_context import BackupContext, Selection
+from solvers.backup_kernels import pair_rows, row_values
 from solvers.backup_model import _BLOCK_FLOATS
 
-__all__ = ["FactoredPosteriors", "DirectPosteriors", "greedy_select"]
-
-
-def _sensor_split(bm):
-    """The reading columns of every sensor slot split into single-state and dense ones, computed
-    once per model: (Σ of the single-state columns (N + 1, S), Σ of all columns (N + 1, S), the
-    dense columns zero-padded (N + 1, k, S), whether every sensor's real readings are dense,
-    whether every real reading is positive in every state — then no posterior loses support —,
-    whether every dense reading is: then a dense posterior times a dense reading is dense)."""
-    hit = getattr(bm, "_sensor_split", None)
-    if hit is None:
-        OST = bm.OST
-        dcol = np.count_nonzero(OST, axis=2) > 1                       # (N + 1, nz)
-        osing = np.where(dcol[:, :, None], 0.0, OST).sum(1)           # (N + 1, S)
-        k = max(1, int(dcol.sum(1).max()))
-        order = np.argsort(~dcol, axis=1, kind="stable")[:, :k]
-        Od = np.take_along_axis(OST, order[:, :, None], axis=1)
-        Od *= np.take_along_axis(dcol, order, axis=1)[:, :, None]
-        real = bm.real[:-1]
-        ocols_dense = bool(np.all(dcol[:-1] | ~real))
-        positive = bool(np.all((OST[:-1] > 0) | ~real[:, :, None]))
-        dense_positive = bool(np.all(OST[dcol] > 0))
-        hit = bm._sensor_split = (osing, OST.sum(1), Od, ocols_dense, positive, dense_positive)
-    return hit
-
-
-def _pair_rows(A, ia, B, ib) -> np.ndarray:
-    """Rows A[ia[j], z] ∘ B[ib[j], y] for every pair j and (z, y), z-major: shape (n·Za·Zb, S).
-    (``np.take`` then one broadcast multiply; the same products as fancy indexing, faster.)"""
-    S = A.shape[-1]
-    a = np.take(A, ia, axis=0)
-    b = np.take(B, ib, axis=0)
-    if A.shape[1] == 1 or B.shape[1] == 1:
-        return (a * b).reshape(-1, S) if A.shape[1] == B.shape[1] == 1 else \
-            (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
-    return (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
+__all__ = ["Greedy", "LazyGreedy", "FactoredPosteriors", "DirectPosteriors", "greedy_select", "set_names"]
 
 
 class FactoredPosteriors:
@@ -103,7 +70,7 @@ class FactoredPosteriors:
         # With every real reading column positive in every state and every b' with two or more
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
-        self.rows_sparse = bool(bm.sparse and not (_sensor_split(bm)[4] and
+        self.rows_sparse = bool(bm.sparse and not (bm.sensor_split[4] and
                                                    np.all(np.count_nonzero(Bp, axis=2) > 1)))
         # Without movements the split (dense posteriors, Σ of the single-state ones) is kept up
         # to date by ``extend`` instead of being recomputed from U at every step.
@@ -136,9 +103,9 @@ class FactoredPosteriors:
             if moves:       # a movement: the current set's readings after another transition
                 base = self.U[bb]
                 base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
-                rows = _pair_rows(base, np.arange(len(bb)), bm.OST, ss)
+                rows = pair_rows(base, np.arange(len(bb)), bm.OST, ss)
             else:
-                rows = _pair_rows(self.U, bb, bm.OST, ss)
+                rows = pair_rows(self.U, bb, bm.OST, ss)
             out[i:i + per] = row_values(rows, Gamma, M, self.rows_sparse,
                                         stats=stats).reshape(len(bb), -1).sum(1)
         stats["candidate_evaluations"] += n
@@ -151,7 +118,7 @@ class FactoredPosteriors:
         {slot}), Ud the dense posteriors of each belief (zero-padded) and Od the dense reading
         columns of each sensor slot (zero-padded); None when nothing is single-state (then the
         posteriors are built as they are)."""
-        osing, osum, Od, ocols_dense = _sensor_split(self.bm)[:4]
+        osing, osum, Od, ocols_dense = self.bm.sensor_split[:4]
         if self._compact:
             if self._ud is None:
                 self._ud = ((self._Ws * M) @ osum.T + (self._Ud.sum(1) * M) @ osing.T, self._Ud)
@@ -183,10 +150,10 @@ class FactoredPosteriors:
         (|B| × S)·(S × N) product per set; only dense × dense posteriors are built."""
         G, Ud, Od = self._split(M)
         n, S = len(bb), self.bm.S
-        rows = _pair_rows(Ud, bb, Od, ss)
+        rows = pair_rows(Ud, bb, Od, ss)
         # zero-padded rows give 0 through the product too; only a dense × dense product that
         # loses support can be single-state, which positive dense readings rule out
-        sparse = not _sensor_split(self.bm)[5]
+        sparse = not self.bm.sensor_split[5]
         return G[bb, ss] + row_values(rows, Gamma, M, sparse, stats=stats).reshape(n, -1).sum(1)
 
     def set_move(self, move) -> None:
@@ -221,10 +188,10 @@ class FactoredPosteriors:
         reading becomes one, and dense × dense readings are the new dense posteriors (or, where
         they lose support, single-state or impossible ones)."""
         bm, n = self.bm, len(slot)
-        osing, osum, Od, _, _, dense_positive = _sensor_split(bm)
+        osing, osum, Od, _, _, dense_positive = bm.sensor_split
         Ud = self._Ud
         Ws = self._Ws * osum[slot] + Ud.sum(1) * osing[slot]
-        P = _pair_rows(Ud, self.idx, Od, slot).reshape(n, -1, bm.S)
+        P = pair_rows(Ud, self.idx, Od, slot).reshape(n, -1, bm.S)
         if dense_positive:      # dense × positive stays dense: only the padding is zero
             dense = (Ud.any(axis=2)[:, :, None] & Od.any(axis=2)[slot][:, None, :]).reshape(n, -1)
         else:
@@ -265,6 +232,7 @@ class DirectPosteriors:
 
     def __init__(self, bm, Bp: np.ndarray):
         self.bm, self.Bp = bm, Bp
+        self.rows_sparse = bm.sparse
         nB = Bp.shape[1]
         self.idx = np.arange(nB)
         self.sets = [()] * nB
@@ -347,18 +315,14 @@ class _Units:
         return q if pair is None else np.bincount(pair, weights=q, minlength=n_pairs)
 
 
-def _first_within(Q, tol):
-    return np.argmax(Q >= Q.max(axis=1, keepdims=True) - tol, axis=1)
-
-
-def greedy_select(bm, post, q_fn, units, lazy: bool, tol: float, stats) -> np.ndarray:
+def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats) -> np.ndarray:
     """Run Algorithm 1 (``lazy=False``) or lazy greedy on every unit; commits into ``post``.
 
     ``q_fn(b, e)`` returns Q(b, 𝔞_b ∪ {e}) for belief-level pairs; ``post.chosen`` holds the
     chosen sets afterwards. Returns Q of each unit's chosen set (a sum over the unit's beliefs).
 
     Lazy steps after the first take two rounds: each unit's top bound, then every candidate
-    whose bound reaches the best fresh value minus ``tol``. No third round is needed: the best
+    whose bound reaches the best fresh value minus the tie tolerance. No third round is needed: the best
     fresh value only grows, so a candidate left out stays below the threshold.
     """
     nB = len(post.idx)
@@ -403,15 +367,76 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, tol: float, stats) -> np.nd
             uu = rows[live]
             ee = top[uu]
             evaluate(uu, ee)
-            take = feas & (key >= Qf.max(axis=1)[:, None] - tol)
+            top = Qf.max(axis=1)[:, None]
+            take = feas & (key >= top - tie_tolerance(top, rtol))
             take[uu, ee] = False
             u2, e2 = np.nonzero(take)
             if u2.size:
                 q2 = evaluate(u2, e2)
                 delta[u2, e2] = q2 - Qc[u2]
             delta[uu, ee] = Qf[uu, ee] - Qc[uu]
-        choice = _first_within(Qf, tol)
+        choice = first_max(Qf, axis=1, rtol=rtol)
         Qc = Qf[rows, choice]
         post.commit(choice[U.of_belief])
     stats["rounds"] = stats.get("rounds", 0) + rounds
     return Qc
+
+
+def set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
+    """Sorted element tuples of the rows of a boolean membership matrix. With ``cache`` (a dict
+    kept by the caller across backups: bit code → tuple) each distinct set is spelt out once."""
+    n = chosen.shape[1]
+    if n < 63:
+        codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
+        if cache is not None:
+            out = []
+            for code in codes.tolist():
+                name = cache.get(code)
+                if name is None:
+                    name = cache[code] = tuple(i for i in range(n) if code >> i & 1)
+                out.append(name)
+            return out
+        uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
+        rows = chosen[first]
+    else:
+        rows, inv = np.unique(chosen, axis=0, return_inverse=True)
+    r, c = np.nonzero(rows)
+    ends, c = np.cumsum(np.bincount(r, minlength=len(rows))).tolist(), c.tolist()
+    names = [tuple(c[a:b]) for a, b in zip([0] + ends[:-1], ends)]
+    return [names[j] for j in inv.reshape(-1)]
+
+
+class Greedy:
+    """Algorithm 1 (greedy-argmax) over the feasible sets, for every belief at once.
+
+    The constraint is the budget rule (at most / exactly K sensors) and, with movements, the
+    partition matroid of Section 6.4 (at most K sensors and exactly one movement): membership is
+    decided element by element, no set list is built. Ties: the lowest element index among gains
+    within the tie tolerance (:func:`apverify.conventions.first_max`).
+    """
+
+    name = "greedy"
+    lazy = False
+
+    def select(self, ctx: BackupContext) -> Selection:
+        bm = ctx.bm
+        if not bm.active:
+            raise ValueError(f"maximizer {self.name!r} needs an active-perception model (sensor sets)")
+        post = (FactoredPosteriors if bm.factored else DirectPosteriors)(bm, ctx.Bp)
+
+        def q_fn(b, e):
+            return ctx.q(b, lambda: post.future(b, e, ctx.Gamma, ctx.M, ctx.stats))
+
+        greedy_select(bm, post, q_fn, ctx.units, self.lazy, ctx.rtol, ctx.stats)
+        return Selection(post.groups(), set_names(post.chosen, bm.set_names), None, post.rows_sparse)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class LazyGreedy(Greedy):
+    """Minoux's lazy greedy (module docstring): greedy's sets where Q(b, ·) is submodular, at
+    fewer evaluations."""
+
+    name = "lazy"
+    lazy = True

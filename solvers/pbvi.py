@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
-from solvers.backup import MAXIMIZERS, BackupModel, pbvi_backup
+from apverify.conventions import TIE_RTOL
+from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
 from solvers.belief_sets import EXPANSIONS, belief_set
 
 __all__ = ["PBVISolver", "TERMINALS", "factored_action", "factored_value", "q_values",
@@ -51,8 +52,11 @@ class PBVISolver:
     ----------
     horizon : int
         h, the number of backups (decisions). The paper uses h = 10, γ = 0.99.
-    maximizer : {"exhaustive", "greedy", "lazy"}
-        The argmax over actions (plain POMDPs: exhaustive only).
+    maximizer : {"exhaustive", "greedy", "lazy"} or a maximizer object
+        The argmax over actions (plain POMDPs: exhaustive only): a name of
+        :data:`solvers.backup.MAXIMIZERS` or an object with ``select(ctx)``
+        (:class:`~solvers.backup.Exhaustive`, :class:`~solvers.greedy_backup.Greedy`,
+        :class:`~solvers.greedy_backup.LazyGreedy`, or a user's).
     beliefs : None, int or array (n, S)
         An array is the fixed belief set; an int the number of beliefs to generate.
     expansion : {"reachable", "simulate", "fixed"}
@@ -85,7 +89,7 @@ class PBVISolver:
     def __init__(self, horizon: int, maximizer: str = "exhaustive", beliefs=None,
                  expansion: str = "reachable", n_beliefs: int = 100, tangents=None, terminal=None,
                  discount=None, seed=0, decomposed: bool = True, sparse: bool = True,
-                 prune: bool = True, tie_tol: float = 1e-12, max_expansion_actions: int = 64):
+                 prune: bool = True, tie_tol: float = TIE_RTOL, max_expansion_actions: int = 64):
         self.horizon = horizon
         self.maximizer = maximizer
         self.beliefs = beliefs
@@ -119,12 +123,16 @@ class PBVISolver:
         h = self.horizon
         if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
             raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
-        if self.maximizer not in MAXIMIZERS:
-            raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {self.maximizer!r}")
+        as_maximizer(self.maximizer)           # a name in MAXIMIZERS or an object with select()
         if self.expansion not in EXPANSIONS:
             raise ValueError(f"expansion: expected one of {', '.join(EXPANSIONS)}, found {self.expansion!r}")
         if self.terminal is not None and not isinstance(self.terminal, np.ndarray) and self.terminal not in TERMINALS:
             raise ValueError(f"terminal: expected 'rho', 'zero', an (m, S) array or None, found {self.terminal!r}")
+
+    def _n_beliefs_bound(self) -> int:
+        if isinstance(self.beliefs, (np.ndarray, list, tuple)):
+            return len(self.beliefs)
+        return int(self.beliefs) if isinstance(self.beliefs, (int, np.integer)) else int(self.n_beliefs)
 
     def belief_set(self, model) -> np.ndarray:
         """The belief set this solver uses on ``model``."""
@@ -154,9 +162,12 @@ class PBVISolver:
         self._validate()
         start = time.perf_counter()
         bm = BackupModel(model, self.tangents, self.sparse)
-        if not bm.active and self.maximizer != "exhaustive":
-            raise ValueError(f"maximizer {self.maximizer!r} needs an active-perception model (sensor "
+        mx = as_maximizer(self.maximizer)
+        if not bm.active and mx.name != "exhaustive":
+            raise ValueError(f"maximizer {mx.name!r} needs an active-perception model (sensor "
                              "sets); a plain POMDP is solved with maximizer='exhaustive'")
+        if hasattr(mx, "check"):           # refuse an exhaustive solve that would not fit, before any work
+            mx.check(bm, self._n_beliefs_bound())
         gamma = bm.discount if self.discount is None else float(self.discount)
         B = self.belief_set(model)
         t_expand = time.perf_counter() - start
@@ -165,7 +176,7 @@ class PBVISolver:
         values = [policies[0].values(B)]
         backups = []
         for t in range(1, int(self.horizon) + 1):
-            res = pbvi_backup(bm, B, Gamma, maximizer=self.maximizer, decomposed=self.decomposed,
+            res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
                               discount=gamma, tie_tol=self.tie_tol)
             keep = prune_vectors(res.vectors) if self.prune else np.arange(len(B))
             Gamma = res.vectors[keep]
@@ -179,7 +190,7 @@ class PBVISolver:
                  "candidate_evaluations": [s["candidate_evaluations"] for s in backups],
                  "branches": [s["branches"] for s in backups], "n_beliefs": len(B),
                  "n_candidates": bm.n_candidates, "value_b0": [p.value(b0) for p in policies]}
-        params = {"horizon": int(self.horizon), "maximizer": self.maximizer, "expansion":
+        params = {"horizon": int(self.horizon), "maximizer": maximizer_name(self.maximizer), "expansion":
                   "fixed" if isinstance(self.beliefs, (np.ndarray, list, tuple)) else self.expansion,
                   "n_beliefs": len(B), "terminal": term, "discount": gamma, "decomposed": self.decomposed,
                   "sparse": self.sparse, "prune": self.prune, "tie_tol": self.tie_tol,
@@ -206,7 +217,7 @@ def _read_beliefs(path: str) -> np.ndarray:
 
 
 def factored_action(model, solution: SolveResult, person_beliefs, t: int | None = None, *,
-                    maximizer: str = "greedy", tangents=None, discount=None, tie_tol: float = 1e-12):
+                    maximizer: str = "greedy", tangents=None, discount=None, tie_tol: float = TIE_RTOL):
     r"""The sensor set for several people tracked with one single-person solution (Section 7.1.2).
 
     .. math:: 𝔞 = \operatorname{argmax}_𝔞 \sum_i Q_t(b^i, 𝔞),\qquad

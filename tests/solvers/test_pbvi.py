@@ -364,7 +364,7 @@ def test_candidate_values_equal_the_explicit_posterior_sums(name, compact):
     """F(b, 𝔞_b ∪ {e}) from the reused posteriors — kept split or recomputed — equals
     Σ_𝐳 max_α α·(b' ∘ O_{𝔞∪e}[:, 𝐳]) built from the model's joint observation matrix."""
     import solvers.greedy_backup as gb
-    from solvers.backup import row_values
+    from solvers.backup_kernels import row_values
 
     m = SPLIT_MODELS[name]()
     G = tangents(m.n_states)
@@ -407,7 +407,7 @@ def test_rows_known_dense_skip_the_sparse_bookkeeping_and_change_nothing():
 @settings(max_examples=40, deadline=None)
 @given(st.integers(1, 12), st.integers(1, 30), st.integers(0, 2 ** 32 - 1))
 def test_set_names_spell_each_row_with_or_without_the_cache(n, rows, seed):
-    from solvers.backup import _set_names
+    from solvers.greedy_backup import set_names as _set_names
 
     chosen = np.random.default_rng(seed).random((rows, n)) < 0.4
     expected = [tuple(int(i) for i in np.flatnonzero(r)) for r in chosen]
