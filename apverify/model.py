@@ -442,7 +442,12 @@ class ActivePerceptionPOMDP:
         """The feasible sensor sets as an implicit sequence (length, index ↔ set, blocks),
         in :meth:`sensor_sets` order, without listing them."""
         K = self.budget
-        return SensorSets(self.n_sensors, [K] if self.budget_mode == "exactly" else range(K + 1))
+        key = (self.n_sensors, K, self.budget_mode)
+        hit = self.__dict__.get("_sensor_set_space")
+        if hit is None or hit[0] != key:
+            hit = self._sensor_set_space = (key, SensorSets(self.n_sensors, [K] if self.budget_mode == "exactly"
+                                                            else range(K + 1)))
+        return hit[1]
 
     def action_at(self, index: int) -> tuple[int, ...]:
         """``action_list()[index]`` without building the list."""

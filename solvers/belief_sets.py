@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from apverify.beliefs import as_rng, sample_reachable, update
+from apverify.model import ActivePerceptionPOMDP
 
 __all__ = ["EXPANSIONS", "belief_set", "reachable_beliefs", "simulated_beliefs"]
 
@@ -34,12 +35,74 @@ def reachable_beliefs(model, n: int, depth: int, seed=0, b0=None) -> np.ndarray:
     rng = as_rng(seed)
     b0 = np.asarray(model.initial_belief if b0 is None else b0, float)
     B = b0[None]
+    sample = _sample_factored if _factored(model) else sample_reachable
     for _ in range(4):                           # top up after removing repeats
         if len(B) >= n:
             break
-        more = sample_reachable(model, 2 * (n - len(B)), depth, seed=rng, b0=b0)
+        more = sample(model, 2 * (n - len(B)), depth, seed=rng, b0=b0)
         B = _unique_rows(np.vstack([B, more]))
     return B[:n]
+
+
+def _factored(model) -> bool:
+    """An active-perception model with conditionally independent sensors, in floats."""
+    return (isinstance(model, ActivePerceptionPOMDP) and model.joint_observation is None
+            and not model.exact)
+
+
+def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarray:
+    """:func:`apverify.beliefs.sample_reachable` for a factored model, all walks of a step at once.
+
+    The same random stream and the same arithmetic: actions drawn as indices into
+    ``model.action_list()`` (unranked, never listed), one uniform per walk in the order of the
+    action groups, the joint-observation columns built sensor by sensor in sensor order (slots
+    past a set's size are the identity sensor, whose padded readings have probability 0 and so
+    never change the cumulative sums that pick z), b T per action group: the beliefs are
+    ``sample_reachable``'s, bit for bit (a test checks it).
+    """
+    rng = as_rng(seed)
+    space, N, S = model.sensor_set_space(), model.n_sensors, model.n_states
+    n_sets, T = len(space), np.asarray(model.T, float)
+    sizes = np.array(model.sensor_sizes + [1])
+    nz = int(sizes.max())
+    OS = np.zeros((N + 1, S, nz))
+    for i, o in enumerate(model.sensors):
+        OS[i, :, : o.shape[1]] = np.asarray(o, float)
+    OS[N, :, 0] = 1.0
+    start = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
+    B = np.tile(start, (n, 1))
+    steps = rng.integers(0, depth + 1, size=n)
+    for t in range(depth):
+        live = np.flatnonzero(steps > t)
+        if live.size == 0:
+            break
+        choice = rng.integers(0, model.n_actions, size=live.size)
+        order = np.argsort(choice, kind="stable")       # sample_reachable's group order
+        rows, acts = live[order], choice[order]
+        u = rng.random(rows.size)
+        move, i = np.divmod(acts, n_sets)
+        slots, ksize = space.unrank(i)
+        P = np.empty((rows.size, S))
+        cuts = np.flatnonzero(np.diff(acts)) + 1          # b T per action group, as sample_reachable
+        for a, b in zip(np.r_[0, cuts].tolist(), np.r_[cuts, rows.size].tolist()):
+            P[a:b] = B[rows[a:b]] @ T[move[a]]
+        O = np.ones((rows.size, S, 1))
+        for j in range(slots.shape[1]):
+            O = (O[:, :, :, None] * OS[slots[:, j]][:, :, None, :]).reshape(rows.size, S, -1)
+        U = P[:, None, :] * O.transpose(0, 2, 1)
+        probs = U.sum(axis=-1)
+        empty = np.flatnonzero(ksize == 0)    # one reading: sample_reachable's rows are contiguous,
+        probs[empty, 0] = U[empty, 0].sum(axis=-1)       # summed pairwise (others: in order)
+        cum = np.cumsum(probs, axis=1)
+        z = ((u[:, None] * cum[:, -1:]) >= cum).sum(axis=1)
+        radix = nz ** np.arange(slots.shape[1] - 1, -1, -1)
+        last = ((sizes[slots] - 1) * radix).sum(axis=1)     # the last real joint reading
+        z = np.minimum(z, last)
+        k = np.arange(rows.size)
+        p = probs[k, z]
+        safe = np.where(p > 0, p, 1.0)
+        B[rows] = np.where((p > 0)[:, None], U[k, z] / safe[:, None], P)
+    return B
 
 
 def simulated_beliefs(model, n: int, seed=0, b0=None, max_actions: int = 64) -> np.ndarray:
@@ -51,15 +114,16 @@ def simulated_beliefs(model, n: int, seed=0, b0=None, max_actions: int = 64) -> 
     ``max_actions`` actions a seeded random subset of that size is tried per round.
     """
     rng = as_rng(seed)
-    acts = model.action_list()
+    n_acts = model.n_actions
+    action = model.action_at if hasattr(model, "action_at") else model.action_list().__getitem__
     B = np.asarray(model.initial_belief if b0 is None else b0, float)[None]
     while len(B) < n:
-        pick = (np.arange(len(acts)) if len(acts) <= max_actions
-                else np.sort(rng.choice(len(acts), max_actions, replace=False)))
+        pick = (np.arange(n_acts) if n_acts <= max_actions
+                else np.sort(rng.choice(n_acts, max_actions, replace=False)))
         best_d = np.full(len(B), -1.0)
         best_b = np.zeros_like(B)
         for ai in pick:
-            a = acts[ai]
+            a = action(int(ai))
             T = np.asarray(model.transition(a), float)
             O = np.asarray(model.observation(a), float)
             s = _sample_rows(B, rng)

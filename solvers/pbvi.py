@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
-from apverify.conventions import TIE_RTOL
+from apverify.conventions import TIE_RTOL, first_max
 from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
 from solvers.belief_sets import EXPANSIONS, belief_set
 
@@ -74,8 +74,11 @@ class PBVISolver:
         Decomposed maximization over Γρ (Section 5) or naive joint actions; same values.
     sparse : bool
         Closed form for single-state posteriors, skip impossible observations (all maximizers).
-    prune : bool
-        Drop duplicate and pointwise-dominated vectors of each Γ_t (the value is unchanged).
+    prune : bool or {"pointwise", "belief", "none"}
+        ``True``/``"pointwise"`` (default): drop duplicate and pointwise-dominated vectors of each
+        Γ_t (the value function is unchanged everywhere). ``"belief"``: point-based — keep only
+        each belief's best vector (duplicates and vectors dominated at every b ∈ B dropped), so
+        |Γ_t| ≤ |B| at any horizon; V_t is unchanged on B. ``False``/``"none"``: keep all.
     tie_tol : float
         See :func:`solvers.backup.pbvi_backup`.
 
@@ -126,8 +129,13 @@ class PBVISolver:
         as_maximizer(self.maximizer)           # a name in MAXIMIZERS or an object with select()
         if self.expansion not in EXPANSIONS:
             raise ValueError(f"expansion: expected one of {', '.join(EXPANSIONS)}, found {self.expansion!r}")
+        if self._prune_mode() not in PRUNES:
+            raise ValueError(f"prune: expected True, False or one of {', '.join(PRUNES)}, found {self.prune!r}")
         if self.terminal is not None and not isinstance(self.terminal, np.ndarray) and self.terminal not in TERMINALS:
             raise ValueError(f"terminal: expected 'rho', 'zero', an (m, S) array or None, found {self.terminal!r}")
+
+    def _prune_mode(self) -> str:
+        return {True: "pointwise", False: "none"}[self.prune] if isinstance(self.prune, bool) else self.prune
 
     def _n_beliefs_bound(self) -> int:
         if isinstance(self.beliefs, (np.ndarray, list, tuple)):
@@ -178,7 +186,7 @@ class PBVISolver:
         for t in range(1, int(self.horizon) + 1):
             res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
                               discount=gamma, tie_tol=self.tie_tol)
-            keep = prune_vectors(res.vectors) if self.prune else np.arange(len(B))
+            keep = prune_vectors(res.vectors, beliefs=B, mode=self._prune_mode())
             Gamma = res.vectors[keep]
             policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
             values.append(policies[-1].values(B))
@@ -193,7 +201,7 @@ class PBVISolver:
         params = {"horizon": int(self.horizon), "maximizer": maximizer_name(self.maximizer), "expansion":
                   "fixed" if isinstance(self.beliefs, (np.ndarray, list, tuple)) else self.expansion,
                   "n_beliefs": len(B), "terminal": term, "discount": gamma, "decomposed": self.decomposed,
-                  "sparse": self.sparse, "prune": self.prune, "tie_tol": self.tie_tol,
+                  "sparse": self.sparse, "prune": self._prune_mode(), "tie_tol": self.tie_tol,
                   "n_reward_vectors": 0 if bm.rho is None else len(bm.rho)}
         tables = {"V": ValueTable(beliefs=B, values=values, label="V_pbvi")}
         if bm.rho is not None:
@@ -277,24 +285,52 @@ def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> 
     return Q
 
 
-def prune_vectors(V, tol: float = 0.0) -> np.ndarray:
-    """Indices of the vectors kept after removing duplicates and pointwise-dominated ones.
+PRUNES = ("pointwise", "belief", "none")
 
-    α_i is dropped when some α_j ≥ α_i − tol in every state (j < i for equal vectors). Beliefs
-    and posteriors are non-negative, so max_α u·α is unchanged for every u ≥ 0: the value function
-    is the same everywhere, only ties between equal vectors can change.
+
+def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
+    """Indices of the vectors kept, in order.
+
+    ``mode="pointwise"``: duplicates and pointwise-dominated vectors are removed — α_i is dropped
+    when some α_j ≥ α_i − tol in every state (j < i for equal vectors). Beliefs and posteriors are
+    non-negative, so max_α u·α is unchanged for every u ≥ 0: the value function is the same
+    everywhere, only ties between equal vectors can change. With ``beliefs`` the test is only run
+    for the vectors that are not the clear winner at some belief (a winner by more than the
+    rounding of b·α cannot be dominated), so it costs O(|B|·|Γ|·S) plus the few left.
+
+    ``mode="belief"`` (point-based, needs ``beliefs``): keep the first vector of largest b·α at
+    each belief b (ties within :func:`apverify.conventions.first_max`'s tolerance to the first), so
+    |Γ| ≤ |B| and V is unchanged on B; elsewhere V can only drop (a subset of vectors), so PBVI
+    stays a lower bound of V*.
     """
     V = np.asarray(V, float)
+    if mode == "none":
+        return np.arange(len(V))
+    if mode not in PRUNES:
+        raise ValueError(f"prune: expected one of {', '.join(PRUNES)}, found {mode!r}")
     _, first = np.unique(V, axis=0, return_index=True)
     first = np.sort(first)                       # distinct vectors, first occurrences
     U = V[first]
     n = len(U)
+    if mode == "belief":
+        if beliefs is None:
+            raise ValueError("prune='belief' needs the belief set (beliefs=)")
+        win = first_max(np.atleast_2d(np.asarray(beliefs, float)) @ U.T, axis=1)
+        return first[np.unique(win)]
     keep = np.ones(n, bool)
-    order = np.arange(n)[None, :]
-    for i0 in range(0, n, 64):
-        blk = U[i0:i0 + 64]
+    check = np.arange(n)
+    if beliefs is not None and n > 1:
+        P = np.atleast_2d(np.asarray(beliefs, float)) @ U.T              # (nB, n)
+        two = np.partition(P, n - 2, axis=1)[:, n - 2:]                   # second and first largest
+        margin = tol + 1e-9 * np.maximum(1.0, np.abs(two[:, 1]))
+        clear = two[:, 1] - two[:, 0] > margin
+        winners = np.unique(P.argmax(axis=1)[clear])
+        check = np.setdiff1d(check, winners)
+    for i0 in range(0, check.size, 64):
+        rows = check[i0:i0 + 64]
+        blk = U[rows]
         ge = np.all(U[None, :, :] >= blk[:, None, :] - tol, axis=2)     # ge[i, j]: α_j ≥ α_i
         le = np.all(U[None, :, :] <= blk[:, None, :] + tol, axis=2)
-        rows = np.arange(i0, i0 + len(blk))[:, None]
-        keep[rows[:, 0]] = ~((ge & ~le) | (ge & le & (order < rows))).any(axis=1)
+        order = np.arange(n)[None, :]
+        keep[rows] = ~((ge & ~le) | (ge & le & (order < rows[:, None]))).any(axis=1)
     return first[keep]
