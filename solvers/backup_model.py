@@ -22,6 +22,8 @@ __all__ = ["BackupModel"]
 
 _CACHE_FLOATS = 1 << 24      # compiled exhaustive blocks are kept when smaller than this (128 MB)
 _BLOCK_FLOATS = 1 << 22      # elements of one candidate block / one greedy evaluation chunk
+_LOW_RANK_MIN_STATES = 128   # below this the dense product Γ·u is as fast as the rank-r form (measured, N = 80)
+_LOW_RANK_MAX = 2            # at most this many states where a reading column is not constant
 
 
 def _as_vectors(tangents, S: int) -> np.ndarray:
@@ -34,6 +36,22 @@ def _as_vectors(tangents, S: int) -> np.ndarray:
         raise ValueError(f"tangents: expected finite vectors of shape (m, {S}) with m >= 1, found "
                          f"shape {V.shape}" + ("" if np.all(np.isfinite(V)) else " with non-finite entries"))
     return V
+
+
+def _low_rank(cols: np.ndarray, S: int):
+    """Columns cols[e, y] (N + 1, k, S) as c[e, y]·1 + δ[e, y], δ non-zero on at most
+    ``_LOW_RANK_MAX`` states: (c (N + 1, k), states (N + 1, k, r), δ values (N + 1, k, r)), or None
+    when some column is not of that form. Then (u ∘ col)·α = c (u·α) + Σ_s u(s) δ(s) α(s): one
+    product Γ·u per posterior u serves every sensor added to it, at O(r·|Γ|) per pair instead of
+    O(S·|Γ|)."""
+    c = np.median(cols, axis=2)        # the constant: more than half of the entries equal it
+    delta = cols - c[:, :, None]
+    nnz = np.count_nonzero(delta, axis=2)
+    if int(nnz.max()) > _LOW_RANK_MAX or np.any(S - nnz <= S // 2):
+        return None
+    r = max(1, int(nnz.max()))
+    states = np.argsort(delta == 0, axis=2, kind="stable")[:, :, :r]
+    return c, states, np.take_along_axis(delta, states, axis=2)
 
 
 @dataclass
@@ -145,6 +163,22 @@ class BackupModel:
         m, i = np.divmod(np.asarray(index, np.int64), self.n_sets)
         slots, k = self.sets.unrank(i)
         return m.astype(np.intp), slots, k
+
+    @cached_property
+    def reading_low_rank(self):
+        """The dense reading columns of every sensor slot (``sensor_split``'s ``Od``) in the form
+        c·1 + δ, δ non-zero on at most ``_LOW_RANK_MAX`` states (a camera watching one cell: its
+        column is constant elsewhere) — see :func:`_low_rank` — or None."""
+        if not self.active or not self.factored or self.S < _LOW_RANK_MIN_STATES:
+            return None
+        return _low_rank(self.sensor_split[2], self.S)
+
+    @cached_property
+    def all_readings_low_rank(self):
+        """Every reading column of every sensor slot (``OST``) in the form c·1 + δ, or None."""
+        if not self.active or not self.factored or self.S < _LOW_RANK_MIN_STATES:
+            return None
+        return _low_rank(self.OST, self.S)
 
     @cached_property
     def sensor_split(self):

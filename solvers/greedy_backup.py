@@ -44,6 +44,8 @@ from solvers.backup_context import BackupContext, Selection
 from solvers.backup_kernels import pair_rows, row_values
 from solvers.backup_model import _BLOCK_FLOATS
 
+_LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
+
 __all__ = ["Greedy", "LazyGreedy", "FactoredPosteriors", "DirectPosteriors", "greedy_select", "set_names"]
 
 
@@ -67,6 +69,7 @@ class FactoredPosteriors:
         self.n_sensors = np.zeros(nB, np.intp)
         self.has_move = np.zeros(nB, bool)
         self._ud = None
+        self._gu = None                      # (id(Γ), Ud, Γ·Ud, Γᵀ) of the low-rank evaluation
         # With every real reading column positive in every state and every b' with two or more
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
@@ -104,6 +107,9 @@ class FactoredPosteriors:
                 base = self.U[bb]
                 base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
                 rows = pair_rows(base, np.arange(len(bb)), bm.OST, ss)
+            elif bm.all_readings_low_rank is not None:
+                out[i:i + per] = self._future_low_rank(bb, ss, self.U, Gamma, bm.all_readings_low_rank, stats)
+                continue
             else:
                 rows = pair_rows(self.U, bb, bm.OST, ss)
             out[i:i + per] = row_values(rows, Gamma, M, self.rows_sparse,
@@ -150,11 +156,56 @@ class FactoredPosteriors:
         (|B| × S)·(S × N) product per set; only dense × dense posteriors are built."""
         G, Ud, Od = self._split(M)
         n, S = len(bb), self.bm.S
+        lr = self.bm.reading_low_rank
+        if lr is not None:
+            return G[bb, ss] + self._future_low_rank(bb, ss, Ud, Gamma, lr, stats)
         rows = pair_rows(Ud, bb, Od, ss)
         # zero-padded rows give 0 through the product too; only a dense × dense product that
         # loses support can be single-state, which positive dense readings rule out
         sparse = not self.bm.sensor_split[5]
         return G[bb, ss] + row_values(rows, Gamma, M, sparse, stats=stats).reshape(n, -1).sum(1)
+
+    def _future_low_rank(self, bb, ss, Ud, Gamma, lr, stats) -> np.ndarray:
+        """Σ_{z, y} max_α (Ud[b, z] ∘ O[e, y])·α for pairs (bb[j], ss[j]) with the reading columns
+        O[e, y] in the form c·1 + δ (``BackupModel.reading_low_rank`` / ``all_readings_low_rank``):
+        c·(Γ u) + Σ_s u(s) δ(s) Γ[:, s], with Γ u computed once per posterior u (cached until the
+        posteriors change). Exact in exact arithmetic; a single-state or zero u needs no special
+        case (its value is the same expression)."""
+        c, states, vals = lr
+        key = id(Gamma)
+        if self._gu is None or self._gu[0] != key or self._gu[1] is not Ud:
+            GU = np.matmul(Ud, Gamma.T)                                  # (nB, Zd, |Γ|)
+            self._gu = (key, Ud, GU, np.ascontiguousarray(Gamma.T))
+            stats["flops"] += 2.0 * Ud.shape[0] * Ud.shape[1] * Ud.shape[2] * len(Gamma)
+        GU, GT = self._gu[2], self._gu[3]
+        n, nG, Zd = len(bb), len(Gamma), Ud.shape[1]
+        k, r = c.shape[1], states.shape[2]
+        out = np.zeros(n)
+        step = max(1, _LOW_RANK_CHUNK // max(1, nG))          # the chunk's arrays stay in cache
+        A = np.empty((min(step, n), nG))
+        T = np.empty_like(A)
+        for i in range(0, n, step):
+            b, e = bb[i:i + step], ss[i:i + step]
+            m = len(b)
+            Am, Tm = A[:m], T[:m]
+            for z in range(Zd):
+                Wz = np.take(GU[:, z], b, axis=0)
+                Uz = Ud[b, z]
+                for y in range(k):
+                    cy = c[e, y]
+                    if np.all(cy == 1.0):
+                        np.copyto(Am, Wz)
+                    else:
+                        np.multiply(Wz, cy[:, None], out=Am)
+                    for j in range(r):
+                        st = states[e, y, j]
+                        np.take(GT, st, axis=0, out=Tm)
+                        Tm *= (np.take_along_axis(Uz, st[:, None], axis=1) * vals[e, y, j][:, None])
+                        Am += Tm
+                    out[i:i + m] += Am.max(axis=1)
+        stats["dense_branches"] += n * Zd * k
+        stats["low_rank_ops"] = stats.get("low_rank_ops", 0.0) + float(n * Zd * k * nG * (2 + 2 * r))
+        return out
 
     def set_move(self, move) -> None:
         move = np.asarray(move, np.intp)

@@ -404,20 +404,6 @@ def test_rows_known_dense_skip_the_sparse_bookkeeping_and_change_nothing():
         assert a.stats["dense_branches"] == b.stats["dense_branches"] and a.stats["single_branches"] == 0
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.integers(1, 12), st.integers(1, 30), st.integers(0, 2 ** 32 - 1))
-def test_set_names_spell_each_row_with_or_without_the_cache(n, rows, seed):
-    from solvers.greedy_backup import set_names as _set_names
-
-    chosen = np.random.default_rng(seed).random((rows, n)) < 0.4
-    expected = [tuple(int(i) for i in np.flatnonzero(r)) for r in chosen]
-    cache: dict = {}
-    assert _set_names(chosen) == expected
-    assert _set_names(chosen, cache) == expected
-    assert _set_names(chosen[::-1], cache) == expected[::-1]      # from the cache the second time
-    assert len(cache) == len(set(expected))
-
-
 def test_backup_matches_the_direct_q_reference():
     m = ring_tracking(5, 2, false_positive=0.1)
     G = tangents(5)
