@@ -52,6 +52,16 @@ def _args(argv=None):
                         "(POMDP-IR prediction rewards; the paper plans h = 10)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(Path(__file__).parent / "results" / "greedy_pbvi.json"))
+    p.add_argument("--whole", action="store_true",
+                   help="whole solves instead of the per-backup tables: `apverify solve ... --json` and "
+                        "PBVISolver.solve, each run in a fresh subprocess, interleaved, min of --repeats")
+    p.add_argument("--scaling", action="store_true",
+                   help="greedy / lazy whole solves against N (K = 3, and K = 5 at N = 100) and h, with "
+                        "peak RSS, flops and the fraction of numpy's product rate (one subprocess per run)")
+    p.add_argument("--repeats", type=int, default=3, help="repeats of each whole solve (--whole, --scaling)")
+    p.add_argument("--ns", default="11,20,40,80,160,320,640,1280", help="N of the scaling table (K = 3)")
+    p.add_argument("--horizons", default="10,100,500", help="h of the horizon table (--scaling)")
+    p.add_argument("--worker", default=None, help=argparse.SUPPRESS)   # one JSON run config (internal)
     return p.parse_args(argv)
 
 
@@ -325,5 +335,192 @@ def main(args) -> dict:
     return result
 
 
+# -- whole solves, each in a fresh subprocess (so that peak RSS and first-call costs are per run) --
+
+def _spec(N, K, fp) -> str:
+    return f"ring:cells={N},k={K}" + (f",false_positive={fp:g}" if fp else "")
+
+
+def worker(cfg: dict) -> dict:
+    """One run of ``cfg`` in this process: an API solve (``kind="api"``) or the command line
+    (``kind="cli"``: ``apverify solve ... --json``, its ``time_s``). Prints one JSON line."""
+    import resource
+    import subprocess
+
+    out = dict(cfg)
+    N, K, fp, mx = cfg["N"], cfg["K"], cfg["fp"], cfg["maximizer"]
+    if cfg["kind"] == "cli":
+        exe = Path(sys.executable).with_name("apverify")      # the console script a user runs
+        cmd = ([str(exe)] if exe.exists() else [sys.executable, "-m", "apverify.cli"]) + [
+               "solve", _spec(N, K, fp), "--solver", "pbvi",
+               "--maximizer", mx, "--beliefs", str(cfg["beliefs"]), "--horizon", str(cfg["horizon"]),
+               "--tangents", "per-state:3", "--json"]
+        r = subprocess.run(cmd, capture_output=True, text=True, check=True)
+        d = json.loads(r.stdout)
+        out.update(time_s=d["time_s"], value_b0=d["value"], vectors=d["vectors"][-1])
+        return out
+    from solvers.pbvi import PBVISolver
+    model = ring_tracking(N, K, false_positive=fp)
+    G = "per-state:3" if cfg.get("rewards", "tangents") == "tangents" else np.eye(N)
+    solver = PBVISolver(horizon=cfg["horizon"], maximizer=mx, beliefs=cfg["beliefs"], tangents=G,
+                        seed=cfg.get("seed", 0), prune=cfg.get("prune", True))
+    t = time.perf_counter()
+    res = solver.solve(model)
+    out["time_s"] = time.perf_counter() - t
+    st = res.stats
+    out.update(time_expansion_s=st["time_expansion_s"], time_backups_s=float(sum(st["time_per_backup_s"])),
+               time_per_backup_s=float(np.mean(st["time_per_backup_s"])), value_b0=float(st["value_b0"][-1]),
+               vectors=[b["vectors"] for b in st["backups"]][-1] if st["backups"] else None,
+               max_vectors=max((b["vectors"] for b in st["backups"]), default=None),
+               flops=float(sum(b["flops"] for b in st["backups"])),
+               low_rank_ops=float(sum(b.get("low_rank_ops", 0.0) for b in st["backups"])),
+               candidate_evaluations=float(sum(b["candidate_evaluations"] for b in st["backups"])),
+               n_candidates=st["n_candidates"], n_beliefs=st["n_beliefs"],
+               peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    if cfg.get("rate"):
+        nG = min(cfg["beliefs"], 3 * N)
+        out["matmul_gflops"] = matmul_rate(nG, N, 4096)
+    return out
+
+
+def _run(cfg: dict) -> dict:
+    import subprocess
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, __file__, "--worker", json.dumps(cfg)], capture_output=True,
+                       text=True, env=env)
+    if r.returncode:
+        return dict(cfg, error=(r.stderr.strip().splitlines() or ["?"])[-1])
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _interleaved(cfgs: list, repeats: int, label) -> list:
+    """Every config ``repeats`` times, round-robin; per config the run of least time (and the
+    largest peak RSS, which does not depend on the machine's load)."""
+    best: dict = {}
+    for r in range(repeats):
+        for i, c in enumerate(cfgs):
+            t = time.perf_counter()
+            res = _run(c)
+            print(f"  [{r + 1}/{repeats}] {label(c)}: {res.get('time_s', res.get('error'))} "
+                  f"({time.perf_counter() - t:.1f} s wall)", file=sys.stderr, flush=True)
+            old = best.get(i)
+            if old is None or ("time_s" in res and ("time_s" not in old or res["time_s"] < old["time_s"])):
+                if old is not None and "peak_rss_mb" in old and "peak_rss_mb" in res:
+                    res["peak_rss_mb"] = max(res["peak_rss_mb"], old["peak_rss_mb"])
+                best[i] = res
+            res["repeats"] = r + 1
+    return [best[i] for i in range(len(cfgs))]
+
+
+def whole(args) -> dict:
+    """Lazy / greedy vs exhaustive whole solves through the command line and the API."""
+    nb = int(str(args.beliefs).split(",")[0])
+    sizes = [(11, 3, 0.05), (20, 4, 0.05), (11, 3, 0.0), (20, 4, 0.0)]
+    if args.sizes:
+        sizes = [tuple(int(x) for x in nk.lower().split("x")) + (fp,) for nk in args.sizes.split(",")
+                 for fp in (args.false_positive if args.false_positive is not None else [0.05, 0.0])]
+    cfgs = [dict(kind=kind, N=N, K=K, fp=fp, maximizer=mx, beliefs=nb, horizon=args.horizon, seed=args.seed)
+            for N, K, fp in sizes for kind in ("cli", "api") for mx in MAXIMIZERS]
+    runs = _interleaved(cfgs, args.repeats, lambda c: f"{c['kind']} {_spec(c['N'], c['K'], c['fp'])} {c['maximizer']}")
+    rows = []
+    for N, K, fp in sizes:
+        row = {"N": N, "K": K, "false_positive": fp}
+        for kind in ("cli", "api"):
+            r = {c["maximizer"]: c for c in runs if (c["N"], c["K"], c["fp"], c["kind"]) == (N, K, fp, kind)}
+            row[kind] = r
+            E = r["exhaustive"]
+            for mx in ("greedy", "lazy"):
+                if "time_s" in r[mx] and "time_s" in E:
+                    r[mx]["speedup"] = E["time_s"] / r[mx]["time_s"]
+                    r[mx]["gap_percent"] = 100 * (E["value_b0"] - r[mx]["value_b0"]) / abs(E["value_b0"])
+                    if kind == "api":
+                        r[mx]["speedup_per_backup"] = E["time_per_backup_s"] / r[mx]["time_per_backup_s"]
+        rows.append(row)
+    print(f"\nwhole solves, |B| = {nb}, h = {args.horizon}, Γρ = per-state:3, min of {args.repeats} "
+          "interleaved runs, each in a fresh process, one BLAS thread")
+    print("| ring | N | K | maximizer | `apverify solve` time_s | speedup | API solve s | speedup | "
+          "of which expansion s | per backup ms | per-backup speedup | V(b0) | gap % |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for row in rows:
+        for mx in MAXIMIZERS:
+            c, a = row["cli"][mx], row["api"][mx]
+            sp = lambda d, k="speedup": f"{d[k]:.1f}×" if k in d else "—"    # noqa: E731
+            print(f"| {'fp ' + format(row['false_positive'], 'g') if row['false_positive'] else 'default'} | "
+                  f"{row['N']} | {row['K']} | {mx} | {c.get('time_s', float('nan')):.3f} | {sp(c)} | "
+                  f"{a.get('time_s', float('nan')):.3f} | {sp(a)} | {a.get('time_expansion_s', float('nan')):.3f} | "
+                  f"{1e3 * a.get('time_per_backup_s', float('nan')):.1f} | {sp(a, 'speedup_per_backup')} | "
+                  f"{a.get('value_b0', float('nan')):.4f} | "
+                  f"{format(a['gap_percent'], '.2f') if 'gap_percent' in a else '—'} |")
+    return {"rows": rows}
+
+
+def scaling(args) -> dict:
+    """Greedy and lazy whole solves against N and h (default ring; memory per run)."""
+    nb = int(str(args.beliefs).split(",")[0])
+    fp = (args.false_positive or [0.0])[0]
+    ns = [(int(n), 3) for n in args.ns.split(",") if n] + [(100, 5)]
+    cfgs = [dict(kind="api", N=N, K=K, fp=fp, maximizer=mx, beliefs=nb, horizon=args.horizon, rate=True,
+                 seed=args.seed) for N, K in ns for mx in ("greedy", "lazy")]
+    big = [c for c in cfgs if c["N"] >= 640]
+    small = [c for c in cfgs if c["N"] < 640]
+    label = lambda c: f"N={c['N']} K={c['K']} h={c['horizon']} {c['maximizer']} prune={c.get('prune', True)}"  # noqa: E731
+    runs = _interleaved(small, args.repeats, label) + _interleaved(big, 1, label)
+    hs = [int(h) for h in args.horizons.split(",") if h]
+    hcfgs = [dict(kind="api", N=11, K=3, fp=fp, maximizer=mx, beliefs=nb, horizon=h, prune=pr, seed=args.seed,
+                  rewards="indicator") for h in hs for mx in ("greedy", "lazy") for pr in ("pointwise", "belief")]
+    hruns = _interleaved(hcfgs, max(1, min(args.repeats, 2)), label)
+    print(f"\ngreedy / lazy PBVI against N: ring (false_positive = {fp:g}), |B| = {nb}, h = {args.horizon}, "
+          f"Γρ = per-state:3 (3N vectors); min of {args.repeats} runs for N < 640, one run above")
+    print("| N | K | feasible sets | maximizer | solve s | expansion s | per backup s | peak RSS MB | "
+          "GFLOP (products) | low-rank Gop | product GFLOP/s | numpy @ GFLOP/s | rate | V(b0) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in runs:
+        if "error" in r:
+            print(f"| {r['N']} | {r['K']} | | {r['maximizer']} | {r['error']} |")
+            continue
+        g = r["flops"] / r["time_backups_s"] / 1e9
+        print(f"| {r['N']} | {r['K']} | {r['n_candidates']:.3g} | {r['maximizer']} | {r['time_s']:.2f} | "
+              f"{r['time_expansion_s']:.2f} | {r['time_per_backup_s']:.3f} | {r['peak_rss_mb']:.0f} | "
+              f"{r['flops'] / 1e9:.3g} | {r['low_rank_ops'] / 1e9:.3g} | {g:.2f} | {r['matmul_gflops']:.1f} | "
+              f"{g / r['matmul_gflops']:.0%} | {r['value_b0']:.4f} |")
+    print(f"\nagainst h: ring N = 11, K = 3 (false_positive = {fp:g}), Γρ = the paper's α_i(s) = [s = i], "
+          f"|B| = {nb}, γ = 0.99; |Γ| = vectors kept after the last backup (max over the backups)")
+    print("| h | maximizer | prune | solve s | per backup ms | peak RSS MB | \|Γ_h\| (max) | V_h(b0) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in hruns:
+        if "error" in r:
+            print(f"| {r['horizon']} | {r['maximizer']} | {r['prune']} | {r['error']} |")
+            continue
+        print(f"| {r['horizon']} | {r['maximizer']} | {r['prune']} | {r['time_s']:.2f} | "
+              f"{1e3 * r['time_per_backup_s']:.1f} | {r['peak_rss_mb']:.0f} | {r['vectors']} ({r['max_vectors']}) | "
+              f"{r['value_b0']:.4f} |")
+    return {"n": runs, "horizon": hruns}
+
+
+def _meta(args) -> dict:
+    return {"python": platform.python_version(), "numpy": np.__version__, "cpus": os.cpu_count(),
+            "platform": platform.platform(), "square_matmul_gflops": matmul_rate(1000, 1000, 1000, 3),
+            "settings": {k: v for k, v in vars(args).items() if k != "worker"}}
+
+
+def main_whole(args) -> dict:
+    result = {"benchmark": "greedy_pbvi_whole" if args.whole else "greedy_pbvi_scaling", "machine": _meta(args)}
+    result.update(whole(args) if args.whole else scaling(args))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1))
+    print(f"wrote {out}", file=sys.stderr)
+    return result
+
+
 if __name__ == "__main__":
-    main(ARGS)
+    if ARGS.worker:
+        print(json.dumps(worker(json.loads(ARGS.worker))))
+    elif ARGS.whole or ARGS.scaling:
+        if ARGS.out == _args([]).out:
+            ARGS.out = str(Path(__file__).parent / "results" /
+                           ("greedy_pbvi_whole.json" if ARGS.whole else "greedy_pbvi_scaling.json"))
+        main_whole(ARGS)
+    else:
+        main(ARGS)

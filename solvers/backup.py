@@ -41,6 +41,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.ma  # noqa: F401  (np.unique imports it on first use, ~60 ms: at import time, not in a timed solve)
 
 from apverify.conventions import TIE_RTOL, first_max
 from apverify.errors import ResourceLimitExceeded

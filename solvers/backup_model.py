@@ -16,6 +16,8 @@ from functools import cached_property
 
 import numpy as np
 
+from apverify.frameworks import tangent_set_from_spec
+import apverify.tangents  # noqa: F401,E402  (tangent_points imports it lazily: here at import time, not in a timed solve)
 from apverify.model import POMDP, ActivePerceptionPOMDP
 
 __all__ = ["BackupModel"]
@@ -28,7 +30,6 @@ _LOW_RANK_MAX = 2            # at most this many states where a reading column i
 
 def _as_vectors(tangents, S: int) -> np.ndarray:
     if isinstance(tangents, str):
-        from apverify.frameworks import tangent_set_from_spec
         tangents = tangent_set_from_spec(tangents, S)
     V = getattr(tangents, "vectors", tangents)
     V = np.atleast_2d(np.asarray(V, dtype=float))

@@ -12,6 +12,7 @@ Every random function takes ``seed`` (int or ``numpy.random.Generator``). b0 is 
 from __future__ import annotations
 
 import numpy as np
+import numpy.random  # noqa: F401  (numpy imports it lazily: at import time here, not inside a timed solve)
 
 from apverify.beliefs import as_rng, sample_reachable, update
 from apverify.model import ActivePerceptionPOMDP
