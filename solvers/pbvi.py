@@ -288,6 +288,16 @@ def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> 
 PRUNES = ("pointwise", "belief", "none")
 
 
+def _first_distinct(V: np.ndarray) -> np.ndarray:
+    """Indices of the first occurrence of each distinct row of V, in order (rows hashed as bytes;
+    +0.0 turns −0.0 into 0.0 so that equal rows hash equal)."""
+    W = np.ascontiguousarray(V + 0.0)
+    seen: dict = {}
+    for i, row in enumerate(W):
+        seen.setdefault(row.tobytes(), i)
+    return np.fromiter(seen.values(), dtype=np.intp, count=len(seen))
+
+
 def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
     """Indices of the vectors kept, in order.
 
@@ -308,8 +318,7 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         return np.arange(len(V))
     if mode not in PRUNES:
         raise ValueError(f"prune: expected one of {', '.join(PRUNES)}, found {mode!r}")
-    _, first = np.unique(V, axis=0, return_index=True)
-    first = np.sort(first)                       # distinct vectors, first occurrences
+    first = _first_distinct(V)                   # distinct vectors, first occurrences
     U = V[first]
     n = len(U)
     if mode == "belief":
