@@ -20,7 +20,7 @@ from apverify.frameworks import tangent_set_from_spec
 import apverify.tangents  # noqa: F401,E402  (tangent_points imports it lazily: here at import time, not in a timed solve)
 from apverify.model import POMDP, ActivePerceptionPOMDP
 
-__all__ = ["BackupModel"]
+__all__ = ["BackupModel", "padded_sensors"]
 
 _CACHE_FLOATS = 1 << 24      # compiled exhaustive blocks are kept when smaller than this (128 MB)
 _BLOCK_FLOATS = 1 << 22      # elements of one candidate block / one greedy evaluation chunk
@@ -37,6 +37,17 @@ def _as_vectors(tangents, S: int) -> np.ndarray:
         raise ValueError(f"tangents: expected finite vectors of shape (m, {S}) with m >= 1, found "
                          f"shape {V.shape}" + ("" if np.all(np.isfinite(V)) else " with non-finite entries"))
     return V
+
+
+def padded_sensors(model) -> np.ndarray:
+    """O_i[s', z] of every sensor, zero-padded to the largest reading count, plus slot N: the
+    identity "sensor" of one certain reading; shape (N + 1, S, max readings)."""
+    N, S = model.n_sensors, model.n_states
+    OS = np.zeros((N + 1, S, max(o.shape[1] for o in model.sensors)))
+    for i, o in enumerate(model.sensors):
+        OS[i, :, : o.shape[1]] = np.asarray(o, float)
+    OS[N, :, 0] = 1.0
+    return OS
 
 
 def _low_rank(cols: np.ndarray, S: int):
@@ -125,11 +136,8 @@ class BackupModel:
             self.N, self.M, self.K = base.n_sensors, base.n_movements, base.budget
             self.factored = base.joint_observation is None
             self.sizes = np.array(base.sensor_sizes)
-            nz = int(self.sizes.max())
-            OS = np.zeros((self.N + 1, self.S, nz))
-            for i, o in enumerate(base.sensors):
-                OS[i, :, : o.shape[1]] = np.asarray(o, float)
-            OS[self.N, :, 0] = 1.0            # the identity "sensor": one certain reading
+            OS = padded_sensors(base)
+            nz = OS.shape[2]
             self.OS, self.OST = OS, np.ascontiguousarray(OS.transpose(0, 2, 1))
             real = np.zeros((self.N + 1, nz), bool)
             for i, n in enumerate(self.sizes):

@@ -16,6 +16,7 @@ import numpy.random  # noqa: F401  (numpy imports it lazily: at import time here
 
 from apverify.beliefs import as_rng, sample_reachable, update
 from apverify.model import ActivePerceptionPOMDP
+from solvers.backup_model import padded_sensors
 
 __all__ = ["EXPANSIONS", "belief_set", "reachable_beliefs", "simulated_beliefs"]
 
@@ -65,11 +66,8 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
     space, N, S = model.sensor_set_space(), model.n_sensors, model.n_states
     n_sets, T = len(space), np.asarray(model.T, float)
     sizes = np.array(model.sensor_sizes + [1])
-    nz = int(sizes.max())
-    OS = np.zeros((N + 1, S, nz))
-    for i, o in enumerate(model.sensors):
-        OS[i, :, : o.shape[1]] = np.asarray(o, float)
-    OS[N, :, 0] = 1.0
+    OS = padded_sensors(model)
+    nz = OS.shape[2]
     start = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
     B = np.tile(start, (n, 1))
     steps = rng.integers(0, depth + 1, size=n)
