@@ -31,6 +31,13 @@ submodular a stale bound can be too low: lazy greedy may then stop on an element
 greedy would not pick; its vector is still an exact backup of the set it picked (so PBVI stays a
 lower bound of V*), only the choice — and so the value — may differ from greedy's.
 
+The maximizers are the objects :class:`Greedy` and :class:`LazyGreedy` (``select(ctx)``, the
+protocol of :mod:`solvers.backup_context`); feasibility is decided element by element (the
+budget rule, and the partition matroid with movements), so no list of feasible sets exists.
+Reading columns of the form c·1 + δ with δ on one or two states (a camera watching one cell) are
+evaluated in rank-r form for S ≥ 128: c (Γu) + Σ_s u(s) δ(s) Γ[:, s], one product Γu per
+posterior for all the sensors added to it (``BackupModel.reading_low_rank``).
+
 A *unit* is a group of beliefs that share one set (the factored multi-person value,
 V_t(b) = Σ_i V^i_t(b^i)); every belief is its own unit in plain PBVI.
 """
