@@ -486,7 +486,7 @@ def scaling(args) -> dict:
               f"{g / r['matmul_gflops']:.0%} | {r['value_b0']:.4f} |")
     print(f"\nagainst h: ring N = 11, K = 3 (false_positive = {fp:g}), Γρ = the paper's α_i(s) = [s = i], "
           f"|B| = {nb}, γ = 0.99; |Γ| = vectors kept after the last backup (max over the backups)")
-    print("| h | maximizer | prune | solve s | per backup ms | peak RSS MB | \|Γ_h\| (max) | V_h(b0) |")
+    print("| h | maximizer | prune | solve s | per backup ms | peak RSS MB | \\|Γ_h\\| (max) | V_h(b0) |")
     print("|---|---|---|---|---|---|---|---|")
     for r in hruns:
         if "error" in r:

@@ -73,3 +73,16 @@ def test_ab_backup_against_this_revision_finds_identical_backups(tmp_path):
         if clean:            # HEAD's solvers are this checkout's: the very same backups
             assert r["same_sets"] and r["max_q_difference"] == 0 and r["vectors_differing"] == 0
     assert json.loads((tmp_path / "ab.json").read_text())["rows"] == rows
+
+
+def test_greedy_pbvi_whole_solve_worker_agrees_between_the_command_and_the_api():
+    """The whole-solve rows run `apverify solve` and PBVISolver.solve on the same configuration:
+    the same V(b0), and the API run reports its expansion, backups, peak RSS and flops."""
+    bench = _load("greedy_pbvi")
+    cfg = dict(N=5, K=2, fp=0.05, maximizer="lazy", beliefs=15, horizon=2, seed=0)
+    api = bench.worker(dict(cfg, kind="api", rate=True))
+    cli = bench.worker(dict(cfg, kind="cli"))
+    assert cli["value_b0"] == pytest.approx(api["value_b0"], abs=1e-12)
+    assert 0 < api["time_expansion_s"] + api["time_backups_s"] <= api["time_s"]
+    assert api["peak_rss_mb"] > 10 and api["flops"] > 0 and api["matmul_gflops"] > 0
+    assert api["n_candidates"] == sum(comb(5, k) for k in range(3)) and api["vectors"] <= 15

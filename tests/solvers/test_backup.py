@@ -141,3 +141,12 @@ def test_exhaustive_limit_is_a_parameter():
     with pytest.raises(ResourceLimitExceeded, match="22 feasible actions x 3 beliefs"):
         pbvi_backup(bm, B, G, maximizer=Exhaustive(max_floats=65))
     assert len(pbvi_backup(bm, B, G, maximizer=Exhaustive(max_floats=66)).actions) == 3
+
+
+def test_the_solve_command_refuses_an_exhaustive_solve_that_would_not_fit(capsys):
+    from apverify.cli import main
+
+    argv = ["solve", "ring:cells=640,k=3", "--solver", "pbvi", "--beliefs", "200", "--horizon", "4",
+            "--tangents", "per-state:3", "--maximizer"]
+    assert main(argv + ["exhaustive"]) == 2
+    assert "exhaustive maximizer: 43691201 feasible actions x 200 beliefs" in capsys.readouterr().err
