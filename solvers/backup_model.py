@@ -2,7 +2,9 @@ r"""A float view of a model for point-based backups (``DESIGN.md`` §5).
 
 :class:`BackupModel` holds what every maximizer needs, once per model: the transitions, the
 sensors' reading columns (with an identity "sensor" of one certain reading, slot ``N``), the
-candidate sensor sets (and movements) in ``model.action_list()`` order, their joint-observation
+candidate sensor sets (and movements) in ``model.action_list()`` order — implicit, an
+:class:`apverify.sensor_sets.SensorSets` that is counted, unranked and walked in blocks, never
+listed —, their joint-observation
 columns compiled into blocks split into dense, single-state and impossible columns (for the
 exhaustive maximizer), and the reward vectors Γρ or the state rewards.
 """
@@ -10,21 +12,24 @@ exhaustive maximizer), and the reward vectors Γρ or the state rewards.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import combinations
+from functools import cached_property
 
 import numpy as np
 
+from apverify.frameworks import tangent_set_from_spec
+import apverify.tangents  # noqa: F401,E402  (tangent_points imports it lazily: here at import time, not in a timed solve)
 from apverify.model import POMDP, ActivePerceptionPOMDP
 
-__all__ = ["BackupModel"]
+__all__ = ["BackupModel", "padded_sensors"]
 
 _CACHE_FLOATS = 1 << 24      # compiled exhaustive blocks are kept when smaller than this (128 MB)
 _BLOCK_FLOATS = 1 << 22      # elements of one candidate block / one greedy evaluation chunk
+_LOW_RANK_MIN_STATES = 128   # below this the dense product Γ·u is as fast as the rank-r form (measured, N = 80)
+_LOW_RANK_MAX = 2            # at most this many states where a reading column is not constant
 
 
 def _as_vectors(tangents, S: int) -> np.ndarray:
     if isinstance(tangents, str):
-        from apverify.frameworks import tangent_set_from_spec
         tangents = tangent_set_from_spec(tangents, S)
     V = getattr(tangents, "vectors", tangents)
     V = np.atleast_2d(np.asarray(V, dtype=float))
@@ -32,6 +37,33 @@ def _as_vectors(tangents, S: int) -> np.ndarray:
         raise ValueError(f"tangents: expected finite vectors of shape (m, {S}) with m >= 1, found "
                          f"shape {V.shape}" + ("" if np.all(np.isfinite(V)) else " with non-finite entries"))
     return V
+
+
+def padded_sensors(model) -> np.ndarray:
+    """O_i[s', z] of every sensor, zero-padded to the largest reading count, plus slot N: the
+    identity "sensor" of one certain reading; shape (N + 1, S, max readings)."""
+    N, S = model.n_sensors, model.n_states
+    OS = np.zeros((N + 1, S, max(o.shape[1] for o in model.sensors)))
+    for i, o in enumerate(model.sensors):
+        OS[i, :, : o.shape[1]] = np.asarray(o, float)
+    OS[N, :, 0] = 1.0
+    return OS
+
+
+def _low_rank(cols: np.ndarray, S: int):
+    """Columns cols[e, y] (N + 1, k, S) as c[e, y]·1 + δ[e, y], δ non-zero on at most
+    ``_LOW_RANK_MAX`` states: (c (N + 1, k), states (N + 1, k, r), δ values (N + 1, k, r)), or None
+    when some column is not of that form. Then (u ∘ col)·α = c (u·α) + Σ_s u(s) δ(s) α(s): one
+    product Γ·u per posterior u serves every sensor added to it, at O(r·|Γ|) per pair instead of
+    O(S·|Γ|)."""
+    c = np.median(cols, axis=2)        # the constant: more than half of the entries equal it
+    delta = cols - c[:, :, None]
+    nnz = np.count_nonzero(delta, axis=2)
+    if int(nnz.max()) > _LOW_RANK_MAX or np.any(S - nnz <= S // 2):
+        return None
+    r = max(1, int(nnz.max()))
+    states = np.argsort(delta == 0, axis=2, kind="stable")[:, :, :r]
+    return c, states, np.take_along_axis(delta, states, axis=2)
 
 
 @dataclass
@@ -104,21 +136,17 @@ class BackupModel:
             self.N, self.M, self.K = base.n_sensors, base.n_movements, base.budget
             self.factored = base.joint_observation is None
             self.sizes = np.array(base.sensor_sizes)
-            nz = int(self.sizes.max())
-            OS = np.zeros((self.N + 1, self.S, nz))
-            for i, o in enumerate(base.sensors):
-                OS[i, :, : o.shape[1]] = np.asarray(o, float)
-            OS[self.N, :, 0] = 1.0            # the identity "sensor": one certain reading
+            OS = padded_sensors(base)
+            nz = OS.shape[2]
             self.OS, self.OST = OS, np.ascontiguousarray(OS.transpose(0, 2, 1))
             real = np.zeros((self.N + 1, nz), bool)
             for i, n in enumerate(self.sizes):
                 real[i, :n] = True
             real[self.N, 0] = True
             self.real, self.n_real = real, real.sum(axis=1)
-            sizes = [self.K] if base.budget_mode == "exactly" else range(self.K + 1)
-            self.combos = [np.array(list(combinations(range(self.N), k)), dtype=np.intp).reshape(-1, k)
-                           if k else np.zeros((1, 0), np.intp) for k in sizes]
-            self.n_sets = sum(len(c) for c in self.combos)
+            # the feasible sets stay implicit: counted, unranked and walked in blocks, never listed
+            self.sets = base.sensor_set_space()
+            self.n_sets = len(self.sets)
             self.n_candidates = self.n_sets * max(1, self.M)
             self.default_movement = base.default_movement
         else:
@@ -136,12 +164,51 @@ class BackupModel:
         if not self.active:
             return int(index)
         m, i = divmod(int(index), self.n_sets)
-        for c in self.combos:
-            if i < len(c):
-                s = tuple(int(x) for x in c[i])
-                return s + ((self.N + m,) if self.M else ())
-            i -= len(c)
-        raise IndexError(index)
+        return self.sets[i] + ((self.N + m,) if self.M else ())
+
+    def unrank(self, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(movement, sensor slots padded with the identity slot ``N`` (n, K), set sizes) of the
+        candidates ``index`` (active models)."""
+        m, i = np.divmod(np.asarray(index, np.int64), self.n_sets)
+        slots, k = self.sets.unrank(i)
+        return m.astype(np.intp), slots, k
+
+    @cached_property
+    def reading_low_rank(self):
+        """The dense reading columns of every sensor slot (``sensor_split``'s ``Od``) in the form
+        c·1 + δ, δ non-zero on at most ``_LOW_RANK_MAX`` states (a camera watching one cell: its
+        column is constant elsewhere) — see :func:`_low_rank` — or None."""
+        if not self.active or not self.factored or self.S < _LOW_RANK_MIN_STATES:
+            return None
+        return _low_rank(self.sensor_split[2], self.S)
+
+    @cached_property
+    def all_readings_low_rank(self):
+        """Every reading column of every sensor slot (``OST``) in the form c·1 + δ, or None."""
+        if not self.active or not self.factored or self.S < _LOW_RANK_MIN_STATES:
+            return None
+        return _low_rank(self.OST, self.S)
+
+    @cached_property
+    def sensor_split(self):
+        """The reading columns of every sensor slot split into single-state and dense ones
+        (computed once per model): (Σ of the single-state columns (N + 1, S), Σ of all columns
+        (N + 1, S), the dense columns zero-padded (N + 1, k, S), whether every sensor's real
+        readings are dense, whether every real reading is positive in every state — then no
+        posterior loses support —, whether every dense reading is: then a dense posterior times
+        a dense reading is dense)."""
+        OST = self.OST
+        dcol = np.count_nonzero(OST, axis=2) > 1                       # (N + 1, nz)
+        osing = np.where(dcol[:, :, None], 0.0, OST).sum(1)           # (N + 1, S)
+        k = max(1, int(dcol.sum(1).max()))
+        order = np.argsort(~dcol, axis=1, kind="stable")[:, :k]
+        Od = np.take_along_axis(OST, order[:, :, None], axis=1)
+        Od *= np.take_along_axis(dcol, order, axis=1)[:, :, None]
+        real = self.real[:-1]
+        ocols_dense = bool(np.all(dcol[:-1] | ~real))
+        positive = bool(np.all((OST[:-1] > 0) | ~real[:, :, None]))
+        dense_positive = bool(np.all(OST[dcol] > 0))
+        return osing, OST.sum(1), Od, ocols_dense, positive, dense_positive
 
     def _compile(self, combos: np.ndarray, start: int, group: int) -> _Block:
         n, k = combos.shape
@@ -179,18 +246,18 @@ class BackupModel:
             yield from out
             return
         cache = True
+        Zmax = self.OS.shape[2] ** max(self.sets.sizes)
+        per = max(1, _BLOCK_FLOATS // (self.S * Zmax))
         for m in range(max(1, self.M)):
             off = m * self.n_sets
-            for c in self.combos:
-                Z = self.OS.shape[2] ** c.shape[1]
-                per = max(1, _BLOCK_FLOATS // (self.S * Z))
-                for i in range(0, len(c), per):
-                    blk = self._compile(c[i:i + per], off + i, m)
-                    size += blk.D.size + blk.single.size
-                    cache = cache and size <= _CACHE_FLOATS
-                    if cache:
-                        out.append(blk)
-                    yield blk
-                off += len(c)
+            for start, _, c in self.sets.blocks(per):
+                blk = self._compile(c, off + start, m)
+                size += blk.D.size + blk.single.size
+                cache = cache and size <= _CACHE_FLOATS
+                if cache:
+                    out.append(blk)
+                elif out:
+                    out = []
+                yield blk
         if cache:
             self._blocks = out

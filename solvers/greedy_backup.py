@@ -31,6 +31,13 @@ submodular a stale bound can be too low: lazy greedy may then stop on an element
 greedy would not pick; its vector is still an exact backup of the set it picked (so PBVI stays a
 lower bound of V*), only the choice — and so the value — may differ from greedy's.
 
+The maximizers are the objects :class:`Greedy` and :class:`LazyGreedy` (``select(ctx)``, the
+protocol of :mod:`solvers.backup_context`); feasibility is decided element by element (the
+budget rule, and the partition matroid with movements), so no list of feasible sets exists.
+Reading columns of the form c·1 + δ with δ on one or two states (a camera watching one cell) are
+evaluated in rank-r form for S ≥ 128: c (Γu) + Σ_s u(s) δ(s) Γ[:, s], one product Γu per
+posterior for all the sensors added to it (``BackupModel.reading_low_rank``).
+
 A *unit* is a group of beliefs that share one set (the factored multi-person value,
 V_t(b) = Σ_i V^i_t(b^i)); every belief is its own unit in plain PBVI.
 """
@@ -39,45 +46,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from solvers.backup import row_values
+from apverify.conventions import first_max, tie_tolerance
+from solvers.backup_context import BackupContext, Selection
+from solvers.backup_kernels import pair_rows, row_values
 from solvers.backup_model import _BLOCK_FLOATS
 
-__all__ = ["FactoredPosteriors", "DirectPosteriors", "greedy_select"]
+_LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
 
-
-def _sensor_split(bm):
-    """The reading columns of every sensor slot split into single-state and dense ones, computed
-    once per model: (Σ of the single-state columns (N + 1, S), Σ of all columns (N + 1, S), the
-    dense columns zero-padded (N + 1, k, S), whether every sensor's real readings are dense,
-    whether every real reading is positive in every state — then no posterior loses support —,
-    whether every dense reading is: then a dense posterior times a dense reading is dense)."""
-    hit = getattr(bm, "_sensor_split", None)
-    if hit is None:
-        OST = bm.OST
-        dcol = np.count_nonzero(OST, axis=2) > 1                       # (N + 1, nz)
-        osing = np.where(dcol[:, :, None], 0.0, OST).sum(1)           # (N + 1, S)
-        k = max(1, int(dcol.sum(1).max()))
-        order = np.argsort(~dcol, axis=1, kind="stable")[:, :k]
-        Od = np.take_along_axis(OST, order[:, :, None], axis=1)
-        Od *= np.take_along_axis(dcol, order, axis=1)[:, :, None]
-        real = bm.real[:-1]
-        ocols_dense = bool(np.all(dcol[:-1] | ~real))
-        positive = bool(np.all((OST[:-1] > 0) | ~real[:, :, None]))
-        dense_positive = bool(np.all(OST[dcol] > 0))
-        hit = bm._sensor_split = (osing, OST.sum(1), Od, ocols_dense, positive, dense_positive)
-    return hit
-
-
-def _pair_rows(A, ia, B, ib) -> np.ndarray:
-    """Rows A[ia[j], z] ∘ B[ib[j], y] for every pair j and (z, y), z-major: shape (n·Za·Zb, S).
-    (``np.take`` then one broadcast multiply; the same products as fancy indexing, faster.)"""
-    S = A.shape[-1]
-    a = np.take(A, ia, axis=0)
-    b = np.take(B, ib, axis=0)
-    if A.shape[1] == 1 or B.shape[1] == 1:
-        return (a * b).reshape(-1, S) if A.shape[1] == B.shape[1] == 1 else \
-            (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
-    return (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
+__all__ = ["Greedy", "LazyGreedy", "FactoredPosteriors", "DirectPosteriors", "greedy_select", "set_names"]
 
 
 class FactoredPosteriors:
@@ -100,10 +76,11 @@ class FactoredPosteriors:
         self.n_sensors = np.zeros(nB, np.intp)
         self.has_move = np.zeros(nB, bool)
         self._ud = None
+        self._gu = None                      # (id(Γ), Ud, Γ·Ud, Γᵀ) of the low-rank evaluation
         # With every real reading column positive in every state and every b' with two or more
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
-        self.rows_sparse = bool(bm.sparse and not (_sensor_split(bm)[4] and
+        self.rows_sparse = bool(bm.sparse and not (bm.sensor_split[4] and
                                                    np.all(np.count_nonzero(Bp, axis=2) > 1)))
         # Without movements the split (dense posteriors, Σ of the single-state ones) is kept up
         # to date by ``extend`` instead of being recomputed from U at every step.
@@ -136,9 +113,12 @@ class FactoredPosteriors:
             if moves:       # a movement: the current set's readings after another transition
                 base = self.U[bb]
                 base[mm] = self.Bp[e[i:i + per][mm] - bm.N, bb[mm]][:, None, :] * self.Ob[bb[mm]]
-                rows = _pair_rows(base, np.arange(len(bb)), bm.OST, ss)
+                rows = pair_rows(base, np.arange(len(bb)), bm.OST, ss)
+            elif bm.all_readings_low_rank is not None:
+                out[i:i + per] = self._future_low_rank(bb, ss, self.U, Gamma, bm.all_readings_low_rank, stats)
+                continue
             else:
-                rows = _pair_rows(self.U, bb, bm.OST, ss)
+                rows = pair_rows(self.U, bb, bm.OST, ss)
             out[i:i + per] = row_values(rows, Gamma, M, self.rows_sparse,
                                         stats=stats).reshape(len(bb), -1).sum(1)
         stats["candidate_evaluations"] += n
@@ -151,7 +131,7 @@ class FactoredPosteriors:
         {slot}), Ud the dense posteriors of each belief (zero-padded) and Od the dense reading
         columns of each sensor slot (zero-padded); None when nothing is single-state (then the
         posteriors are built as they are)."""
-        osing, osum, Od, ocols_dense = _sensor_split(self.bm)[:4]
+        osing, osum, Od, ocols_dense = self.bm.sensor_split[:4]
         if self._compact:
             if self._ud is None:
                 self._ud = ((self._Ws * M) @ osum.T + (self._Ud.sum(1) * M) @ osing.T, self._Ud)
@@ -183,11 +163,56 @@ class FactoredPosteriors:
         (|B| × S)·(S × N) product per set; only dense × dense posteriors are built."""
         G, Ud, Od = self._split(M)
         n, S = len(bb), self.bm.S
-        rows = _pair_rows(Ud, bb, Od, ss)
+        lr = self.bm.reading_low_rank
+        if lr is not None:
+            return G[bb, ss] + self._future_low_rank(bb, ss, Ud, Gamma, lr, stats)
+        rows = pair_rows(Ud, bb, Od, ss)
         # zero-padded rows give 0 through the product too; only a dense × dense product that
         # loses support can be single-state, which positive dense readings rule out
-        sparse = not _sensor_split(self.bm)[5]
+        sparse = not self.bm.sensor_split[5]
         return G[bb, ss] + row_values(rows, Gamma, M, sparse, stats=stats).reshape(n, -1).sum(1)
+
+    def _future_low_rank(self, bb, ss, Ud, Gamma, lr, stats) -> np.ndarray:
+        """Σ_{z, y} max_α (Ud[b, z] ∘ O[e, y])·α for pairs (bb[j], ss[j]) with the reading columns
+        O[e, y] in the form c·1 + δ (``BackupModel.reading_low_rank`` / ``all_readings_low_rank``):
+        c·(Γ u) + Σ_s u(s) δ(s) Γ[:, s], with Γ u computed once per posterior u (cached until the
+        posteriors change). Exact in exact arithmetic; a single-state or zero u needs no special
+        case (its value is the same expression)."""
+        c, states, vals = lr
+        key = id(Gamma)
+        if self._gu is None or self._gu[0] != key or self._gu[1] is not Ud:
+            GU = np.matmul(Ud, Gamma.T)                                  # (nB, Zd, |Γ|)
+            self._gu = (key, Ud, GU, np.ascontiguousarray(Gamma.T))
+            stats["flops"] += 2.0 * Ud.shape[0] * Ud.shape[1] * Ud.shape[2] * len(Gamma)
+        GU, GT = self._gu[2], self._gu[3]
+        n, nG, Zd = len(bb), len(Gamma), Ud.shape[1]
+        k, r = c.shape[1], states.shape[2]
+        out = np.zeros(n)
+        step = max(1, _LOW_RANK_CHUNK // max(1, nG))          # the chunk's arrays stay in cache
+        A = np.empty((min(step, n), nG))
+        T = np.empty_like(A)
+        for i in range(0, n, step):
+            b, e = bb[i:i + step], ss[i:i + step]
+            m = len(b)
+            Am, Tm = A[:m], T[:m]
+            for z in range(Zd):
+                Wz = np.take(GU[:, z], b, axis=0)
+                Uz = Ud[b, z]
+                for y in range(k):
+                    cy = c[e, y]
+                    if np.all(cy == 1.0):
+                        np.copyto(Am, Wz)
+                    else:
+                        np.multiply(Wz, cy[:, None], out=Am)
+                    for j in range(r):
+                        st = states[e, y, j]
+                        np.take(GT, st, axis=0, out=Tm)
+                        Tm *= (np.take_along_axis(Uz, st[:, None], axis=1) * vals[e, y, j][:, None])
+                        Am += Tm
+                    out[i:i + m] += Am.max(axis=1)
+        stats["dense_branches"] += n * Zd * k
+        stats["low_rank_ops"] = stats.get("low_rank_ops", 0.0) + float(n * Zd * k * nG * (2 + 2 * r))
+        return out
 
     def set_move(self, move) -> None:
         move = np.asarray(move, np.intp)
@@ -221,10 +246,10 @@ class FactoredPosteriors:
         reading becomes one, and dense × dense readings are the new dense posteriors (or, where
         they lose support, single-state or impossible ones)."""
         bm, n = self.bm, len(slot)
-        osing, osum, Od, _, _, dense_positive = _sensor_split(bm)
+        osing, osum, Od, _, _, dense_positive = bm.sensor_split
         Ud = self._Ud
         Ws = self._Ws * osum[slot] + Ud.sum(1) * osing[slot]
-        P = _pair_rows(Ud, self.idx, Od, slot).reshape(n, -1, bm.S)
+        P = pair_rows(Ud, self.idx, Od, slot).reshape(n, -1, bm.S)
         if dense_positive:      # dense × positive stays dense: only the padding is zero
             dense = (Ud.any(axis=2)[:, :, None] & Od.any(axis=2)[slot][:, None, :]).reshape(n, -1)
         else:
@@ -265,6 +290,7 @@ class DirectPosteriors:
 
     def __init__(self, bm, Bp: np.ndarray):
         self.bm, self.Bp = bm, Bp
+        self.rows_sparse = bm.sparse
         nB = Bp.shape[1]
         self.idx = np.arange(nB)
         self.sets = [()] * nB
@@ -347,18 +373,14 @@ class _Units:
         return q if pair is None else np.bincount(pair, weights=q, minlength=n_pairs)
 
 
-def _first_within(Q, tol):
-    return np.argmax(Q >= Q.max(axis=1, keepdims=True) - tol, axis=1)
-
-
-def greedy_select(bm, post, q_fn, units, lazy: bool, tol: float, stats) -> np.ndarray:
+def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats) -> np.ndarray:
     """Run Algorithm 1 (``lazy=False``) or lazy greedy on every unit; commits into ``post``.
 
     ``q_fn(b, e)`` returns Q(b, 𝔞_b ∪ {e}) for belief-level pairs; ``post.chosen`` holds the
     chosen sets afterwards. Returns Q of each unit's chosen set (a sum over the unit's beliefs).
 
     Lazy steps after the first take two rounds: each unit's top bound, then every candidate
-    whose bound reaches the best fresh value minus ``tol``. No third round is needed: the best
+    whose bound reaches the best fresh value minus the tie tolerance. No third round is needed: the best
     fresh value only grows, so a candidate left out stays below the threshold.
     """
     nB = len(post.idx)
@@ -403,15 +425,76 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, tol: float, stats) -> np.nd
             uu = rows[live]
             ee = top[uu]
             evaluate(uu, ee)
-            take = feas & (key >= Qf.max(axis=1)[:, None] - tol)
+            top = Qf.max(axis=1)[:, None]
+            take = feas & (key >= top - tie_tolerance(top, rtol))
             take[uu, ee] = False
             u2, e2 = np.nonzero(take)
             if u2.size:
                 q2 = evaluate(u2, e2)
                 delta[u2, e2] = q2 - Qc[u2]
             delta[uu, ee] = Qf[uu, ee] - Qc[uu]
-        choice = _first_within(Qf, tol)
+        choice = first_max(Qf, axis=1, rtol=rtol)
         Qc = Qf[rows, choice]
         post.commit(choice[U.of_belief])
     stats["rounds"] = stats.get("rounds", 0) + rounds
     return Qc
+
+
+def set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
+    """Sorted element tuples of the rows of a boolean membership matrix. With ``cache`` (a dict
+    kept by the caller across backups: bit code → tuple) each distinct set is spelt out once."""
+    n = chosen.shape[1]
+    if n < 63:
+        codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
+        if cache is not None:
+            out = []
+            for code in codes.tolist():
+                name = cache.get(code)
+                if name is None:
+                    name = cache[code] = tuple(i for i in range(n) if code >> i & 1)
+                out.append(name)
+            return out
+        uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
+        rows = chosen[first]
+    else:
+        rows, inv = np.unique(chosen, axis=0, return_inverse=True)
+    r, c = np.nonzero(rows)
+    ends, c = np.cumsum(np.bincount(r, minlength=len(rows))).tolist(), c.tolist()
+    names = [tuple(c[a:b]) for a, b in zip([0] + ends[:-1], ends)]
+    return [names[j] for j in inv.reshape(-1)]
+
+
+class Greedy:
+    """Algorithm 1 (greedy-argmax) over the feasible sets, for every belief at once.
+
+    The constraint is the budget rule (at most / exactly K sensors) and, with movements, the
+    partition matroid of Section 6.4 (at most K sensors and exactly one movement): membership is
+    decided element by element, no set list is built. Ties: the lowest element index among gains
+    within the tie tolerance (:func:`apverify.conventions.first_max`).
+    """
+
+    name = "greedy"
+    lazy = False
+
+    def select(self, ctx: BackupContext) -> Selection:
+        bm = ctx.bm
+        if not bm.active:
+            raise ValueError(f"maximizer {self.name!r} needs an active-perception model (sensor sets)")
+        post = (FactoredPosteriors if bm.factored else DirectPosteriors)(bm, ctx.Bp)
+
+        def q_fn(b, e):
+            return ctx.q(b, lambda: post.future(b, e, ctx.Gamma, ctx.M, ctx.stats))
+
+        greedy_select(bm, post, q_fn, ctx.units, self.lazy, ctx.rtol, ctx.stats)
+        return Selection(post.groups(), set_names(post.chosen, bm.set_names), None, post.rows_sparse)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class LazyGreedy(Greedy):
+    """Minoux's lazy greedy (module docstring): greedy's sets where Q(b, ·) is submodular, at
+    fewer evaluations."""
+
+    name = "lazy"
+    lazy = True
