@@ -50,8 +50,9 @@ _FLOAT = 8
 MAX_MAGNITUDE = 1e15
 
 
-#: Default ``--max-work``: multiply-adds of a point-based solve (about a minute or two of one core).
-DEFAULT_MAX_WORK = 10**11
+#: Default ``--max-work``: multiply-adds of a point-based solve (minutes of one core; greedy PBVI on
+#: ring:cells=640,k=3 with 200 beliefs and horizon 4, about 45 s, is estimated at 9e11).
+DEFAULT_MAX_WORK = 10**12
 
 
 @dataclass(frozen=True)
