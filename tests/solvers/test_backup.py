@@ -149,4 +149,5 @@ def test_the_solve_command_refuses_an_exhaustive_solve_that_would_not_fit(capsys
     argv = ["solve", "ring:cells=640,k=3", "--solver", "pbvi", "--beliefs", "200", "--horizon", "4",
             "--tangents", "per-state:3", "--maximizer"]
     assert main(argv + ["exhaustive"]) == 2
-    assert "exhaustive maximizer: 43691201 feasible actions x 200 beliefs" in capsys.readouterr().err
+    # refused up front by the resource model (apverify/resources.py), which states the C(640, <=3) count
+    assert "enumerating its 43,691,201 sensor sets" in capsys.readouterr().err
