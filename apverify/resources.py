@@ -45,6 +45,10 @@ DEFAULT_MEMORY_FRACTION = 0.5
 #: the float array, validation temporaries).
 COPIES = 3
 _FLOAT = 8
+#: Multiply-add equivalents per entry of a belief-tree child (prediction, posterior,
+#: normalisation, rounding and the sort of deduplication); the engine spends several
+#: microseconds per child, so 10 under-states its cost rather than over-stating it.
+TREE_CHILD_COST = 10
 #: Largest magnitude accepted for a number of a model or an option (rewards, offsets): values
 #: add up to about |r| / (1 - γ) and must stay finite and meaningful in float64.
 MAX_MAGNITUDE = 1e15
@@ -292,7 +296,8 @@ def tree_request(model, horizon: int, *, roots: int = 1, what: str = "the belief
     deduplication (one live node per level at least): nodes ≥ (h − 1)·roots·Σ_𝔞|Z_𝔞|, each a
     belief of S floats (posterior, probabilities and the sort of deduplication: 4 copies).
     From horizon 3 on, the second level is counted exactly (:func:`_second_level`) and the work
-    of expanding it, (its size)·Σ_𝔞|Z_𝔞|·S multiply-adds, is bounded by ``--max-work``. Deeper
+    of expanding it, :data:`TREE_CHILD_COST`·(its size)·Σ_𝔞|Z_𝔞|·S multiply-adds, is bounded by
+    ``--max-work``. Deeper
     levels are checked by the engine itself before each is built (``TreeTooLarge``).
     """
     sets, cols = _actions_and_columns(model)
@@ -311,7 +316,7 @@ def tree_request(model, horizon: int, *, roots: int = 1, what: str = "the belief
         # expanding (or, at horizon 3, scoring) the second level: every belief under every
         # action, S multiply-adds per child (an estimate: deduplication may shrink the level)
         require(f"{what} of horizon {horizon}: expanding its second level of {second:,} beliefs",
-                work=second * cols * S, limits=limits)
+                work=TREE_CHILD_COST * second * cols * S, limits=limits)
 
 
 def _kernels(model):
