@@ -19,20 +19,25 @@ at pomdp.org) with a hand-written tokenizer and a recursive-descent parser over 
   later entries overwrite earlier ones, entry by entry, as in pomdp-solve.
 
 Probabilities must lie in [0, 1] and every row of T and O must sum to 1 within ``atol``
-(pomdp-solve's tolerance, 1e-5, by default). ``values: cost`` negates the rewards.
+(pomdp-solve's tolerance, 1e-5, by default). Rows are kept as written, never renormalised (as
+pomdp-solve keeps them); a row whose sum is off 1 by more than ``ROW_WARN_TOL`` (1e-9) raises a
+:class:`FormatWarning`. ``values: cost`` negates the rewards (pomdp-solve's
+``getAdjustedReward`` multiplies them by -1 and maximises).
 
-Rewards. The file's reward R(a, s, s', z) is reduced to the expected immediate reward
+Rewards. The file's reward R(a, s, s', z) (later entries overriding earlier ones, in file
+order) is reduced to pomdp-solve's expected immediate reward (``computeRewards``)
 
-    R[s, a] = Σ_{s', z} T[a, s, s'] O[a, s', z] R(a, s, s', z),
+    R[s, a] = Σ_{s'} T[a, s, s'] Σ_z O[a, s', z] R(a, s, s', z),
 
-which is all that value functions depend on (pomdp-solve computes the same). Where R(a, s, ·, ·)
-is one constant, R[s, a] is that constant itself, so that rows which sum to 1 only within
-``atol`` do not perturb it.
+with the rows as written and summed in its order, which is all that value functions depend
+on: ``R: a : s : * : * 9`` with a row of T summing to 1.000001 gives R[s, a] = 9.000009, as in
+pomdp-solve.
 
 The writer emits what pomdp-solve's grammar accepts: names where the model has names that are
 identifiers of the format (not keywords, not default indices), otherwise counts and indices (for
 that kind of name only; the names are then lost); full T and O matrices per action; one
-``R: a : s : * : * v`` line per non-zero R[s, a]; and a ``start:`` vector. Numbers round-trip
+``R: a : s : * : * v`` line per non-zero R[s, a], v chosen so that its expectation above reads
+back as R[s, a] (v = R[s, a] when the rows sum to 1 in floating point); and a ``start:`` vector. Numbers round-trip
 exactly: a float is written with the shortest digits that read back to it (those of ``repr``), in
 positional notation since pomdp-solve wants digits on both sides of the point; a ``Fraction``
 whose denominator divides a power of 10 is written as its exact decimal, any other as the
@@ -47,6 +52,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from fractions import Fraction
 from pathlib import Path
 from typing import NamedTuple
@@ -56,7 +62,28 @@ import numpy as np
 from apverify.errors import FormatError
 from apverify.model import DEFAULT_ATOL, POMDP, ModelError
 
-__all__ = ["read_pomdp", "parse_pomdp", "write_pomdp", "format_pomdp"]
+__all__ = ["read_pomdp", "parse_pomdp", "write_pomdp", "format_pomdp", "FormatWarning"]
+
+#: A row of T or O whose sum is off 1 by more than this (but within ``atol``) is kept as
+#: written with a :class:`FormatWarning` (aloha-10max's rows sum to 1.000001).
+ROW_WARN_TOL = 1e-9
+
+
+class FormatWarning(UserWarning):
+    """A ``.pomdp`` file that is read as written but may not mean what its author intended."""
+
+
+def _expectation(T, O, Ra, zero):
+    """Σ_{s'} T[s, s'] Σ_z O[s', z] Ra[s, s', z] for every s, accumulated in pomdp-solve's order
+    (z inner, then s', each left to right), so that float results equal its ``computeRewards``."""
+    S, Z = T.shape[0], O.shape[1]
+    out = np.full(S, zero, dtype=Ra.dtype)
+    for s2 in range(S):
+        inner = np.full(S, zero, dtype=Ra.dtype)
+        for z in range(Z):
+            inner = inner + O[s2, z] * Ra[:, s2, z]
+        out = out + T[:, s2] * inner
+    return out
 
 #: Reserved words of pomdp-solve's scanner (case-sensitive); they cannot be names.
 KEYWORDS = frozenset({"discount", "values", "states", "actions", "observations", "T", "O", "R",
@@ -480,7 +507,8 @@ class _Parser:
         return self.names[kinds][i] if self.names[kinds] else str(i)
 
     def expected_rewards(self) -> np.ndarray:
-        """R[s, a] = Σ_{s', z} T[a, s, s'] O[a, s', z] R(a, s, s', z), entries applied in order."""
+        """R[s, a] = Σ_{s'} T[a, s, s'] Σ_z O[a, s', z] R(a, s, s', z), entries applied in file
+        order, summed in pomdp-solve's order (``computeRewards`` in ``mdp/mdp.c``)."""
         S, A, Z = self.T.shape[1], self.T.shape[0], self.O.shape[2]
         R = self.filled((S, A), self.zero())
         for act in range(A):
@@ -488,14 +516,30 @@ class _Parser:
             for a, s, s2, z, values in self.rewards:
                 if act in a:
                     Ra[np.ix_(s, s2, z)] = values
-            expect = (self.T[act][:, :, None] * self.O[act][None, :, :] * Ra).sum(axis=(1, 2))
-            constant = (Ra == Ra[:, :1, :1]).all(axis=(1, 2)).astype(bool)
-            R[:, act] = np.where(constant, Ra[:, 0, 0], expect)
+            R[:, act] = _expectation(self.T[act], self.O[act], Ra, self.zero())
         return self.zero() - R if self.values == "cost" else R   # 0 - x: no -0.0
+
+    def warn_inexact_rows(self) -> None:
+        """Rows kept as written (as pomdp-solve keeps them), with a warning when a row's sum
+        is off 1 by more than rounding (> ROW_WARN_TOL)."""
+        if self.exact:
+            return
+        for field, arr, second in (("T", self.T, "state"), ("O", self.O, "end state")):
+            off = np.abs(arr.sum(axis=-1) - 1)
+            bad = np.argwhere(off > ROW_WARN_TOL)
+            if bad.size:
+                a, s = (int(i) for i in bad[0])
+                warnings.warn(f"{self.source}: {len(bad)} row(s) of {field} sum to 1 only within "
+                              f"{self.atol:g}, e.g. {field}[{a}, {s}, :] (action "
+                              f"{self.label('actions', a)!r}, {second} {self.label('states', s)!r}) "
+                              f"sums to {float(arr[a, s].sum())!r}; kept as written (not renormalised), "
+                              "as pomdp-solve does, so rewards and values follow the rows as they are",
+                              FormatWarning, stacklevel=5)
 
     def build(self, name: str | None) -> POMDP:
         self.check_rows("T", self.T, self.T_line, "state")
         self.check_rows("O", self.O, self.O_line, "end state")
+        self.warn_inexact_rows()
         start = self.start
         try:
             model = POMDP(self.T, self.O, self.expected_rewards(), discount=self.discount,
@@ -574,10 +618,38 @@ def format_pomdp(model: POMDP) -> str:
         for a in range(model.n_actions):
             out += [f"{field}: {ac[a]}"] + [row(r) for r in arr[a]] + [""]
     for a in range(model.n_actions):
+        constants = _written_constants(model.T[a], model.O[a], model.R[:, a])
         for s in range(model.n_states):
             if model.R[s, a] != 0:
-                out.append(f"R: {ac[a]} : {st[s]} : * : * {format_number(model.R[s, a])}")
+                out.append(f"R: {ac[a]} : {st[s]} : * : * {format_number(constants[s])}")
     return "\n".join(out).rstrip() + "\n"
+
+
+def _written_constants(T, O, R) -> np.ndarray:
+    """Per state s, the constant v of ``R: a : s : * : * v`` whose expectation (as the reader
+    computes it, :func:`_expectation`) is R[s]: R[s] itself where the rows sum to 1 in floating
+    point, else R[s] / mass nudged by ulps until it reads back exactly (or closest)."""
+    R = np.asarray(R)
+    if R.dtype == object:                       # exact rows sum to 1: constants are R
+        return R
+    S, Z = T.shape[0], O.shape[1]
+    T, O, R = np.asarray(T, float), np.asarray(O, float), np.asarray(R, float)
+
+    def read_back(v):
+        return _expectation(T, O, np.broadcast_to(v[:, None, None], (S, S, Z)), 0.0)
+
+    v = R.copy()
+    got = read_back(v)
+    mass = read_back(np.ones(S))
+    off = got != R
+    v[off] = R[off] / mass[off]
+    for _ in range(8):
+        got = read_back(v)
+        off = got != R
+        if not off.any():
+            break
+        v[off] = np.nextafter(v[off], np.where(got[off] < R[off], np.inf, -np.inf))
+    return v
 
 
 def write_pomdp(model: POMDP, path_or_file) -> None:

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from apverify.errors import FormatError
-from apverify.formats.cassandra import (KEYWORDS, format_number, format_pomdp, parse_pomdp,
+from apverify.formats.cassandra import (KEYWORDS, FormatWarning, format_number, format_pomdp, parse_pomdp,
                                         read_pomdp, write_pomdp)
 from apverify.model import POMDP, ModelError
 from apverify.rewards import NegativeEntropy
@@ -30,10 +30,16 @@ GRAMMAR_FLOAT = re.compile(r"-?[0-9]+\.[0-9]+\Z")
 
 
 def assert_same_model(a: POMDP, b: POMDP) -> None:
+    """T, O and the start read back exactly; R within a few ulps: the reader takes pomdp-solve's
+    expectation Σ T Σ O v of a written constant v, which no float v hits exactly for some rows
+    (ejs1: 0.6525 is reached by no v; the nearest is 1 ulp off)."""
     for field in ("T", "O", "R", "initial_belief"):
         x, y = getattr(a, field), getattr(b, field)
         assert x.shape == y.shape, field
-        assert np.array_equal(x, y), f"{field} differs:\n{x}\n{y}"
+        if field == "R" and x.dtype != object:
+            assert np.allclose(x, y, rtol=4 * np.finfo(float).eps, atol=0), f"R differs:\n{x}\n{y}"
+        else:
+            assert np.array_equal(x, y), f"{field} differs:\n{x}\n{y}"
     assert a.discount == b.discount
     assert (a.states, a.actions, a.observations) == (b.states, b.actions, b.observations)
 
@@ -539,3 +545,103 @@ def test_exact_mode_rejects_rows_that_sum_to_1_only_approximately():
     parse_pomdp(text.replace("T: x : a 0.3 0.3 0.3\n", ""), exact=True)   # exact sum 1: fine
     with pytest.raises(FormatError, match=r"^s.pomdp:7: T\[0, 0, :\].*sums to 9/10"):
         parse_pomdp(text, source="s.pomdp", exact=True)
+
+
+# -- pomdp-solve's reward and probability conventions (each value derived by hand) ------------
+
+TWO = """discount: 0.5
+values: {values}
+states: 2
+actions: 2
+observations: 2
+start: 1.0 0.0
+"""
+
+
+def test_constant_reward_is_weighted_by_the_rows_as_written():
+    """pomdp-solve: R(s, a) = Σ_{s'} T(s'|s,a) Σ_z O(z|s',a) R(a, s, s', z). T[0, 0] sums to
+    1.000001, so ``R: 0 : 0 : * : * 9`` means 9 × 1.000001 = 9.000009, not 9."""
+    text = TWO.format(values="reward") + """T: 0
+0.5 0.500001
+0.0 1.0
+T: 1 identity
+O: * uniform
+R: 0 : 0 : * : * 9
+"""
+    with pytest.warns(FormatWarning, match=r"T\[0, 0, :\].*kept as written"):
+        m = parse_pomdp(text)
+    assert m.T[0, 0].tolist() == [0.5, 0.500001]            # not renormalised
+    assert m.R[0, 0] == pytest.approx(9.000009, rel=1e-15)
+    assert m.R[1, 0] == 0 and m.R[:, 1].tolist() == [0, 0]
+
+
+def test_reward_on_end_state_and_observation_is_its_expectation():
+    """R(0, 0, s'=1, z=1) = 8 only: R(0, a=0) = T(1|0) O(1|1) 8 = 0.25 × 0.75 × 8 = 1.5."""
+    text = TWO.format(values="reward") + """T: 0
+0.75 0.25
+0.0 1.0
+T: 1 identity
+O: 0
+0.5 0.5
+0.25 0.75
+O: 1 uniform
+R: 0 : 0 : 1 : 1 8
+"""
+    m = parse_pomdp(text)
+    assert m.R[0, 0] == 1.5 and m.R[1, 0] == 0.0 and m.R[:, 1].tolist() == [0, 0]
+
+
+def test_values_cost_negates_and_maximises():
+    """Costs 1 (action 0) and 3 (action 1): rewards -1 and -3, V_1(b0) = max = -1."""
+    text = TWO.format(values="cost") + """T: * identity
+O: * uniform
+R: 0 : * : * : * 1
+R: 1 : * : * : * 3
+"""
+    m = parse_pomdp(text)
+    assert m.R.tolist() == [[-1, -3], [-1, -3]]
+    from solvers.exact_vi import ExactVISolver
+    assert ExactVISolver(1, terminal="zero").solve(m).value(m.initial_belief, 1) == -1.0
+
+
+def test_overrides_apply_in_file_order_for_rewards_and_rows():
+    """A later entry overrides an earlier one entry by entry, whatever its generality."""
+    body = """T: * identity
+T: 0 : 0 : 1 1.0
+T: 0 : 0 : 0 0.0
+O: * uniform
+{first}
+{second}
+"""
+    general, specific = "R: * : * : * : * 5", "R: 0 : 0 : * : * 1"
+    m = parse_pomdp(TWO.format(values="reward") + body.format(first=general, second=specific))
+    assert m.R.tolist() == [[1, 5], [5, 5]]
+    assert m.T[0].tolist() == [[0, 1], [0, 1]]
+    m = parse_pomdp(TWO.format(values="reward") + body.format(first=specific, second=general))
+    assert m.R.tolist() == [[5, 5], [5, 5]]
+
+
+def test_row_within_tolerance_is_kept_with_a_warning_and_exact_rows_are_silent():
+    text = TWO.format(values="reward") + """T: 0
+0.499999 0.5
+0 1
+T: 1 identity
+O: * uniform
+"""
+    with pytest.warns(FormatWarning, match="0.999999"):
+        m = parse_pomdp(text)
+    assert m.T[0, 0].tolist() == [0.499999, 0.5]
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        parse_pomdp(text.replace("0.499999", "0.5"))   # 0.1 + 0.2 + 0.7 style rounding is silent
+        parse_pomdp(TWO.format(values="reward") + "T: * : * 0.1 0.9\nT: * : 1 0.7 0.3\nO: * uniform\n")
+
+
+def test_aloha_first_step_value_is_pomdp_solves():
+    """aloha-10max: ``R: * : 0 : * : * 9``-style constants over rows summing to 1.000001; pomdp-solve's
+    horizon-1 value at the start state is 9.000009 (its epoch-1 .alpha file)."""
+    with pytest.warns(FormatWarning):
+        m = read_pomdp(PEER_DIR / "aloha-10max.POMDP")
+    s0 = int(np.argmax(m.initial_belief))
+    assert m.initial_belief[s0] == 1 and m.R[s0].max() == pytest.approx(9.000009, rel=1e-12)
