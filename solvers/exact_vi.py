@@ -74,27 +74,46 @@ def _rho_vectors(model):
     return np.asarray(rho.vectors, float)
 
 
-def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, stats=None):
-    """One exact backup by incremental pruning: (Γ_t vectors, index of each vector's action)."""
+def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, stats=None,
+           points=None, witnesses=None, memo=None):
+    """One exact backup by incremental pruning: (Γ_t vectors, index of each vector's action).
+
+    ``points``: beliefs (e.g. the witnesses of Γ_{t-1}) whose best projected vectors are kept
+    without an LP; ``witnesses``: a list that receives a belief where each vector of Γ_t is best;
+    ``memo``: a dict carried from one backup to the next, holding the witnesses of each
+    intermediate set (action, stage): the previous epoch's witnesses seed the same stage (value
+    functions change little between epochs, so most useful vectors are found without an LP).
+    """
     A, S, _ = T.shape
     out_vecs, out_acts, found = [], [], []
     base0 = np.zeros((1, S)) if rho_vectors is None else rho_vectors
+    pool = None if points is None or len(points) == 0 else np.asarray(points, float)
     for a in range(A):
+        w_acc: list = []
         acc = base0 + R[:, a][None]
-        acc = acc[prune(acc, epsilon, stats=stats)]
+        acc = acc[prune(acc, epsilon, stats=stats, witnesses=w_acc, points=pool)]
         live = np.flatnonzero(O[a].any(axis=0))            # observations possible under a
         proj = project(Gamma, T[a], O[a][:, live], discount)
         for k, P in enumerate(proj):
-            P = P[prune(P, epsilon, stats=stats)]
-            acc = cross_sum(acc, P)
-            last = k == len(proj) - 1
-            acc = acc[prune(acc, epsilon, stats=stats, witnesses=found if last else None)]
+            w_p: list = []
+            P = P[prune(P, epsilon, stats=stats, witnesses=w_p, points=pool)]
+            X = cross_sum(acc, P)
+            w_x: list = []
+            seeds = [np.asarray(w_acc + w_p).reshape(-1, S)]
+            if memo is not None and (a, k) in memo:
+                seeds.append(memo[(a, k)])
+            acc = X[prune(X, epsilon, stats=stats, witnesses=w_x, points=np.vstack(seeds))]
+            w_acc = w_x
+            if memo is not None:
+                memo[(a, k)] = np.asarray(w_x).reshape(-1, S)
+        found.extend(w_acc)
         out_vecs.append(acc)
         out_acts.append(np.full(len(acc), a))
     V = np.concatenate(out_vecs)
     acts = np.concatenate(out_acts)
     # beliefs where a vector of some Γ^a was best seed the union's filter (no LP for those)
-    keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=found)
+    seeds = [np.asarray(found).reshape(-1, S)] + ([] if pool is None else [pool])
+    keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses, points=np.vstack(seeds))
     return V[keep], acts[keep]
 
 
@@ -158,10 +177,15 @@ class ExactVISolver:
         else:
             Gamma = np.zeros((1, S))
         yield 0, AlphaVectorPolicy(Gamma.copy(), [None] * len(Gamma), horizon=0), {"lps": 0, "time_s": 0.0}
+        found: list = []
+        memo: dict = {}
         for t in range(1, h + 1):
             t0 = time.perf_counter()
             st: dict = {}
-            Gamma, acts = backup(Gamma, T, O, R, discount, rho, self.epsilon, st)
+            new_found: list = []
+            Gamma, acts = backup(Gamma, T, O, R, discount, rho, self.epsilon, st, points=found,
+                                 witnesses=new_found, memo=memo)
+            found = new_found
             if len(Gamma) > self.max_vectors:
                 raise RuntimeError(f"exact VI: {len(Gamma)} vectors at t={t} (max_vectors={self.max_vectors})")
             st["time_s"] = time.perf_counter() - t0

@@ -1,64 +1,73 @@
-r"""Pruning of α-vector sets: pointwise dominance and Lark/White's linear-programming filter.
+r"""Pruning of α-vector sets: Lark/White's filter with witness LPs solved by HiGHS directly.
 
-A vector α ∈ Γ is *useful* when it is the strict maximum somewhere on the belief simplex Δ:
+A vector α ∈ Γ is *useful* when it beats every other vector somewhere on the belief simplex Δ by
+more than ε:
 
 .. math::
 
-    δ(α, Γ) = \max_{b \in Δ,\ δ} δ \quad \text{s.t.} \quad b·(α − β) ≥ δ \ \ ∀ β ∈ Γ \setminus \{α\},
+    δ(α, Q) = \max_{b \in Δ} \big( α·b − \max_{β \in Q} β·b \big)
+            = \min_{λ \in Δ_Q,\ w} \{ w : λ^\top Q + w\,\mathbf 1 ≥ α \},
 
-and α is dominated when δ(α, Γ) ≤ ε. :func:`find_witnesses` solves these LPs with scipy's HiGHS
-(dual simplex) on coefficients scaled by the largest magnitude of the set — many independent
-LPs at once as one block-diagonal LP, since a call costs milliseconds of set-up whatever its
-size — and re-evaluates the margin at each witness belief in float64 (an LP's answer is only
-trusted for the belief it returns). :func:`prune` removes pointwise-dominated vectors (cheap,
-vectorised), then runs Lark's filter (White 1991; Cassandra, Littman & Zhang 1997): vectors best
-at sample beliefs are kept without an LP (the lexicographically largest of tied vectors is
-always in the parsimonious set); then, in rounds, a batch of candidates is tested against the
-kept set Q: a candidate without a witness (δ ≤ ε against Q, hence against the final set) is
-discarded, and at each witness b the best candidate is moved into Q. With ``final_check`` every
-kept vector is re-tested against the other kept ones, so that no survivor has δ ≤ ε.
+and it is dominated (within ε) when δ(α, Q) ≤ ε. ε is **absolute** (in the model's reward
+units) and defaults to 1e-9, pomdp-solve's ``-epsilon`` (its ``findRegionPoint`` keeps a vector
+when the LP's δ ≥ ε; ``delta ≥ 0`` there).
 
-Tolerances are absolute after scaling: ``epsilon`` multiplies ``max(1, max |Γ|)``.
+:func:`prune` is Lark's filter as pomdp-solve's ``normalPrune`` runs it: the vectors best (ties
+to the lexicographic maximum, within ``TIE_EPSILON`` = 1e-9 as its ``alpha_epsilon``) at the
+simplex corners and at the beliefs passed as ``points`` are kept without an LP; every other
+candidate is tested against the kept set Q: no witness → discarded; a witness b → the best
+remaining candidate at b joins Q. Two exact shortcuts cut the LPs:
+
+* the LP is the dual form above (S + 1 rows, one column per vector of Q), kept in one HiGHS
+  model across a prune: a new candidate changes only the row bounds (a warm dual-simplex
+  restart), a new member of Q adds a column;
+* a dominated candidate's LP returns a certificate μ = λ^T Q ∈ conv(Q) with α ≤ μ + δ; every
+  remaining candidate c with c ≤ μ + ε componentwise is dominated too (c·b ≤ μ·b + ε ≤
+  max_Q β·b + ε) and is discarded without an LP.
+
+With ``final_check`` every kept vector is re-tested against all the other kept ones (first at
+its own witness, where no LP is needed), in order, and a vector that fails leaves at once (one
+LP per suspect), so every member of the result has δ > ε against the others (removing vectors
+only raises δ); a dropped vector had δ ≤ ε against a superset of the result.
+
+LPs are solved on shifted and scaled coefficients ((V − c)/r, δ is invariant to the shift and
+scales with r); the answer is re-evaluated in float64 at the LP's belief. An LP that HiGHS does
+not solve to optimality is re-solved from scratch, then by scipy's interior point; if that
+fails too the candidate is kept (never an exception; the value function stays exact, at the
+cost of one vector) and counted in ``stats["lp_failures"]``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linprog
-from scipy.sparse import csr_matrix
+
+try:
+    import highspy
+except ImportError:  # pragma: no cover - highspy ships with the package's dependencies
+    highspy = None
 
 __all__ = ["pointwise_dominated", "find_witness", "find_witnesses", "lark_filter", "prune", "dominated_by_lp",
-           "DEFAULT_EPSILON"]
+           "DEFAULT_EPSILON", "TIE_EPSILON"]
 
-#: LP margin below which a vector counts as dominated (relative to the set's magnitude).
-#: HiGHS solves these LPs to ~1e-12 relative accuracy; 1e-11 keeps value errors per backup
-#: far below the 1e-9 at which solvers are compared.
-DEFAULT_EPSILON = 1e-11
-
-#: HiGHS options: tight feasibility tolerances; no presolve (on these small dense blocks it costs
-#: more than it saves: 4x3.95 backup at t = 8 in 5 s instead of 15 s).
-_HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10, "presolve": False}
+#: δ below which a vector is pruned: absolute, pomdp-solve's default ``-epsilon`` (1e-9).
+DEFAULT_EPSILON = 1e-9
+#: Values within this are ties at a belief, broken to the lexicographic maximum (pomdp-solve's
+#: ``alpha_epsilon``).
+TIE_EPSILON = 1e-9
 
 
-def _scale(V) -> float:
-    return max(1.0, float(np.abs(V).max())) if len(V) else 1.0
-
-
-def pointwise_dominated(V, tol: float = 1e-12) -> np.ndarray:
+def pointwise_dominated(V, tol: float = 0.0) -> np.ndarray:
     """Mask of vectors componentwise dominated by another: ∃ j ≠ i, V[j] ≥ V[i] − tol.
 
     Of vectors equal within ``tol`` (mutual dominance) the lowest index survives.
-    ``tol`` is scaled like ``epsilon``.
     """
     V = np.asarray(V, float)
     n, S = V.shape
-    tol = tol * _scale(V)
     out = np.zeros(n, dtype=bool)
     chunk = max(1, int(2e7 // max(1, n * S)))
     idx = np.arange(n)
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
-        # ge[i, j]: V[j] >= V[i] - tol everywhere; le[i, j]: V[i] >= V[j] - tol everywhere
         diff = V[None, :, :] - V[lo:hi, None, :]
         ge = (diff >= -tol).all(axis=2)
         le = (diff <= tol).all(axis=2)
@@ -70,233 +79,456 @@ def pointwise_dominated(V, tol: float = 1e-12) -> np.ndarray:
     return out
 
 
-#: Largest number of constraint rows of one batched LP (measured: larger batches amortise the
-#: milliseconds of set-up per linprog call; beyond ~10^4 rows the gain flattens).
-MAX_BATCH_ROWS = 12000
+def _normaliser(V) -> tuple[float, float]:
+    """(shift, range) so that (V − shift)/range lies in [−1, 1]; δ is shift-invariant."""
+    lo, hi = float(V.min()), float(V.max())
+    return (lo + hi) / 2, max((hi - lo) / 2, 1e-300) if hi > lo else 1.0
 
 
-def _witness_lps(blocks, scale: float) -> list[tuple[np.ndarray, float]]:
-    """Solve independent witness LPs ``[(alpha, others), ...]`` as one block-diagonal LP.
+class _RegionLP:
+    r"""δ(α, Q) by the dual LP min w s.t. Σ_k λ_k Q_k(s) + w ≥ α(s) ∀s, Σ λ = 1, λ ≥ 0, in one
+    HiGHS model: rows are the S states and the simplex row, columns w then one per vector of Q.
+    The belief is the duals of the state rows; the certificate is λ."""
 
-    Block i has variables (b_i, δ_i) and rows (β − α_i)·b_i + δ_i ≤ 0 for β in its others, and
-    Σ b_i = 1; maximising Σ δ_i maximises each δ_i. Returns (belief, LP margin) per block.
+    def __init__(self, S: int, shift: float, scale: float):
+        self.S, self.shift, self.scale = S, shift, scale
+        self.Q: list[np.ndarray] = []
+        self._Qa = None
+        self.failures = 0
+        h = highspy.Highs()
+        for k, v in (("output_flag", False), ("presolve", "off"), ("simplex_strategy", 1), ("simplex_scale_strategy", 0),
+                     ("primal_feasibility_tolerance", 1e-10), ("dual_feasibility_tolerance", 1e-10)):
+            h.setOptionValue(k, v)
+        inf = highspy.kHighsInf
+        self.inf = inf
+        h.addRows(S, np.full(S, -inf), np.full(S, inf), 0, np.zeros(S, dtype=np.int32),
+                  np.zeros(0, dtype=np.int32), np.zeros(0))
+        h.addRow(1.0, 1.0, 0, np.zeros(0, dtype=np.int32), np.zeros(0))
+        h.addCol(1.0, -inf, inf, S, np.arange(S, dtype=np.int32), np.ones(S))
+        self.h = h
+        self.rows = np.arange(S + 1, dtype=np.int32)
+        self.srows = np.arange(S, dtype=np.int32)
+        self.up = np.full(S, inf)
+
+    def add(self, beta) -> None:
+        q = (np.asarray(beta, float) - self.shift) / self.scale
+        self.Q.append(q)
+        self.h.addCol(0.0, 0.0, self.inf, self.S + 1, self.rows, np.r_[q, 1.0])
+
+    def add_many(self, B) -> None:
+        B = (np.asarray(B, float).reshape(-1, self.S) - self.shift) / self.scale
+        k = len(B)
+        if not k:
+            return
+        self.Q.extend(B)
+        vals = np.hstack([B, np.ones((k, 1))]).reshape(-1)
+        starts = np.arange(0, k * (self.S + 1), self.S + 1, dtype=np.int32)
+        idx = np.tile(self.rows, k)
+        self.h.addCols(k, np.zeros(k), np.zeros(k), np.full(k, self.inf), vals.size, starts, idx, vals)
+
+    def solve(self, alpha):
+        """(belief, LP δ in model units, certificate μ in model units) or None on failure."""
+        a = (np.asarray(alpha, float) - self.shift) / self.scale
+        h = self.h
+        h.changeRowsBounds(self.S, self.srows, a, self.up)
+        h.run()
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            h.clearSolver()
+            h.run()
+            if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+                return self._fallback(a)
+        sol = h.getSolution()
+        b = np.asarray(sol.row_dual[:self.S], float)
+        lam = np.asarray(sol.col_value[1:], float)
+        return self._answer(b, lam, h.getInfo().objective_function_value)
+
+    def _answer(self, b, lam, w):
+        b = np.clip(np.abs(b), 0.0, None)
+        if not np.isfinite(b).all() or b.sum() <= 0:
+            return None
+        b = b / b.sum()
+        lam = np.clip(lam, 0.0, None)
+        if self._Qa is None or len(self._Qa) != len(self.Q):
+            self._Qa = np.asarray(self.Q)
+        mu = (lam @ self._Qa) / max(lam.sum(), 1e-300) if lam.sum() > 0 else None
+        mu = None if mu is None else mu * self.scale + self.shift
+        return b, float(w) * self.scale, mu
+
+    def _fallback(self, a):
+        """scipy's interior point on the primal (b, v): max a·b − v, Qb − v ≤ 0, Σb = 1."""
+        from scipy.optimize import linprog
+        Q = np.asarray(self.Q)
+        S = self.S
+        res = linprog(np.r_[-a, 1.0], A_ub=np.hstack([Q, -np.ones((len(Q), 1))]), b_ub=np.zeros(len(Q)),
+                      A_eq=np.r_[np.ones(S), 0.0][None], b_eq=[1.0],
+                      bounds=[(0, 1)] * S + [(None, None)], method="highs-ipm")
+        self.h.clearSolver()
+        if res.status != 0:
+            self.failures += 1
+            return None
+        lam = np.abs(np.asarray(res.ineqlin.marginals, float))
+        return self._answer(res.x[:S], lam, -res.fun)
+
+
+class _Region2:  # noqa: D101 (documented below)
+    """δ(α, Q) for two states, exactly: with b = (1 − x, x), α·b − max_Q β·b is concave and
+    piecewise linear in x, with kinks at the breakpoints of Q's upper envelope, so its maximum
+    is at x = 0, x = 1 or a breakpoint (no LP)."""
+
+    failures = 0
+
+    def __init__(self, S: int, shift: float, scale: float):
+        self.Q: list[np.ndarray] = []
+        self.xs = self.env = None
+
+    def add(self, beta) -> None:
+        self.Q.append(np.asarray(beta, float))
+        self.xs = None
+
+    def add_many(self, B) -> None:
+        self.Q.extend(np.asarray(B, float).reshape(-1, 2))
+        self.xs = None
+
+    def _envelope(self) -> None:
+        Q = np.asarray(self.Q)
+        c, m = Q[:, 0], Q[:, 1] - Q[:, 0]
+        hull: list[int] = []
+        for k in np.lexsort((c, m)):            # slope ascending, then intercept ascending
+            while hull and m[hull[-1]] == m[k]:
+                hull.pop()                       # same slope: the larger intercept comes later
+            while len(hull) >= 2:
+                i, j = hull[-2], hull[-1]
+                # j is useless if the line k overtakes i no later than j does
+                if (c[i] - c[k]) * (m[j] - m[i]) <= (c[i] - c[j]) * (m[k] - m[i]):
+                    hull.pop()
+                else:
+                    break
+            hull.append(int(k))
+        xs = [0.0, 1.0]
+        for i, j in zip(hull, hull[1:]):
+            x = (c[i] - c[j]) / (m[j] - m[i])
+            if 0.0 < x < 1.0:
+                xs.append(float(x))
+        self.xs = np.array(sorted(xs))
+        B = np.stack([1.0 - self.xs, self.xs], axis=1)
+        self.env = (B @ Q.T).max(axis=1)
+        self.B = B
+
+    def solve(self, alpha):
+        if self.xs is None:
+            self._envelope()
+        gain = self.B @ np.asarray(alpha, float) - self.env
+        k = int(np.argmax(gain))
+        return self.B[k].copy(), float(gain[k]), None
+
+
+def _upper_hull(c: np.ndarray, m: np.ndarray) -> list[int]:
+    """Indices of the lines y = c + m x on the upper envelope over ℝ, slope ascending."""
+    hull: list[int] = []
+    for k in np.lexsort((c, m)):
+        while hull and m[hull[-1]] == m[k]:
+            hull.pop()
+        while len(hull) >= 2:
+            i, j = hull[-2], hull[-1]
+            if (c[i] - c[k]) * (m[j] - m[i]) <= (c[i] - c[j]) * (m[k] - m[i]):
+                hull.pop()
+            else:
+                break
+        hull.append(int(k))
+    return hull
+
+
+def _prune2(V: np.ndarray, epsilon: float, stats) -> dict:
+    """Two states, without LPs: the lines of the upper envelope on [0, 1] whose margin over all
+    the other vectors exceeds ε. {index: witness belief}.
+
+    The margin of an envelope line k, max_x f_k − max_{j≠k} f_j, is concave in x; evaluated at
+    the meeting point of its envelope neighbours (clipped to its interval, or a corner) it is a
+    lower bound, exact unless a line hidden under k rises above both neighbours there; lines
+    whose bound is ≤ ε get the exact test (:class:`_Region2`) against the rest and are dropped
+    one at a time.
     """
-    S = blocks[0][0].size
-    k = len(blocks)
-    rows, cols, vals, r0 = [], [], [], 0
-    for i, (alpha, others) in enumerate(blocks):
-        D = (others - alpha[None]) / scale
-        n = len(D)
-        rr = np.repeat(np.arange(r0, r0 + n), S + 1)
-        cc = np.tile(np.arange(i * (S + 1), (i + 1) * (S + 1)), n)
-        rows.append(rr)
-        cols.append(cc)
-        vals.append(np.hstack([D, np.ones((n, 1))]).reshape(-1))
-        r0 += n
-    A_ub = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(r0, k * (S + 1)))
-    eq_cols = (np.arange(k)[:, None] * (S + 1) + np.arange(S)[None]).reshape(-1)
-    A_eq = csr_matrix((np.ones(k * S), (np.repeat(np.arange(k), S), eq_cols)), shape=(k, k * (S + 1)))
-    c = np.tile(np.r_[np.zeros(S), -1.0], k)
-    bounds = np.tile(np.array([[0.0, 1.0]] * S + [[-np.inf, np.inf]]), (k, 1))
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(r0), A_eq=A_eq, b_eq=np.ones(k), bounds=bounds,
-                  method="highs-ds", options=_HIGHS)
-    if res.status != 0:
-        raise RuntimeError(f"witness LP failed: {res.message}")
-    X = res.x.reshape(k, S + 1)
-    B = np.clip(X[:, :S], 0.0, None)
-    B = B / B.sum(axis=1, keepdims=True)
-    return [(B[i], X[i, S] * scale) for i in range(k)]
+    c, m = V[:, 0], V[:, 1] - V[:, 0]
+    hull = _upper_hull(c, m)
+    h = len(hull)
+    xb = [(c[i] - c[j]) / (m[j] - m[i]) for i, j in zip(hull, hull[1:])]
+    lo = [-np.inf] + xb
+    hi = xb + [np.inf]
+    cand, pts = [], []
+    for t, k in enumerate(hull):
+        a, b = max(lo[t], 0.0), min(hi[t], 1.0)
+        if b <= a and not (h == 1):
+            continue
+        xs = []
+        if lo[t] < 0:
+            xs.append(0.0)
+        if hi[t] > 1:
+            xs.append(1.0)
+        if 0 < t < h - 1:
+            i, j = hull[t - 1], hull[t + 1]
+            xs.append(min(max((c[i] - c[j]) / (m[j] - m[i]), a), b))
+        elif not xs:
+            xs.append((a + b) / 2)
+        cand.append(k)
+        pts.append(xs)
+    kept: dict = {}
+    doubtful = []
+    for k, xs in zip(cand, pts):
+        B = np.stack([1.0 - np.array(xs), np.array(xs)], axis=1)
+        vals = B @ V.T
+        own = vals[:, k].copy()
+        vals[:, k] = -np.inf
+        gain = own - vals.max(axis=1) if len(V) > 1 else own + np.inf
+        r = int(np.argmax(gain))
+        kept[k] = B[r]
+        if not gain[r] > epsilon:
+            doubtful.append(k)
+    while doubtful:
+        failed = []
+        for k in doubtful:
+            others = [j for j in kept if j != k]
+            if not others:
+                continue
+            reg = _Region2(2, 0.0, 1.0)
+            reg.add_many(V[others])
+            b, w, _ = reg.solve(V[k])
+            if w > epsilon:
+                kept[k] = b
+            else:
+                failed.append(k)
+        if not failed:
+            break
+        del kept[failed[0]]
+        doubtful = failed[1:]
+    return kept
 
 
-def _initial_rows(alpha, others, size: int) -> np.ndarray:
-    """Constraint rows to start a large witness LP with: the ``size`` vectors best at the
-    corner (or the centre) where α gains most over ``others``."""
-    S = alpha.size
-    pts = np.vstack([np.eye(S), np.full((1, S), 1.0 / S)])
-    vals = pts @ others.T
-    p = int(np.argmax(pts @ alpha - vals.max(axis=1)))
-    active = np.zeros(len(others), dtype=bool)
-    active[np.argsort(-vals[p], kind="stable")[:size]] = True
-    return active
+def _lexmax(W: np.ndarray) -> int:
+    """Row of W that is lexicographically largest, components equal within TIE_EPSILON."""
+    top = np.arange(len(W))
+    for s in range(W.shape[1]):
+        col = W[top, s]
+        top = top[col >= col.max() - TIE_EPSILON]
+        if top.size == 1:
+            break
+    return int(top[0])
+
+
+def _best(vals: np.ndarray, V: np.ndarray, cand: np.ndarray) -> int:
+    """Position in ``cand`` of the best vector at a belief (values ``vals`` of V[cand]); ties
+    within TIE_EPSILON go to the lexicographic maximum (pomdp-solve's bestVector)."""
+    top = np.flatnonzero(vals >= vals.max() - TIE_EPSILON)
+    if top.size == 1:
+        return int(top[0])
+    return int(top[_lexmax(V[cand[top]])])
+
+
+def _best_at_points(V: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """Index of the best vector (lexicographic ties) at each row of P."""
+    n = len(V)
+    out = np.empty(len(P), dtype=np.intp)
+    chunk = max(1, int(4e6 // max(1, n)))
+    allidx = np.arange(n)
+    for lo in range(0, len(P), chunk):
+        vals = P[lo:lo + chunk] @ V.T
+        mx = vals.max(axis=1, keepdims=True)
+        arg = vals.argmax(axis=1)
+        ties = ((vals >= mx - TIE_EPSILON).sum(axis=1) > 1)
+        for r in np.flatnonzero(ties):
+            arg[r] = _best(vals[r], V, allidx)
+        out[lo:lo + chunk] = arg
+    return out
+
+
+#: Random beliefs tried per candidate vector before any LP (a belief costs S flops per vector,
+#: an LP about a millisecond): half uniform on the simplex, half near its faces.
+POINTS_PER_VECTOR = 8
+MAX_POINTS = 4000
+
+
+def _seed_points(S: int, n: int, points, seed: int) -> np.ndarray:
+    """Corners, the given beliefs, and min(MAX_POINTS, POINTS_PER_VECTOR·n) random beliefs."""
+    rng = np.random.default_rng(seed)
+    k = min(MAX_POINTS, POINTS_PER_VECTOR * n)
+    parts = [np.eye(S)]
+    if points is not None and len(points):
+        parts.append(np.asarray(points, float).reshape(-1, S))
+    parts += [rng.dirichlet(np.ones(S), size=k - k // 2), rng.dirichlet(np.full(S, 0.1), size=k // 2)]
+    return np.vstack(parts)
+
+
+def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
+    """Lark's filter; {index of a kept vector: a belief where it is best (or None)}."""
+    n, S = V.shape
+    if n <= 1:
+        return {i: np.full(S, 1.0 / S) for i in range(n)}
+    if S == 1:
+        return {int(np.argmax(V[:, 0])): np.ones(1)}
+    P = _seed_points(S, n, points, seed)
+    kept: dict = {}
+    for p, i in zip(P, _best_at_points(V, P)):
+        kept.setdefault(int(i), p)
+    alive = np.ones(n, dtype=bool)
+    alive[list(kept)] = False
+    if not alive.any():
+        return kept
+    shift, scale = _normaliser(V)
+    lp = (_Region2 if S == 2 else _RegionLP)(S, shift, scale)
+    lp.add_many(V[list(kept)])
+    # candidates pointwise dominated (within ε) by a kept vector need no LP
+    K = V[list(kept)]
+    cand = np.flatnonzero(alive)
+    chunk = max(1, int(4e6 // max(1, len(K) * S)))
+    for lo in range(0, len(cand), chunk):
+        c = cand[lo:lo + chunk]
+        dom = (V[c][:, None, :] <= K[None, :, :] + epsilon).all(axis=2).any(axis=1)
+        alive[c[dom]] = False
+    lps = shortcuts = 0
+    qidx = list(kept)
+    order = list(np.flatnonzero(alive))
+    pos = 0
+    while pos < len(order):
+        i = order[pos]
+        pos += 1
+        if not alive[i]:
+            continue
+        lps += 1
+        ans = lp.solve(V[i])
+        if ans is None:                      # unsolvable LP: keep the candidate (safe)
+            kept[i] = None
+            alive[i] = False
+            lp.add(V[i])
+            qidx.append(i)
+            continue
+        b, w, mu = ans
+        margin = float((V[i] - V[qidx]).dot(b).min())
+        if min(margin, w) > epsilon:
+            pool = np.flatnonzero(alive)
+            j = int(pool[_best(V[pool] @ b, V, pool)])
+            kept[j] = b
+            alive[j] = False
+            lp.add(V[j])
+            qidx.append(j)
+            if j != i:
+                order.append(i)              # i is tested again against the larger Q
+            continue
+        alive[i] = False
+        if mu is not None:
+            pool = np.flatnonzero(alive)
+            if pool.size:
+                dom = (V[pool] <= mu[None] + epsilon).all(axis=1)
+                shortcuts += int(dom.sum())
+                alive[pool[dom]] = False
+    if stats is not None:
+        stats["lps"] = stats.get("lps", 0) + lps
+        stats["certificate_skips"] = stats.get("certificate_skips", 0) + shortcuts
+        stats["lp_failures"] = stats.get("lp_failures", 0) + lp.failures
+    return kept
 
 
 def find_witnesses(blocks, epsilon: float = DEFAULT_EPSILON, stats: dict | None = None):
-    """For each ``(alpha, others)`` pair, a belief where α beats every vector of ``others`` by
-    more than ε, or None; returns ``[(belief or None, margin), ...]``.
+    """For each ``(alpha, others)`` pair, ``(belief, margin)`` where α beats every vector of
+    ``others`` by margin > ε at that belief, or ``(None, margin)`` with margin ≤ ε (δ ≤ ε).
 
     margin = min_β b·(α − β) re-evaluated in float64 at the LP's optimum b (+inf when
-    ``others`` is empty); ε is relative to ``max(1, max |·|)`` of all the vectors involved.
-
-    Large blocks are solved by constraint generation (cutting planes): the LP starts from a
-    few rows of ``others`` (:func:`_initial_rows`) and, after each batched solve, the rows most
-    violated at its optimum are added, until none is violated (then the optimum is that of the
-    whole LP) or the margin is ≤ ε (then α is dominated by a subset, hence by the whole set).
+    ``others`` is empty).
     """
-    blocks = [(np.asarray(a, float), np.asarray(o, float).reshape(-1, np.asarray(a).size))
-              for a, o in blocks]
-    if not blocks:
-        return []
-    scale = max(_scale(np.vstack([a[None], o])) for a, o in blocks)
-    eps = epsilon * scale
-    out: list = [None] * len(blocks)
-    active: dict[int, np.ndarray] = {}
-    for i, (a, o) in enumerate(blocks):
+    out = []
+    for alpha, others in blocks:
+        a = np.asarray(alpha, float)
+        o = np.asarray(others, float).reshape(-1, a.size)
         if len(o) == 0:
-            out[i] = (np.full(a.size, 1.0 / a.size), np.inf)
+            out.append((np.full(a.size, 1.0 / a.size), np.inf))
             continue
-        start_rows = max(24, 2 * a.size)
-        active[i] = (np.ones(len(o), dtype=bool) if len(o) <= 2 * start_rows
-                     else _initial_rows(a, o, start_rows))
-    pending = sorted(active)
-    while pending:
-        again = []
-        start = 0
-        while start < len(pending):
-            stop, nrows = start, 0
-            while stop < len(pending) and (stop == start or nrows + int(active[pending[stop]].sum()) <= MAX_BATCH_ROWS):
-                nrows += int(active[pending[stop]].sum())
-                stop += 1
-            part = pending[start:stop]
-            sols = _witness_lps([(blocks[i][0], blocks[i][1][active[i]]) for i in part], scale)
-            if stats is not None:
-                stats["lp_calls"] = stats.get("lp_calls", 0) + 1
-            for i, (b, lp_margin) in zip(part, sols):
-                a, o = blocks[i]
-                margins = (a[None] - o) @ b
-                if lp_margin > eps:
-                    viol = np.flatnonzero((margins < lp_margin - 1e-12 * scale) & ~active[i])
-                    if viol.size:
-                        add = max(8, a.size)
-                        active[i][viol[np.argsort(margins[viol], kind="stable")[:add]]] = True
-                        again.append(i)
-                        continue
-                margin = float(margins.min())
-                out[i] = (None, min(margin, lp_margin)) if (lp_margin <= eps or margin <= eps) else (b, margin)
-            start = stop
-        pending = again
-    if stats is not None:
-        stats["lps"] = stats.get("lps", 0) + len(active)
+        shift, scale = _normaliser(np.vstack([a[None], o]))
+        lp = (_Region2 if a.size == 2 else _RegionLP)(a.size, shift, scale)
+        lp.add_many(o)
+        ans = lp.solve(a)
+        if stats is not None:
+            stats["lps"] = stats.get("lps", 0) + 1
+            stats["lp_failures"] = stats.get("lp_failures", 0) + lp.failures
+        if ans is None:
+            out.append((np.full(a.size, 1.0 / a.size), np.nan))
+            continue
+        b, w, _ = ans
+        margin = float((a[None] - o).dot(b).min())
+        out.append((b, margin) if min(margin, w) > epsilon else (None, min(margin, w)))
     return out
 
 
 def find_witness(alpha, others, epsilon: float = DEFAULT_EPSILON):
     """A belief where ``alpha`` beats every vector of ``others`` by more than ε (or None), and
-    the margin there; one block of :func:`find_witnesses`."""
+    the margin there."""
     return find_witnesses([(alpha, others)], epsilon)[0]
 
 
-def _best_at(b, V, idx, tol):
-    """Index (into ``idx``) of the best vector at ``b``; ties to the lexicographic maximum."""
-    vals = V[idx] @ b
-    top = vals >= vals.max() - tol
-    cand = np.flatnonzero(top)
-    if cand.size == 1:
-        return int(cand[0])
-    W = V[idx[cand]]
-    order = np.lexsort(W.T[::-1])          # ascending lexicographic (first component primary)
-    return int(cand[order[-1]])
-
-
-def _seed_beliefs(S: int, n: int, rng) -> np.ndarray:
-    """Corners, the centre and ``n`` Dirichlet(1) beliefs of the simplex, shape (S + 1 + n, S)."""
-    return np.vstack([np.eye(S), np.full((1, S), 1.0 / S), rng.dirichlet(np.ones(S), size=n)])
-
-
-def _lark(V, epsilon, stats, seeds, witnesses) -> dict:
-    """Lark's filter in batched rounds; {index of a kept vector: a belief where it is best}."""
-    n, S = V.shape
-    if n <= 1:
-        return {i: np.full(S, 1.0 / S) for i in range(n)}
-    tie = 1e-12 * _scale(V)
-    points = _seed_beliefs(S, seeds, np.random.default_rng(0))
-    if witnesses:
-        points = np.vstack([points, np.asarray(witnesses)])
-    allidx = np.arange(n)
-    kept: dict = {}
-    for b in points:
-        kept.setdefault(_best_at(b, V, allidx, tie), b)
-    W = [i for i in range(n) if i not in kept]
-    while W:
-        per = max(1, MAX_BATCH_ROWS // max(1, len(kept)))
-        batch = W[-per:]
-        sols = find_witnesses([(V[i], V[list(kept)]) for i in batch], epsilon, stats)
-        pool = np.array(W)
-        gone = set()
-        for i, (b, _) in zip(batch, sols):
-            if b is None:
-                gone.add(i)
-                continue
-            j = int(pool[_best_at(b, V, pool, tie)])
-            if j not in kept:
-                kept[j] = b
-                gone.add(j)
-        W = [i for i in W if i not in gone]
-    if witnesses is not None:
-        witnesses.extend(kept.values())
-    return kept
-
-
 def lark_filter(V, epsilon: float = DEFAULT_EPSILON, stats: dict | None = None,
-                seeds: int = 64, witnesses: list | None = None) -> np.ndarray:
-    """Indices of the parsimonious subset of ``V`` (Lark's algorithm); sorted ascending.
-
-    Vectors best (lexicographic ties) at the corners, the centre, ``seeds`` fixed random beliefs
-    and the beliefs of ``witnesses`` are kept without an LP — the best vector at any belief is
-    useful. The others cost one witness LP each against the kept set (batched). The beliefs
-    where kept vectors are best are appended to ``witnesses`` (a list) when given.
-    """
+                points=None) -> np.ndarray:
+    """Indices of the parsimonious subset of ``V`` (Lark's algorithm); sorted ascending."""
     V = np.asarray(V, float)
-    return np.array(sorted(_lark(V, epsilon, stats, seeds, witnesses)), dtype=np.intp)
+    return np.array(sorted(_lark(V, epsilon, stats, points)), dtype=np.intp)
 
 
 def prune(V, epsilon: float = DEFAULT_EPSILON, final_check: bool = False,
-          stats: dict | None = None, witnesses: list | None = None) -> np.ndarray:
-    """Indices of a minimal subset of ``V`` with the same upper surface (within ε).
+          stats: dict | None = None, witnesses: list | None = None, points=None) -> np.ndarray:
+    """Indices (ascending) of the subset of ``V`` that Lark's filter keeps at ``epsilon``.
 
-    Pointwise-dominance pre-filter, then Lark's filter (:func:`lark_filter`). With
-    ``final_check`` every kept vector must beat all other kept vectors by more than ε at some
-    belief: first at the belief where the filter found it (no LP), else by a witness LP; when
-    several fail they are dropped one at a time (a failing vector is re-tested after each drop),
-    so every survivor has δ > ε against the final set.
+    ``points``: beliefs whose best vectors are kept without an LP. ``witnesses``: a list to
+    which a belief where each kept vector is best is appended. ``final_check``: drop, one at a
+    time, kept vectors whose δ against the other kept ones is ≤ ε (see the module docstring).
     """
     V = np.asarray(V, float)
     if len(V) <= 1:
+        if witnesses is not None and len(V):
+            witnesses.append(np.full(V.shape[1], 1.0 / V.shape[1]))
         return np.arange(len(V))
-    idx = np.flatnonzero(~pointwise_dominated(V))
-    found = _lark(V[idx], epsilon, stats, 64, witnesses)
+    # exact duplicates: keep the first (Lark's filter would discard the rest by LP)
+    _, first = np.unique(V, axis=0, return_index=True)
+    idx = np.sort(first)
+    if V.shape[1] == 2:
+        found = _prune2(V[idx], epsilon, stats)
+        final_check = False                      # _prune2's set is already exact
+    else:
+        found = _lark(V[idx], epsilon, stats, points)
     order = sorted(found)
     if final_check and len(order) > 1:
-        K = V[idx[order]]
-        P = np.array([found[j] for j in order])
-        vals = P @ K.T                                   # vals[j, k] = b_j · α_k
-        own = np.diag(vals).copy()
-        np.fill_diagonal(vals, -np.inf)
-        eps = epsilon * _scale(K)
-        keep = list(range(len(order)))
-        suspects = [int(j) for j in np.flatnonzero(own - vals.max(axis=1) <= eps)]
-        while suspects:
-            sols = find_witnesses([(K[j], K[[k for k in keep if k != j]]) for j in suspects],
-                                  epsilon, stats)
-            failed = [j for j, (b, _) in zip(suspects, sols) if b is None]
-            if not failed:
-                break
-            keep.remove(failed[0])
-            suspects = failed[1:]
-        order = [order[k] for k in keep]
+        order = _final_check(V[idx], order, found, epsilon, stats)
+    if witnesses is not None:
+        witnesses.extend(found[j] for j in order if found[j] is not None)
     return idx[np.array(order, dtype=np.intp)]
 
 
-def dominated_by_lp(V, epsilon: float = 0.0, batched: bool = True) -> list[tuple[int, float]]:
-    """Vectors of ``V`` that an LP finds dominated by the others: ``(index, margin)`` pairs.
+def _final_check(V, order, found, epsilon, stats) -> list:
+    K = V[order]
+    n = len(order)
+    suspects = []
+    for k, j in enumerate(order):
+        b = found[j]
+        if b is None:
+            suspects.append(k)
+            continue
+        vals = K @ b
+        own = vals[k]
+        vals[k] = -np.inf
+        if own - vals.max() <= epsilon:
+            suspects.append(k)
+    keep = set(range(n))
+    for k in suspects:                        # in order; a failing vector leaves at once
+        others = sorted(keep - {k})
+        if not others:
+            continue
+        (b, _), = find_witnesses([(K[k], K[others])], epsilon, stats)
+        if b is None:
+            keep.discard(k)
+        else:
+            found[order[k]] = b
+    return [order[k] for k in sorted(keep)]
 
-    A minimal set gives ``[]``. Each vector is tested against all the others, in one
-    block-diagonal LP (``batched``) or one LP per vector.
-    """
+
+def dominated_by_lp(V, epsilon: float = 0.0, batched: bool = True) -> list[tuple[int, float]]:
+    """Vectors of ``V`` that an LP finds dominated by the others: ``(index, margin)`` pairs
+    (δ ≤ ε). A minimal set gives ``[]``. ``batched`` is accepted for compatibility (the LPs are
+    solved one by one)."""
     V = np.asarray(V, float)
-    blocks = [(V[i], np.delete(V, i, axis=0)) for i in range(len(V))]
-    if batched:
-        sols = find_witnesses(blocks, epsilon)
-    else:
-        sols = [find_witnesses([blk], epsilon)[0] for blk in blocks]
+    sols = find_witnesses([(V[i], np.delete(V, i, axis=0)) for i in range(len(V))], epsilon)
     return [(i, margin) for i, (b, margin) in enumerate(sols) if b is None]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from fractions import Fraction
 
 from apverify.commands import add_json_flag, add_model_argument, emit, parse_belief
@@ -29,7 +30,9 @@ def run(args) -> int:
         b = model.initial_belief
     solver = build_solver(args)
     try:
+        t0 = time.perf_counter()
         result = solver.solve(model)
+        solve_time = time.perf_counter() - t0
         raw = result.value_fn(b, args.horizon) if result.value_fn is not None else result.value(b, args.horizon)
     except ValueError as exc:
         raise UsageError(f"{args.solver}: {exc}") from None
@@ -38,6 +41,10 @@ def run(args) -> int:
             "terminal": result.params.get("terminal"), "belief": [float(x) for x in b], "model": model.name}
     if isinstance(raw, Fraction):
         data["exact_value"] = str(raw)
+    data["solve_time_s"] = solve_time
+    if "vectors" in (result.stats or {}):          # α-vector solvers (exact-vi): |Γ_t| per epoch and at H
+        data["vectors_per_epoch"] = [int(n) for n in result.stats["vectors"]]
+        data["vectors"] = data["vectors_per_epoch"][args.horizon]
     text = f"value {value:.12g}" + (f"  (exactly {raw})" if isinstance(raw, Fraction) else "")
     emit(args, data, text)
     return 0
