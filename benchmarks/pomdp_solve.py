@@ -123,6 +123,14 @@ def compare_model(binary, path: Path, args, workdir: Path) -> dict:
     B = sample_beliefs(S, args.beliefs, args.seed)
     rows = []
     for H in range(1, args.horizon + 1):
+        if len(rows) >= 2:                       # predicted from the growth of the last two horizons
+            last, before = rows[-1], rows[-2]
+            growth = max(1.0, last["apverify_s"] / max(before["apverify_s"], 1e-3))
+            if last["apverify_s"] * growth > args.cap * 3:
+                print(f"{path.name:32s} H={H:2d} skipped: predicted {last['apverify_s'] * growth:.0f} s "
+                      f"(x{growth:.1f} growth) > 3 x cap", flush=True)
+                rows.append({"H": H, "skipped": True, "predicted_s": last["apverify_s"] * growth})
+                break
         ours_t, theirs_t = [], []
         res = alpha = None
         for _ in range(args.repeats):
@@ -150,8 +158,9 @@ def compare_model(binary, path: Path, args, workdir: Path) -> dict:
             break
     out = {"model": path.name, "states": S, "actions": model.n_actions, "observations": model.n_observations,
            "horizons": rows}
-    if args.cli and rows:
-        out["cli"] = time_cli(binary, path, rows[-1]["H"], args, workdir)
+    done = [r for r in rows if not r.get("skipped")]
+    if args.cli and done:
+        out["cli"] = time_cli(binary, path, done[-1]["H"], args, workdir)
     if args.reach:
         out["reach"] = reach(binary, model, path, args, workdir)
     return out
@@ -159,14 +168,16 @@ def compare_model(binary, path: Path, args, workdir: Path) -> dict:
 
 def time_cli(binary, path: Path, H: int, args, workdir: Path) -> dict:
     """Whole-process wall times: ``python -m apverify value`` against the pomdp-solve process."""
-    cmd = [sys.executable, "-m", "apverify", "value", str(path), "--horizon", str(H), "--solver", "exact-vi", "--json"]
+    exe = Path(sys.executable).with_name("apverify")
+    cmd = [str(exe) if exe.exists() else "apverify", "value", str(path), "--horizon", str(H), "--solver", "exact-vi",
+           "--json"]
     ours, theirs = [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         subprocess.run(cmd, capture_output=True, check=True, cwd=ROOT)
         ours.append(time.perf_counter() - t0)
         theirs.append(run_pomdp_solve(binary, path, H, workdir)[0])
-    row = {"H": H, "command": " ".join(cmd[1:]), "apverify_process_s": min(ours), "pomdp_solve_process_s": min(theirs),
+    row = {"H": H, "command": "apverify " + " ".join(cmd[1:]), "apverify_process_s": min(ours), "pomdp_solve_process_s": min(theirs),
            "ratio": min(ours) / max(min(theirs), 1e-9)}
     print(f"{path.name:32s} H={H:2d} whole process: {row['apverify_process_s']:.3f}s vs "
           f"{row['pomdp_solve_process_s']:.3f}s  x{row['ratio']:.2f}", flush=True)

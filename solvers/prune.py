@@ -39,12 +39,11 @@ cost of one vector) and counted in ``stats["lp_failures"]``.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
-try:
-    import highspy
-except ImportError:  # pragma: no cover - highspy ships with the package's dependencies
-    highspy = None
+import highspy
 
 __all__ = ["pointwise_dominated", "find_witness", "find_witnesses", "lark_filter", "prune", "dominated_by_lp",
            "DEFAULT_EPSILON", "TIE_EPSILON"]
@@ -85,19 +84,20 @@ def _normaliser(V) -> tuple[float, float]:
     return (lo + hi) / 2, max((hi - lo) / 2, 1e-300) if hi > lo else 1.0
 
 
+_LP_CACHE = threading.local()
+
+
 class _RegionLP:
     r"""δ(α, Q) by the dual LP min w s.t. Σ_k λ_k Q_k(s) + w ≥ α(s) ∀s, Σ λ = 1, λ ≥ 0, in one
     HiGHS model: rows are the S states and the simplex row, columns w then one per vector of Q.
     The belief is the duals of the state rows; the certificate is λ."""
 
-    def __init__(self, S: int, shift: float, scale: float):
-        self.S, self.shift, self.scale = S, shift, scale
-        self.Q: list[np.ndarray] = []
-        self._Qa = None
-        self.failures = 0
+    def __init__(self, S: int):
+        self.S = S
         h = highspy.Highs()
-        for k, v in (("output_flag", False), ("presolve", "off"), ("simplex_strategy", 1), ("simplex_scale_strategy", 0),
-                     ("primal_feasibility_tolerance", 1e-10), ("dual_feasibility_tolerance", 1e-10)):
+        for k, v in (("output_flag", False), ("presolve", "off"), ("threads", 1), ("simplex_strategy", 1),
+                     ("simplex_scale_strategy", 0), ("primal_feasibility_tolerance", 1e-10),
+                     ("dual_feasibility_tolerance", 1e-10)):
             h.setOptionValue(k, v)
         inf = highspy.kHighsInf
         self.inf = inf
@@ -109,6 +109,22 @@ class _RegionLP:
         self.rows = np.arange(S + 1, dtype=np.int32)
         self.srows = np.arange(S, dtype=np.int32)
         self.up = np.full(S, inf)
+        self.Q: list[np.ndarray] = []
+
+    @classmethod
+    def get(cls, S: int, shift: float, scale: float) -> "_RegionLP":
+        """The model for S states, emptied of Q (one HiGHS instance per S and thread: a new
+        instance costs ~10 ms before its first answer, an emptied one ~0.2 ms)."""
+        cache = _LP_CACHE.__dict__.setdefault("by_size", {})
+        lp = cache.get(S)
+        if lp is None:
+            lp = cache[S] = cls(S)
+        n = lp.h.getNumCol()
+        if n > 1:
+            lp.h.deleteCols(n - 1, np.arange(1, n, dtype=np.int32))
+        lp.Q, lp._Qa, lp.failures = [], None, 0
+        lp.shift, lp.scale = shift, scale
+        return lp
 
     def add(self, beta) -> None:
         q = (np.asarray(beta, float) - self.shift) / self.scale
@@ -347,14 +363,31 @@ MAX_POINTS = 4000
 
 
 def _seed_points(S: int, n: int, points, seed: int) -> np.ndarray:
-    """Corners, the given beliefs, and min(MAX_POINTS, POINTS_PER_VECTOR·n) random beliefs."""
-    rng = np.random.default_rng(seed)
+    """Corners, the given beliefs, and min(MAX_POINTS, POINTS_PER_VECTOR·n) random beliefs (a
+    fixed sample per (S, seed), drawn once)."""
+    key = (S, seed)
+    pool = _POINT_POOL.get(key)
+    if pool is None:
+        rng = np.random.default_rng(seed)
+        half = MAX_POINTS // 2
+        pool = _POINT_POOL[key] = _interleave(rng.dirichlet(np.ones(S), size=half),
+                                              rng.dirichlet(np.full(S, 0.1), size=half))
     k = min(MAX_POINTS, POINTS_PER_VECTOR * n)
     parts = [np.eye(S)]
     if points is not None and len(points):
         parts.append(np.asarray(points, float).reshape(-1, S))
-    parts += [rng.dirichlet(np.ones(S), size=k - k // 2), rng.dirichlet(np.full(S, 0.1), size=k // 2)]
+    parts.append(pool[:k])
     return np.vstack(parts)
+
+
+def _interleave(A, B):
+    """Rows of A and B alternately (so that any prefix has both kinds)."""
+    out = np.empty((len(A) + len(B), A.shape[1]))
+    out[0::2], out[1::2] = A, B
+    return out
+
+
+_POINT_POOL: dict = {}
 
 
 def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
@@ -373,7 +406,7 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
     if not alive.any():
         return kept
     shift, scale = _normaliser(V)
-    lp = (_Region2 if S == 2 else _RegionLP)(S, shift, scale)
+    lp = _Region2(S, shift, scale) if S == 2 else _RegionLP.get(S, shift, scale)
     lp.add_many(V[list(kept)])
     # candidates pointwise dominated (within ε) by a kept vector need no LP
     K = V[list(kept)]
@@ -441,7 +474,7 @@ def find_witnesses(blocks, epsilon: float = DEFAULT_EPSILON, stats: dict | None 
             out.append((np.full(a.size, 1.0 / a.size), np.inf))
             continue
         shift, scale = _normaliser(np.vstack([a[None], o]))
-        lp = (_Region2 if a.size == 2 else _RegionLP)(a.size, shift, scale)
+        lp = _Region2(a.size, shift, scale) if a.size == 2 else _RegionLP.get(a.size, shift, scale)
         lp.add_many(o)
         ans = lp.solve(a)
         if stats is not None:

@@ -1,0 +1,122 @@
+"""Tests of solvers.prune: the witness LP against brute force, ε as pomdp-solve states it
+(absolute, δ ≤ ε pruned), the two-state envelope against the LP, dominance certificates, and
+the fallback when HiGHS fails."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import solvers.prune as pr
+from solvers.prune import dominated_by_lp, find_witness, prune
+
+
+def _delta_on_grid(alpha, others, n=20001):
+    """δ(α, Q) for two states by brute force on a fine grid (a lower bound, tight to O(1/n))."""
+    x = np.linspace(0, 1, n)
+    B = np.stack([1 - x, x], axis=1)
+    return float((B @ alpha - (B @ others.T).max(axis=1)).max())
+
+
+def test_epsilon_is_absolute_and_strict():
+    """(0, 0) against (1, −1), (−1, 1) has δ = 0; lifted by d it has δ = d: pruned iff d ≤ ε."""
+    Q = np.array([[1.0, -1.0], [-1.0, 1.0]])
+    for d, kept in [(0.0, False), (5e-10, False), (2e-9, True), (1e-3, True)]:
+        V = np.vstack([Q, [d, d]])
+        assert (2 in prune(V, epsilon=1e-9).tolist()) is kept, d
+    # three states, LP path: the centre vector lifted by d over the three corner vectors
+    Q3 = 3 * np.eye(3) - 1.0
+    for d, kept in [(0.0, False), (5e-10, False), (2e-9, True)]:
+        V = np.vstack([Q3, np.full(3, d)])
+        assert (3 in prune(V, epsilon=1e-9).tolist()) is kept, d
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 25), st.integers(0, 2**31 - 1))
+def test_two_state_envelope_agrees_with_brute_force(n, seed):
+    rng = np.random.default_rng(seed)
+    V = np.round(rng.normal(size=(n + 1, 2)), 3)
+    keep = prune(V, epsilon=1e-9)
+    for i in range(len(V)):
+        others = np.delete(V, i, axis=0)
+        if i in keep.tolist():
+            assert len(keep) == 1 or _delta_on_grid(V[i], V[np.setdiff1d(keep, [i])]) > 0
+        else:
+            # a dropped line never rises above the kept envelope
+            assert _delta_on_grid(V[i], V[keep]) <= 1e-9
+        b, margin = find_witness(V[i], others, -np.inf)
+        assert margin == pytest.approx(_delta_on_grid(V[i], others), abs=1e-3)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(3, 5), st.integers(2, 40), st.integers(0, 2**31 - 1))
+def test_lp_margin_is_attained_and_not_beaten_by_sampling(S, n, seed):
+    """The LP's δ is the margin at its own belief, and no sampled belief beats it."""
+    rng = np.random.default_rng(seed)
+    V = rng.normal(size=(n, S))
+    B = rng.dirichlet(np.ones(S), size=3000)
+    for i in range(min(n, 6)):
+        others = np.delete(V, i, axis=0)
+        b, margin = find_witness(V[i], others, -np.inf)
+        assert b is not None and abs(b.sum() - 1) < 1e-9 and (b >= 0).all()
+        assert margin == pytest.approx(float((V[i] - others).dot(b).min()), abs=1e-12)
+        assert (B @ V[i] - (B @ others.T).max(axis=1)).max() <= margin + 1e-7
+
+
+def test_certificate_discards_only_dominated_candidates(monkeypatch):
+    """Lark's filter with certificates keeps exactly what it keeps without them (negative
+    control: with a certificate loosened by 0.1 it drops a useful vector). V: tangents of the
+    strictly convex ‖b‖² (all useful) and the same tangents lowered by 0.05 (all dominated)."""
+    monkeypatch.setattr(pr, "POINTS_PER_VECTOR", 0)           # every candidate goes to an LP
+    rng = np.random.default_rng(3)
+    C = rng.dirichlet(np.ones(4), size=40)
+    T = 2 * C - (C ** 2).sum(axis=1, keepdims=True)
+    V = np.vstack([T - 0.05, T])[rng.permutation(80)]
+    with_cert = prune(V).tolist()
+    orig = pr._RegionLP._answer
+    try:
+        def no_cert(self, b, lam, w):
+            out = orig(self, b, lam, w)
+            return None if out is None else (out[0], out[1], None)
+        pr._RegionLP._answer = no_cert
+        without = prune(V).tolist()
+
+        def loose(self, b, lam, w):
+            out = orig(self, b, lam, w)
+            return None if out is None or out[2] is None else (out[0], out[1], out[2] + 0.1)
+        pr._RegionLP._answer = loose
+        broken = prune(V).tolist()
+    finally:
+        pr._RegionLP._answer = orig
+    assert with_cert == without and len(with_cert) == 40
+    assert broken != with_cert
+
+
+def test_a_failing_lp_falls_back_and_never_raises(monkeypatch):
+    """HiGHS reporting a non-optimal status (as Status 15 on aloha's scaled rewards) is retried,
+    then solved by scipy's interior point; the pruned set is the same."""
+    rng = np.random.default_rng(5)
+    V = rng.normal(size=(60, 5))
+    expected = prune(V).tolist()
+
+    class Status:
+        kOptimal = object()
+        kUnknown = object()
+
+    real = pr.highspy.HighsModelStatus
+    monkeypatch.setattr(pr.highspy, "HighsModelStatus", Status)   # every run looks failed
+    st: dict = {}
+    assert prune(V, stats=st).tolist() == expected
+    monkeypatch.setattr(pr.highspy, "HighsModelStatus", real)
+    assert st["lps"] > 0
+
+
+def test_kept_set_is_minimal_and_complete():
+    rng = np.random.default_rng(7)
+    V = np.round(rng.normal(size=(80, 4)), 2)
+    keep = prune(V, final_check=True)
+    assert dominated_by_lp(V[keep], 1e-9) == []
+    for i in set(range(len(V))) - set(keep.tolist()):
+        assert find_witness(V[i], V[keep])[0] is None
