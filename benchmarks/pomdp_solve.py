@@ -18,7 +18,7 @@ than ``--cap`` seconds at the previous H), interleaved, the minimum of ``--repea
 and it records the time ratio, both vector counts, |ΔV(b0)| and the max-norm distance between the
 two value functions on 10,000 beliefs (seeded: corners, then uniform on the simplex). With
 ``--cli`` it also times the whole process ``python -m apverify value FILE --horizon H --solver
-exact-vi --json`` for the largest H of each file. With ``--reach`` it records the largest H each
+exact-vi --json`` for the largest H of each file solved within ``--cli-max`` seconds. With ``--reach`` it records the largest H each
 solver completes within ``--reach-budget`` seconds (apverify: epochs of one ``iterate`` run;
 pomdp-solve: ``-horizon 1000 -time_limit``).
 
@@ -158,7 +158,7 @@ def compare_model(binary, path: Path, args, workdir: Path) -> dict:
             break
     out = {"model": path.name, "states": S, "actions": model.n_actions, "observations": model.n_observations,
            "horizons": rows}
-    done = [r for r in rows if not r.get("skipped")]
+    done = [r for r in rows if not r.get("skipped") and r["apverify_s"] <= args.cli_max]
     if args.cli and done:
         out["cli"] = time_cli(binary, path, done[-1]["H"], args, workdir)
     if args.reach:
@@ -220,7 +220,9 @@ def main(argv=None) -> int:
     p.add_argument("--epsilon", type=float, default=DEFAULT_EPSILON)
     p.add_argument("--beliefs", type=int, default=10_000)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--cli", action="store_true", help="also time the whole command-line process")
+    p.add_argument("--cli", action="store_true", help="also time the whole command-line process (at the "
+                   "largest H whose solve took at most --cli-max seconds)")
+    p.add_argument("--cli-max", type=float, default=10.0)
     p.add_argument("--reach", action="store_true", help="largest H within --reach-budget seconds")
     p.add_argument("--reach-budget", type=float, default=60.0)
     p.add_argument("--pomdp-solve", help="a built pomdp-solve binary")

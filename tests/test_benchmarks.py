@@ -73,3 +73,34 @@ def test_ab_backup_against_this_revision_finds_identical_backups(tmp_path):
         if clean:            # HEAD's solvers are this checkout's: the very same backups
             assert r["same_sets"] and r["max_q_difference"] == 0 and r["vectors_differing"] == 0
     assert json.loads((tmp_path / "ab.json").read_text())["rows"] == rows
+
+
+def _pomdp_solve_binary():
+    import os
+    bench = _load("pomdp_solve")
+    for cand in (os.environ.get("APVERIFY_POMDP_SOLVE"), bench.default_cache() / "src-tree" / "src" / "pomdp-solve",
+                 Path("/work/cache/pomdp-solve-src/src/pomdp-solve")):
+        if cand and Path(cand).is_file():
+            return bench, Path(cand)
+    return bench, None
+
+
+def test_pomdp_solve_benchmark_compares_vector_for_vector(tmp_path, capsys):
+    """Skipped unless pomdp-solve is built (CI never builds it): tiger at H = 1, 2 has pomdp-solve's
+    3 and 5 vectors and the same values."""
+    bench, binary = _pomdp_solve_binary()
+    if binary is None:
+        pytest.skip("pomdp-solve is not built (benchmarks/pomdp_solve.py --build)")
+    out = tmp_path / "p.json"
+    assert bench.main(["--pomdp-solve", str(binary), "--only", "tiger.95.POMDP", "--horizon", "2", "--repeats", "1",
+                       "--beliefs", "200", "--out", str(out)]) == 0
+    (model,) = json.loads(out.read_text())["models"]
+    assert [(r["vectors"], r["pomdp_solve_vectors"]) for r in model["horizons"]] == [(3, 3), (5, 5)]
+    assert all(r["max_norm"] < 1e-9 and r["rel_dv_b0"] < 1e-9 for r in model["horizons"])
+    assert "tiger.95.POMDP" in capsys.readouterr().out
+
+
+def test_pomdp_solve_benchmark_explains_a_missing_binary(tmp_path, capsys):
+    bench = _load("pomdp_solve")
+    assert bench.main(["--cache", str(tmp_path / "empty"), "--out", str(tmp_path / "x.json")]) == 2
+    assert "--build" in capsys.readouterr().err

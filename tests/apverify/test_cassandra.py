@@ -32,12 +32,12 @@ GRAMMAR_FLOAT = re.compile(r"-?[0-9]+\.[0-9]+\Z")
 def assert_same_model(a: POMDP, b: POMDP) -> None:
     """T, O and the start read back exactly; R within a few ulps: the reader takes pomdp-solve's
     expectation Σ T Σ O v of a written constant v, which no float v hits exactly for some rows
-    (ejs1: 0.6525 is reached by no v; the nearest is 1 ulp off)."""
+    (ejs1: 0.6525 is reached by no v; the nearest is 1 ulp off; subnormals lose relative precision)."""
     for field in ("T", "O", "R", "initial_belief"):
         x, y = getattr(a, field), getattr(b, field)
         assert x.shape == y.shape, field
         if field == "R" and x.dtype != object:
-            assert np.allclose(x, y, rtol=4 * np.finfo(float).eps, atol=0), f"R differs:\n{x}\n{y}"
+            assert np.allclose(x, y, rtol=4 * np.finfo(float).eps, atol=1e-300), f"R differs:\n{x}\n{y}"
         else:
             assert np.array_equal(x, y), f"{field} differs:\n{x}\n{y}"
     assert a.discount == b.discount

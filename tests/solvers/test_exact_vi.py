@@ -23,17 +23,16 @@ from solvers.tree import TreeSolver, TreeTooLarge, optimal_value
 PEER = Path(__file__).resolve().parents[1] / "data" / "peer-models"
 
 #: Largest horizon of the default (fast) run, per peer model; the rest run with -m slow.
-#: Measured exact-VI backup times (benchmarks/exact_vi.py, 2 loaded cores): 4x3 t=7 0.5 s,
-#: t=8 5 s, t=9 38 s (1375 vectors); shuttle t=7 4 s, t=8 13 s, t=9 44 s (1483 vectors);
-#: aloha t=3 4 s (304 vectors), t=4 unfinished after 25 minutes.
+#: Measured exact-VI solve times (benchmarks/pomdp_solve.py, 2 shared cores): 4x3 H=8 ~5 s
+#: (436 vectors), shuttle H=8 ~20 s; aloha: with pomdp-solve's reward (rows summing to 1.000001)
+#: Γ_2 has 240 vectors at ε = 1e-9 (δ down to 2e-9) and Γ_3 is beyond minutes.
 FAST = {"4x3.95.POMDP": 6, "shuttle.95.POMDP": 6, "aloha-10max.POMDP": 2}
-SLOW = {"4x3.95.POMDP": 8, "shuttle.95.POMDP": 8, "aloha-10max.POMDP": 3}
+SLOW = {"4x3.95.POMDP": 8, "shuttle.95.POMDP": 8, "aloha-10max.POMDP": 2}
 #: Why some models stop before horizon 10.
-TOO_BIG = {"4x3.95.POMDP": "exact VI needs ~40 s at t = 9 (1375 vectors) and ~5 minutes (predicted) at t = 10; "
-                           "the tree exceeds 10^6 nodes per level at t = 9",
-           "shuttle.95.POMDP": "exact VI needs ~45 s at t = 9 (1483 vectors) and minutes at t = 10",
-           "aloha-10max.POMDP": "exact VI has 304 vectors at t = 3 and did not finish t = 4 in 25 minutes "
-                                "(30 states, 9 actions)"}
+TOO_BIG = {"4x3.95.POMDP": "the exhaustive tree exceeds 10^6 nodes per level at t = 9",
+           "shuttle.95.POMDP": "the exhaustive tree exceeds its node budget beyond t = 8",
+           "aloha-10max.POMDP": "at ε = 1e-9 Γ_3 has thousands of near-redundant vectors (δ ~ 1e-9..1e-6, from "
+                                "rows summing to 1.000001); pomdp-solve's LP tolerances drop them"}
 
 #: Largest horizon at which the exhaustive tree stays under 10^6 nodes per level (measured):
 #: concert's beliefs (2 states, γ = 1) almost never coincide, so its tree has 6^t leaves.
@@ -74,16 +73,22 @@ def test_tree_too_large_beyond_its_limit(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(SLOW))
+@pytest.mark.parametrize("name", sorted(k for k in SLOW if SLOW[k] > FAST[k]))
 def test_exact_vi_agrees_with_tree_on_large_peer_models(name):
     if SLOW[name] < 10:
         print(f"{name}: compared up to t = {SLOW[name]} only: {TOO_BIG[name]}")
     _agree(name, range(FAST[name] + 1, SLOW[name] + 1))
 
 
-@pytest.mark.skip(reason="; ".join(f"{k}: {v}" for k, v in TOO_BIG.items()))
-def test_exact_vi_beyond_largest_feasible_horizon():
-    """Placeholder that records, in the test report, where exact VI stops being feasible."""
+@pytest.mark.slow
+def test_aloha_with_pomdp_solves_epsilon_has_its_304_vectors():
+    """At ε = 1e-6 (about lp_solve's tolerances inside pomdp-solve) aloha's Γ_3 has the 304
+    vectors pomdp-solve reports, and V_3(b0) is within 1e-6 of the exhaustive tree's."""
+    model = load_model(PEER / "aloha-10max.POMDP")
+    res = ExactVISolver(3, terminal="zero", epsilon=1e-6).solve(model)
+    assert len(res.policies[3]) == 304
+    tree = TreeSolver(3, terminal="zero", q_tables=False).solve(model)
+    assert abs(res.value(model.initial_belief, 3) - tree.value(model.initial_belief, 3)) <= 1e-6
 
 
 def test_tiger_one_step_from_uniform_is_listen():
