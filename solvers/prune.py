@@ -289,16 +289,22 @@ def _prune2(V: np.ndarray, epsilon: float, stats) -> dict:
         pts.append(xs)
     kept: dict = {}
     doubtful = []
-    for k, xs in zip(cand, pts):
-        B = np.stack([1.0 - np.array(xs), np.array(xs)], axis=1)
+    if cand:
+        owner = np.repeat(np.arange(len(cand)), [len(xs) for xs in pts])
+        x = np.concatenate([np.asarray(xs, float) for xs in pts])
+        B = np.stack([1.0 - x, x], axis=1)
         vals = B @ V.T
-        own = vals[:, k].copy()
-        vals[:, k] = -np.inf
-        gain = own - vals.max(axis=1) if len(V) > 1 else own + np.inf
-        r = int(np.argmax(gain))
-        kept[k] = B[r]
-        if not gain[r] > epsilon:
-            doubtful.append(k)
+        ks = np.asarray(cand)[owner]
+        rows = np.arange(len(x))
+        own = vals[rows, ks].copy()
+        vals[rows, ks] = -np.inf
+        gain = own - vals.max(axis=1) if len(V) > 1 else np.full(len(x), np.inf)
+        for t, k in enumerate(cand):
+            r = np.flatnonzero(owner == t)
+            best = r[int(np.argmax(gain[r]))]
+            kept[k] = B[best]
+            if not gain[best] > epsilon:
+                doubtful.append(k)
     while doubtful:
         failed = []
         for k in doubtful:
