@@ -208,18 +208,7 @@ class _Region2:  # noqa: D101 (documented below)
     def _envelope(self) -> None:
         Q = np.asarray(self.Q)
         c, m = Q[:, 0], Q[:, 1] - Q[:, 0]
-        hull: list[int] = []
-        for k in np.lexsort((c, m)):            # slope ascending, then intercept ascending
-            while hull and m[hull[-1]] == m[k]:
-                hull.pop()                       # same slope: the larger intercept comes later
-            while len(hull) >= 2:
-                i, j = hull[-2], hull[-1]
-                # j is useless if the line k overtakes i no later than j does
-                if (c[i] - c[k]) * (m[j] - m[i]) <= (c[i] - c[j]) * (m[k] - m[i]):
-                    hull.pop()
-                else:
-                    break
-            hull.append(int(k))
+        hull = _upper_hull(c, m)
         xs = [0.0, 1.0]
         for i, j in zip(hull, hull[1:]):
             x = (c[i] - c[j]) / (m[j] - m[i])
@@ -241,11 +230,12 @@ class _Region2:  # noqa: D101 (documented below)
 def _upper_hull(c: np.ndarray, m: np.ndarray) -> list[int]:
     """Indices of the lines y = c + m x on the upper envelope over ℝ, slope ascending."""
     hull: list[int] = []
-    for k in np.lexsort((c, m)):
+    for k in np.lexsort((c, m)):                # slope ascending, then intercept ascending
         while hull and m[hull[-1]] == m[k]:
-            hull.pop()
+            hull.pop()                           # same slope: the larger intercept comes later
         while len(hull) >= 2:
             i, j = hull[-2], hull[-1]
+            # j is useless if the line k overtakes i no later than j does
             if (c[i] - c[k]) * (m[j] - m[i]) <= (c[i] - c[j]) * (m[k] - m[i]):
                 hull.pop()
             else:
