@@ -17,11 +17,14 @@ POMDP-IR reduction of Section 4: one prediction action per vector of Γ_ρ). Γ_
 ``terminal="rho"`` (the paper) and {0} for ``terminal="zero"`` (pomdp-solve); the default is
 "rho" when the model has a belief reward, else "zero", as in :mod:`solvers.tree`.
 
-Incremental pruning (Cassandra, Littman & Zhang 1997): Γ^a is built as
-prune(… prune(prune(({R_a} ⊕ Γ_ρ) ⊕ Γ^{a,z_1}) ⊕ Γ^{a,z_2}) …), and Γ_t = prune(∪_a Γ^a),
-where :func:`solvers.prune.prune` removes pointwise-dominated vectors and then runs Lark's LP
-filter; the final union is re-checked so that no surviving vector is LP-dominated
-(:func:`solvers.prune.dominated_by_lp` returns nothing on it).
+Incremental pruning (Cassandra, Littman & Zhang 1997), as pomdp-solve's ``-method incprune``:
+Γ^a is built as prune(… prune(prune(({R_a} ⊕ Γ_ρ) ⊕ Γ^{a,z_1}) ⊕ Γ^{a,z_2}) …), and
+Γ_t = prune(∪_a Γ^a), where :func:`solvers.prune.prune` is Lark's filter with HiGHS witness LPs
+at an absolute ε (default 1e-9, pomdp-solve's ``-epsilon``); the final union is re-checked so
+that every surviving vector has δ > ε against the others. Beliefs seed each filter (a vector
+best at a belief is kept without an LP): the witnesses of the two sets of a cross-sum, and
+those the same (action, stage) had in the previous epoch (``memo``), which is where most of the
+next epoch's vectors are best.
 
 Active-perception models are flattened with :meth:`ActivePerceptionPOMDP.to_pomdp`; the actions
 of the returned vectors are the model's sensor tuples. Negative entropy is not PWLC: it is
@@ -118,7 +121,7 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
 
 
 class ExactVISolver:
-    """Exact finite-horizon value iteration with incremental pruning (LPs by scipy HiGHS).
+    """Exact finite-horizon value iteration with incremental pruning (LPs by HiGHS, highspy).
 
     Parameters
     ----------
@@ -127,7 +130,8 @@ class ExactVISolver:
     terminal : {"rho", "zero"} or None
         Γ_0 = Γ_ρ or {0}; None: "rho" when the model has a belief reward, else "zero".
     epsilon : float
-        LP margin (relative to the vectors' magnitude) below which a vector is pruned.
+        Absolute margin δ (reward units) at or below which a vector is pruned (1e-9, as
+        pomdp-solve states it; pomdp-solve's lp_solve tolerances prune up to δ ≈ 1e-6 in practice).
     max_vectors : int
         Abort (RuntimeError) when an intermediate set grows beyond this.
 
@@ -203,7 +207,7 @@ class ExactVISolver:
             stats["time_s"].append(st["time_s"])
         stats["total_time_s"] = time.perf_counter() - start
         params = {"horizon": int(self.horizon), "terminal": terminal, "epsilon": self.epsilon,
-                  "pruning": "incremental", "lp": "scipy-highs-ds"}
+                  "pruning": "incremental", "lp": "highspy-dual-simplex"}
         return SolveResult(solver=self.name, params=params, policies=policies, stats=stats, seed=None)
 
     def __repr__(self) -> str:
