@@ -227,6 +227,43 @@ class _Region2:  # noqa: D101 (documented below)
         return self.B[k].copy(), float(gain[k]), None
 
 
+#: Slack (relative to the set's range) allowed when checking a dominance certificate.
+CERT_SLACK = 1e-11
+
+
+def _decide(lp, alpha, Qm, epsilon):
+    """A certified verdict on α against the vectors ``Qm`` of ``lp``: ``(True, b, margin, None)``
+    when the re-evaluated margin at the LP's belief b exceeds ε, ``(False, b, bound, μ)`` when
+    the LP's certificate μ ∈ conv(Q) satisfies α ≤ μ + bound with bound ≤ ε; an answer that is
+    neither (a HiGHS warm start gone wrong) is re-solved cold, then by scipy; None if nothing
+    certifies (the caller keeps the vector)."""
+    alpha = np.asarray(alpha, float)
+    for attempt in range(3):
+        if attempt == 0:
+            ans = lp.solve(alpha)
+        elif attempt == 1 and isinstance(lp, _RegionLP):
+            lp.h.clearSolver()
+            ans = lp.solve(alpha)
+        elif isinstance(lp, _RegionLP):
+            ans = lp._fallback((alpha - lp.shift) / lp.scale)
+        else:
+            ans = None
+        if ans is None:
+            continue
+        b, w, mu = ans
+        margin = float((alpha - Qm).dot(b).min())
+        if margin > epsilon:
+            return True, b, margin, None
+        if mu is None:                       # the two-state envelope is exact
+            return False, b, margin, None
+        bound = float((alpha - mu).max())
+        if bound <= epsilon + CERT_SLACK * lp.scale:
+            return False, b, bound, mu
+    if isinstance(lp, _RegionLP):
+        lp.failures += 1
+    return None
+
+
 def _upper_hull(c: np.ndarray, m: np.ndarray) -> list[int]:
     """Indices of the lines y = c + m x on the upper envelope over ℝ, slope ascending."""
     hull: list[int] = []
@@ -422,16 +459,15 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
         if not alive[i]:
             continue
         lps += 1
-        ans = lp.solve(V[i])
-        if ans is None:                      # unsolvable LP: keep the candidate (safe)
+        ans = _decide(lp, V[i], V[qidx], epsilon)
+        if ans is None:                      # nothing certifies: keep the candidate (safe)
             kept[i] = None
             alive[i] = False
             lp.add(V[i])
             qidx.append(i)
             continue
-        b, w, mu = ans
-        margin = float((V[i] - V[qidx]).dot(b).min())
-        if min(margin, w) > epsilon:
+        useful, b, _, mu = ans
+        if useful:
             pool = np.flatnonzero(alive)
             j = int(pool[_best(V[pool] @ b, V, pool)])
             kept[j] = b
@@ -472,16 +508,15 @@ def find_witnesses(blocks, epsilon: float = DEFAULT_EPSILON, stats: dict | None 
         shift, scale = _normaliser(np.vstack([a[None], o]))
         lp = _Region2(a.size, shift, scale) if a.size == 2 else _RegionLP.get(a.size, shift, scale)
         lp.add_many(o)
-        ans = lp.solve(a)
+        ans = _decide(lp, a, o, epsilon)
         if stats is not None:
             stats["lps"] = stats.get("lps", 0) + 1
             stats["lp_failures"] = stats.get("lp_failures", 0) + lp.failures
         if ans is None:
             out.append((np.full(a.size, 1.0 / a.size), np.nan))
             continue
-        b, w, _ = ans
-        margin = float((a[None] - o).dot(b).min())
-        out.append((b, margin) if min(margin, w) > epsilon else (None, min(margin, w)))
+        useful, b, margin, _ = ans
+        out.append((b, margin) if useful else (None, margin))
     return out
 
 
