@@ -1,19 +1,34 @@
 """The interface of a claim check and its verdict (``DESIGN.md`` §3).
 
-A :class:`Claim` states one result of the paper, tests its hypotheses on an instance, measures
-its conclusion and returns a :class:`CheckResult` whose verdict is one of
+A :class:`Claim` states one result of the paper, decides its hypotheses on an instance, measures
+its conclusion and returns a :class:`CheckResult`. Each :class:`Hypothesis` is three-valued —
+``holds``, ``fails`` or ``undecided`` — with the ``method`` that decided it (``exact``: by exact
+arithmetic, exhaustive enumeration or a structural theorem; ``certified``: a proof-carrying bound;
+``sampled``: a random sample, which can refute but never prove, so a sampled ``holds`` is stored
+as ``undecided``; ``assumed``: taken as given by the caller) and its ``scope`` (which policies,
+beliefs and t it was decided on). The verdict (:func:`decide`):
 
-``holds``
-    the hypotheses hold and the conclusion was measured true;
-``violated``
-    the hypotheses hold and the conclusion fails — a counterexample, with a witness;
 ``vacuous``
     some hypothesis fails (the conclusion is still measured and reported);
 ``inconclusive``
-    the instance was too large to decide; the result says what was sampled.
+    no hypothesis fails but one is undecided, or the conclusion could not be measured (e.g. a
+    tree too large, :class:`apverify.errors.TreeTooLarge`); the reason is in the result;
+``holds``
+    every hypothesis holds — decided exactly or certified, or assumed by the caller — and the
+    conclusion was measured true;
+``violated``
+    the same, and the conclusion was measured false: a counterexample to the theorem as the paper
+    states it, with a witness.
+
+The conclusion is measured whatever the hypotheses give, and reported with the tolerance that
+judged it (``CheckResult.tolerance``).
 
 Claims are registered under the entry-point group ``apverify.checks`` with their id
-(``thm1-rho-to-ir``, ``thm4-greedy-bound``, ...) and run by ``apverify check CLAIM MODEL``.
+(``thm1-rho-to-ir``, ``thm4-greedy-bound``, ...) and run by ``apverify check CLAIM MODEL``. Two
+outcomes are handled for every claim by :class:`Claim` itself: a model without sensors (a plain
+POMDP) given to a claim about sensor sets is ``vacuous`` with the failed hypothesis "the model has
+sensors", and a :class:`~apverify.errors.TreeTooLarge` raised while checking is ``inconclusive``
+with its message.
 """
 
 from __future__ import annotations
@@ -23,26 +38,69 @@ from abc import ABC, abstractmethod
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-__all__ = ["VERDICTS", "Hypothesis", "CheckResult", "Claim", "decide", "instance_info"]
+import numpy as np
+
+__all__ = ["VERDICTS", "STATUSES", "METHODS", "Hypothesis", "CheckResult", "Claim", "decide", "instance_info",
+           "assert_claim"]
 
 VERDICTS = ("holds", "violated", "vacuous", "inconclusive")
+#: The values of a hypothesis.
+STATUSES = ("holds", "fails", "undecided")
+#: How a hypothesis was decided (module docstring).
+METHODS = ("exact", "certified", "sampled", "assumed")
 
 
 @dataclass
 class Hypothesis:
-    """One hypothesis of a claim, tested on the instance."""
+    """One hypothesis of a claim, decided on the instance.
+
+    ``status`` is one of :data:`STATUSES` (``True``/``False`` are read as ``holds``/``fails``);
+    ``method`` one of :data:`METHODS`; ``scope`` says what it was decided on (keys such as
+    ``policies``, ``beliefs``, ``t``). A ``holds`` reached by sampling is stored as ``undecided``:
+    a sample that does not refute a statement does not prove it.
+    """
 
     name: str
-    holds: bool
+    status: str | bool
     reason: str
+    method: str = "exact"
+    scope: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if isinstance(self.status, (bool, np.bool_)):
+            self.status = "holds" if self.status else "fails"
+        if self.status not in STATUSES:
+            raise ValueError(f"Hypothesis.status: expected one of {STATUSES}, found {self.status!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"Hypothesis.method: expected one of {METHODS}, found {self.method!r}")
+        if self.status == "holds" and self.method == "sampled":
+            self.status = "undecided"
+            self.reason += " (not refuted by the sample, which cannot prove it: undecided)"
+        self.scope = dict(self.scope or {})
+
+    @property
+    def holds(self) -> bool:
+        """Decided true (exactly, certified, or assumed by the caller)."""
+        return self.status == "holds"
+
+    @property
+    def fails(self) -> bool:
+        return self.status == "fails"
+
+    def line(self) -> str:
+        """``name: status (method; scope) — reason`` for terminals and reports."""
+        scope = "; ".join(f"{k}: {v}" for k, v in self.scope.items())
+        how = self.method + (f"; {scope}" if scope else "")
+        return f"{self.name}: {self.status.upper() if self.status != 'holds' else 'holds'} ({how}) — {self.reason}"
 
 
 def decide(hypotheses: list[Hypothesis], conclusion: bool | None) -> str:
-    """The verdict from the hypotheses and the measured conclusion (None: undecided)."""
-    if conclusion is None:
-        return "inconclusive"
-    if not all(h.holds for h in hypotheses):
+    """The verdict: any hypothesis fails → ``vacuous``; else any undecided (or no conclusion) →
+    ``inconclusive``; else ``holds``/``violated`` from the conclusion."""
+    if any(h.status == "fails" for h in hypotheses):
         return "vacuous"
+    if conclusion is None or any(h.status != "holds" for h in hypotheses):
+        return "inconclusive"
     return "holds" if conclusion else "violated"
 
 
@@ -83,6 +141,11 @@ class CheckResult:
         For a failed conclusion: the beliefs, sets and numbers that show it.
     notes : list of str
         What was measured and how (sampling, tolerances), in words.
+    tolerance : dict
+        How the conclusion was judged: ``value``, ``kind`` (relative/absolute) and ``applies_to``.
+    reason : str
+        One line: why this verdict (the failed or undecided hypothesis, the limit hit, or the
+        conclusion's worst figure).
     """
 
     claim: str
@@ -95,10 +158,14 @@ class CheckResult:
     seed: int | None = None
     witness: dict | None = None
     notes: list[str] = field(default_factory=list)
+    tolerance: dict = field(default_factory=dict)
+    reason: str = ""
 
     def __post_init__(self):
         if self.verdict not in VERDICTS:
             raise ValueError(f"verdict: expected one of {VERDICTS}, found {self.verdict!r}")
+        if not self.reason:
+            self.reason = verdict_reason(self.verdict, self.hypotheses, self.conclusion)
 
     @property
     def exit_code(self) -> int:
@@ -109,14 +176,17 @@ class CheckResult:
         from apverify.commands import to_jsonable
 
         d = asdict(self)
-        d["hypotheses"] = [asdict(h) for h in self.hypotheses]
+        d["hypotheses"] = [dict(asdict(h), holds=h.holds) for h in self.hypotheses]
         return to_jsonable(d)
 
     def summary(self) -> str:
         """A few lines for the terminal."""
-        lines = [f"{self.claim}: {self.verdict.upper()}", f"  claim: {self.statement}"]
+        lines = [f"{self.claim}: {self.verdict.upper()} — {self.reason}", f"  claim: {self.statement}"]
         for h in self.hypotheses:
-            lines.append(f"  hypothesis {h.name}: {'yes' if h.holds else 'NO'} — {h.reason}")
+            lines.append(f"  hypothesis {h.line()}")
+        concl = {True: "true", False: "FALSE", None: "not measured"}[self.conclusion]
+        tol = f" (judged with {_tol_text(self.tolerance)})" if self.tolerance else ""
+        lines.append(f"  conclusion: {concl}{tol}")
         for k, v in self.figures.items():
             lines.append(f"  {k}: {json.dumps(_short(v))}")
         if self.witness:
@@ -124,6 +194,28 @@ class CheckResult:
         for n in self.notes:
             lines.append(f"  note: {n}")
         return "\n".join(lines)
+
+
+def _tol_text(tol: dict) -> str:
+    parts = [f"{tol.get('kind', '')} tolerance {tol.get('value')}".strip()]
+    if tol.get("applies_to"):
+        parts.append(str(tol["applies_to"]))
+    return ", ".join(parts)
+
+
+def verdict_reason(verdict: str, hypotheses, conclusion) -> str:
+    """A one-line reason for a verdict from its hypotheses and conclusion."""
+    failed = [h for h in hypotheses if h.status == "fails"]
+    if verdict == "vacuous" and failed:
+        return "hypothesis fails: " + "; ".join(f"{h.name} ({h.method})" for h in failed)
+    undecided = [h for h in hypotheses if h.status == "undecided"]
+    if verdict == "inconclusive":
+        if undecided:
+            return "hypothesis undecided: " + "; ".join(f"{h.name} ({h.method})" for h in undecided)
+        return "the conclusion could not be measured"
+    if verdict == "violated":
+        return "every hypothesis decided true and the conclusion measured false"
+    return "every hypothesis decided true and the conclusion measured true"
 
 
 def _short(v):
@@ -150,6 +242,15 @@ class Claim(ABC):
     title: str = ""
     statement: str = ""
     reference: str = ""
+    #: Whether the claim is about sensor sets (an :class:`~apverify.model.ActivePerceptionPOMDP`).
+    requires_sensors: bool = True
+    #: How the conclusion is judged by default (``CheckResult.tolerance``).
+    tolerance: dict = {}
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        if "check" in cls.__dict__:
+            cls.check = _guarded(cls.__dict__["check"])
 
     @abstractmethod
     def check(self, model, *, horizon: int = 2, seed: int | None = 0, **options: Any) -> CheckResult:
@@ -160,13 +261,50 @@ class Claim(ABC):
         return ["ring:cells=3,k=1", "ring:cells=4,k=2"]
 
     def result(self, model, hypotheses, conclusion, *, horizon, seed, figures=None,
-               witness=None, notes=None, **instance_extra) -> CheckResult:
+               witness=None, notes=None, tolerance=None, reason="", **instance_extra) -> CheckResult:
         """Assemble a :class:`CheckResult` with the verdict decided by :func:`decide`."""
         return CheckResult(
             claim=self.id, verdict=decide(hypotheses, conclusion), statement=self.statement,
             hypotheses=list(hypotheses), conclusion=conclusion, figures=dict(figures or {}),
             instance=instance_info(model, horizon=horizon, **instance_extra), seed=seed,
-            witness=witness if conclusion is False else None, notes=list(notes or []))
+            witness=witness if conclusion is False else None, notes=list(notes or []),
+            tolerance=dict(self.tolerance if tolerance is None else tolerance), reason=reason)
+
+
+def _guarded(check):
+    """Wrap a claim's ``check``: a model without sensors → ``vacuous``; ``TreeTooLarge`` → ``inconclusive``."""
+    import functools
+
+    @functools.wraps(check)
+    def run(self, model, *args, horizon: int = 2, seed: int | None = 0, **options):
+        from apverify.errors import TreeTooLarge
+
+        if self.requires_sensors and not hasattr(model, "n_sensors"):
+            hyp = Hypothesis("the model has sensors", "fails",
+                             f"{type(model).__name__} {getattr(model, 'name', '') or ''} has no sensor set to choose "
+                             "(not an active-perception POMDP); the claim is about Q(b, ·) over sensor subsets",
+                             scope={"model": "the whole model"})
+            return CheckResult(claim=self.id, verdict="vacuous", statement=self.statement, hypotheses=[hyp],
+                               conclusion=None, instance=_plain_info(model, horizon=horizon), seed=seed,
+                               notes=["the conclusion is about sensor sets and cannot be measured on this model"],
+                               tolerance=dict(self.tolerance))
+        try:
+            return check(self, model, *args, horizon=horizon, seed=seed, **options)
+        except TreeTooLarge as exc:
+            return CheckResult(claim=self.id, verdict="inconclusive", statement=self.statement, hypotheses=[],
+                               conclusion=None, figures={"resource_limit": str(exc)},
+                               instance=_plain_info(model, horizon=horizon), seed=seed,
+                               notes=[f"stopped: {exc}"], tolerance=dict(self.tolerance),
+                               reason=f"tree too large: {exc}")
+
+    return run
+
+
+def _plain_info(model, **extra) -> dict:
+    try:
+        return instance_info(model, **extra)
+    except Exception:  # noqa: BLE001 - a model without the usual attributes still gets a row
+        return {"model": getattr(model, "name", None) or type(model).__name__, **extra}
 
 
 def assert_claim(claim, model, *, horizon: int = 2, seed: int | None = 0,

@@ -9,9 +9,13 @@ conditionally independent sensors and :math:`\rho = -H`.
               \ \ge\ Q^\pi_t(b, \mathfrak a_N \cup \{e\}) - Q^\pi_t(b, \mathfrak a_N),
               \qquad \mathfrak a_M \subseteq \mathfrak a_N,\ e \notin \mathfrak a_N.
 
-The hypothesis is tested as the model states it: sensors conditionally independent given the
-state (eq. 16, :meth:`~apverify.model.ActivePerceptionPOMDP.is_conditionally_independent`) and
-ρ the negative entropy (a constant offset changes no marginal gain). The conclusion is measured
+The hypotheses are decided as the paper states them: :math:`\mathfrak z^{t:k}` conditionally
+independent given :math:`s^k` (:func:`apverify.independence.decide_multistep_ci`: exact — it holds
+structurally in a static world, T = I, with per-step independent sensors, and fails, with an exact
+witness, for a moving target whose states are not determined by the later state) and ρ the
+negative entropy (a constant offset changes no marginal gain). Eq. 16 alone (per-step
+independence) is *not* the hypothesis: with T ≠ I two readings of one step are dependent given the
+state k steps later (check ``ci-multistep``). The conclusion is measured
 exhaustively over the whole lattice of sensor subsets, for :math:`Q^*_t`, :math:`Q^G_t` and
 :math:`Q^\pi_t` of open-loop and adaptive policies, at every belief of the set and t = 1..h.
 
@@ -23,8 +27,11 @@ for observations conditionally independent given *s*). Neither step survives t �
 observation sets depend on π and on the earlier observations, and the first-step readings are
 conditionally independent given :math:`s^t`, not given :math:`s^k`. At t = 1,
 :math:`Q_1(b, \mathfrak a) = \rho(b) - \gamma H(s' \mid \mathbf z_{\mathfrak a})` and Lemma 4 applies;
-this check reports t = 1 separately. The instance ``parity:`` (:mod:`proofs_checks.instances`)
-violates the theorem at t = 2 with deterministic, conditionally independent sensors.
+this check reports t = 1 separately. The instance ``parity:`` violates the conclusion at t = 2 with
+deterministic sensors, but its world moves, so the hypothesis fails there (``vacuous``); in static
+worlds (``stay=1``), where every hypothesis holds exactly, the conclusion still fails for Q* (e.g.
+``ring:cells=3,k=2,p=0.8,stay=1.0,false_positive=0.3``, ``docs/witnesses/``) — a valid
+counterexample.
 
 Lemma 4's own proof writes :math:`H(\mathfrak z_M \cup \mathfrak z_N \mid s) = H(\mathfrak z_M \mid s) +
 H(\mathfrak z_N \mid s)`, which double counts :math:`\mathfrak z_M \cap \mathfrak z_N`; its "positive
@@ -37,6 +44,7 @@ from __future__ import annotations
 import numpy as np
 
 from apverify.claims import Claim, Hypothesis
+from apverify.independence import decide_multistep_ci, reading_steps
 from apverify.rewards import NegativeEntropy
 from proofs_checks._common import (beliefs_and_policies, case_witness, fl, lattice_check, q_cases,
                                    reject_options)
@@ -90,6 +98,7 @@ class Theorem5Submodular(Claim):
                  "Q^pi_t(b, a) is submodular in a for all pi: Q(b, a_M + e) - Q(b, a_M) >= "
                  "Q(b, a_N + e) - Q(b, a_N) for a_M ⊆ a_N, e ∉ a_N (Theorem 5, Section 6.2)")
     reference = "Section 6.2, Theorem 5 (th:submod); appendix Lemmas lem:GcondEnt, Lemma4, Lemma2"
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each submodularity inequality, scaled by max |Q|"}
 
     def default_instances(self):
         return ["ring:cells=3,k=1", "ring:cells=4,k=2", "parity:k=1", "xor:states=2,k=2"]
@@ -113,14 +122,14 @@ class Theorem5Submodular(Claim):
             (negative controls).
         """
         reject_options(options)
-        ci, ci_reason = model.is_conditionally_independent()
         rho = model.belief_reward
         is_h = isinstance(rho, NegativeEntropy)
-        hyps = [Hypothesis("conditionally independent sensors", ci, ci_reason),
-                Hypothesis("rho = -H", is_h, f"belief reward is {rho!r}" + (
-                    " (a constant offset changes no marginal gain)" if is_h and rho.offset else ""))]
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
+        ci = decide_multistep_ci(model, B, reading_steps(horizon, terminal))
+        hyps = [ci, Hypothesis("rho = -H", is_h, f"belief reward is {rho!r}" + (
+            " (a constant offset changes no marginal gain)" if is_h and rho.offset else ""), "exact",
+            {"beliefs": "every belief"})]
         cases = q_cases(model, B, horizon, specs, terminal=terminal, inject=inject)
         K = model.budget
         worst, wcase, wres = -np.inf, None, None
@@ -146,7 +155,7 @@ class Theorem5Submodular(Claim):
                    "t1_submodular": bad_by_t.get(1, 0) == 0,
                    "max_violation_Y_within_budget": fl(max(0.0, in_budget)),
                    "beliefs": len(B), "policies": [s.name for s in specs]}
-        if model.n_sensors >= 3 and ci and not getattr(model, "has_movements", False):
+        if model.n_sensors >= 3 and ci.holds and not getattr(model, "has_movements", False):
             figures["lemma4_at_initial_belief"] = lemma4_terms(model, model.initial_belief, (0, 1), (1, 2))
         witness = None
         if wcase is not None:
@@ -156,5 +165,6 @@ class Theorem5Submodular(Claim):
                  + (", each movement fixed" if getattr(model, "has_movements", False) else "") + ")",
                  "t = 1 is Lemma 4 (Q_1 = rho - gamma H(s'|z)); for t >= 2 the proof's Lemma 2 does not apply "
                  "(later observation sets depend on pi and on earlier readings)"]
+        tolerance = dict(self.tolerance, value=1e-10 if tol is None else tol)
         return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures,
-                           witness=witness, notes=notes, beliefs=len(B))
+                           witness=witness, notes=notes, tolerance=tolerance, beliefs=len(B))

@@ -1,0 +1,202 @@
+r"""The conditional-independence hypothesis of Theorems 5-7, decided as the paper states it.
+
+    *If* :math:`\mathfrak z^{t:k}` *is conditionally independent given* :math:`s^k` ...
+
+:math:`\mathfrak z^{t:k}` are the readings received from t steps to go down to k steps to go and
+:math:`s^k` is the state at k steps to go; the paper's definition (eq. 16) asks every *pair* of
+readings to be independent given that state. Counting steps from the decision: reading j
+(j = 1..m) observes :math:`s_j`, the state after j transitions, and the hypothesis for a span of m
+steps asks every pair of readings of steps 1..m to be independent given :math:`s_m`. For m = 1 this
+is eq. 16 (sensors conditionally independent given the state they observe); for m ≥ 2 it involves
+the dynamics.
+
+:func:`decide_multistep_ci` decides it, for every m = 1..horizon:
+
+* **Structure (holds, exact, every belief and every policy).** The per-step sensors are
+  conditionally independent (a factored model, or a joint table equal to the product of its
+  marginals in exact rational arithmetic) and every transition matrix is a permutation (T = I — a
+  static world — included). Then :math:`s_1, \dots, s_m` are functions of :math:`s_m`, each
+  reading depends only on its own step's state and sensor, so all readings are jointly
+  independent given :math:`s_m`, whatever the policy selects.
+* **At the check's beliefs (holds, exact, those beliefs).** The same argument when, at a belief b,
+  the law of :math:`(s_j, s_m)` has at most one :math:`s_j` per :math:`s_m` (states determined on
+  the support), checked in rational arithmetic.
+* **Otherwise (fails, exact).** The joint law of two readings and :math:`s_m` is built from b, T and
+  the sensors' matrices; the pair of readings whose factorisation fails most (floats) is re-computed
+  in :class:`fractions.Fraction` arithmetic on the model's stored probabilities (binary floats
+  converted exactly), and a non-zero difference
+  :math:`\Pr(z, z', s_m)\Pr(s_m) - \Pr(z, s_m)\Pr(z', s_m)` is the witness. Pairs of one step need
+  both sensors in one action: at the first step any subset is evaluated (the Q tables range over
+  every subset); later steps only feasible sets.
+* If no pair is dependent although the states are not determined (uninformative sensors, say),
+  the hypothesis is **undecided**.
+
+A model with movements is decided per movement held fixed (its transition matrix); the structural
+case needs every movement's matrix to be a permutation.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from itertools import combinations
+
+import numpy as np
+
+from apverify.claims import Hypothesis
+
+__all__ = ["NAME", "decide_multistep_ci", "per_step_ci_exact", "reading_steps"]
+
+#: The hypothesis' name in every check that uses it.
+NAME = "z^{t:k} conditionally independent given s^k"
+
+
+def reading_steps(horizon: int, terminal=None) -> int:
+    """Reading steps whose posteriors are rewarded in Q_1..Q_horizon: ``horizon`` with V_0 = ρ
+    (the default), ``horizon - 1`` with ``terminal="zero"`` (V_0 = 0), at least 1."""
+    return max(1, int(horizon) - (1 if terminal == "zero" else 0))
+
+
+def _frac(A) -> np.ndarray:
+    """An object array of :class:`Fraction` (floats converted exactly)."""
+    A = np.asarray(A)
+    return np.vectorize(lambda v: Fraction(v) if isinstance(v, Fraction) else Fraction(float(v)),
+                        otypes=[object])(A)
+
+
+def per_step_ci_exact(model) -> tuple[bool, str]:
+    """Eq. 16 in rational arithmetic: a factored model, or a joint table equal to the product of
+    its marginals exactly."""
+    if getattr(model, "joint_observation", None) is None:
+        return True, "observation model is factored: one matrix per sensor"
+    S = model.n_states
+    J = _frac(np.asarray(model.joint_observation).reshape(S, -1))
+    indep = np.full((S, 1), Fraction(1), dtype=object)
+    for o in model.sensors:
+        Of = _frac(o)
+        indep = (indep[:, :, None] * Of[:, None, :]).reshape(S, -1)
+    diff = J - indep
+    nz = [(s, c) for s in range(S) for c in range(J.shape[1]) if diff[s, c] != 0]
+    if not nz:
+        return True, "joint observation table equals the product of its sensor marginals (exact)"
+    s, c = max(nz, key=lambda sc: abs(diff[sc]))
+    return False, (f"eq. 16 fails: Pr(z|s') differs from the product of the sensor marginals by "
+                   f"{float(abs(diff[s, c])):.4g} at s'={model.states[s]} (exact)")
+
+
+def _transitions(model) -> list[tuple[str | None, np.ndarray]]:
+    if getattr(model, "has_movements", False):
+        N = model.n_sensors
+        return [(model.movement_names[m], np.asarray(model.transition((N + m,)))) for m in range(model.n_movements)]
+    return [(None, np.asarray(model.transition(())))]
+
+
+def _is_permutation(T) -> bool:
+    T = _frac(T)
+    ones = T == 1
+    zeros = T == 0
+    return bool(np.all(ones | zeros) and np.all(ones.sum(axis=0) == 1) and np.all(ones.sum(axis=1) == 1))
+
+
+def _determined(p_j, Tdist) -> bool:
+    """Whether s_j is a function of s_m on the support: at most one s_j with positive mass per s_m."""
+    joint = p_j[:, None] * Tdist  # Pr(s_j, s_m), exact
+    return bool(np.all(((joint != 0).sum(axis=0)) <= 1))
+
+
+def _pair_dependence(b, T, Oa, ja, Ob, jb, m, exact: bool):
+    """Largest |Pr(z,z',s_m)Pr(s_m) - Pr(z,s_m)Pr(z',s_m)| over values, with its arguments."""
+    mp = (lambda A, k: _mpow(A, k)) if exact else (lambda A, k: np.linalg.matrix_power(A, k))
+    pa = b @ mp(T, ja)
+    pb = b @ mp(T, jb)
+    ps = b @ mp(T, m)
+    best = (0, None)
+    for x in range(Oa.shape[1]):
+        va = pa * Oa[:, x]
+        ma = va @ mp(T, m - ja)
+        for y in range(Ob.shape[1]):
+            mb = (pb * Ob[:, y]) @ mp(T, m - jb)
+            joint = ((va @ mp(T, jb - ja)) * Ob[:, y]) @ mp(T, m - jb)
+            d = joint * ps - ma * mb
+            k = int(np.argmax([abs(v) for v in d]))
+            if abs(d[k]) > abs(best[0]):
+                best = (d[k], (x, y, k, joint[k] / ps[k] if ps[k] else 0, ma[k] / ps[k] if ps[k] else 0,
+                               mb[k] / ps[k] if ps[k] else 0))
+    return best
+
+
+def _mpow(A, k):
+    n = A.shape[0]
+    out = np.array([[Fraction(int(i == j)) for j in range(n)] for i in range(n)], dtype=object)
+    for _ in range(k):
+        out = out @ A
+    return out
+
+
+def decide_multistep_ci(model, beliefs, horizon: int, *, tol: float = 1e-12) -> Hypothesis:
+    """Decide "z^{t:k} conditionally independent given s^k" for spans m = 1..horizon (module docstring).
+
+    ``horizon`` is the number of reading steps whose posteriors enter a reward: t for
+    :math:`Q_t` with :math:`V_0 = \rho`, t − 1 with :math:`V_0 = 0` (:func:`reading_steps`).
+    """
+    per_step, why = per_step_ci_exact(model)
+    steps = f"1..{horizon}"
+    if not per_step:
+        return Hypothesis(NAME, "fails", why + "; the readings of one step are already dependent given its state",
+                          "exact", {"policies": "every policy that reads those sensors together", "t": "1"})
+    trans = _transitions(model)
+    if all(_is_permutation(T) for _, T in trans):
+        kind = "the identity (a static world)" if all(np.array_equal(_frac(T), _mpow(_frac(T), 0)) for _, T in trans) \
+            else "a permutation"
+        return Hypothesis(NAME, "holds",
+                          f"{why}, and every transition matrix is {kind}: the states s^t..s^k are functions of s^k, "
+                          "so all readings are independent given s^k (structural)", "exact",
+                          {"policies": "every policy", "beliefs": "every belief", "t": steps})
+    if horizon <= 1:
+        return Hypothesis(NAME, "holds", f"{why}; with one step the hypothesis is eq. 16", "exact",
+                          {"policies": "every policy", "beliefs": "every belief", "t": "1"})
+    sensors = [np.asarray(o, float) for o in model.sensors]
+    names = list(model.sensor_names)
+    pair_ok = (lambda i, k: True) if model.budget >= 2 else (lambda i, k: False)
+    B = np.asarray(beliefs, float)
+    worst = None
+    undetermined = 0
+    for m in range(2, horizon + 1):  # the shortest span that fails is reported
+        for mv, T in trans:
+            Tf, Tx = np.asarray(T, float), _frac(T)
+            for bi, b in enumerate(B):
+                bx = _frac(b)
+                if all(_determined(bx @ _mpow(Tx, j), _mpow(Tx, m - j)) for j in range(1, m)):
+                    continue
+                undetermined += 1
+                feats = [(i, j) for j in range(1, m + 1) for i in range(len(sensors))]
+                for (i, ja), (k, jb) in combinations(feats, 2):
+                    if ja == jb and ja > 1 and not pair_ok(i, k):
+                        continue
+                    d, arg = _pair_dependence(b, Tf, sensors[i], ja, sensors[k], jb, m, False)
+                    if arg is not None and abs(d) > tol and (worst is None or abs(d) > abs(worst[0])):
+                        worst = (d, arg, (mv, m, bi, i, ja, k, jb))
+        if worst is not None:
+            break
+    if worst is not None:
+        d, _, (mv, m, bi, i, ja, k, jb) = worst
+        Tx = _frac(dict(trans)[mv])
+        dx, (x, y, s, pj, pa, pb) = _pair_dependence(_frac(B[bi]), Tx, _frac(model.sensors[i]), ja,
+                                                     _frac(model.sensors[k]), jb, m, True)
+        if dx != 0:
+            where = "" if mv is None else f" with movement {mv} held fixed"
+            return Hypothesis(
+                NAME, "fails",
+                f"at belief b{bi}{where}, reading {names[i]}={x} of step {ja} and {names[k]}={y} of step {jb} are "
+                f"dependent given s^k = {model.states[s]} (the state {m} steps ahead): Pr(z,z'|s) = {float(pj):.6g} "
+                f"vs Pr(z|s)Pr(z'|s) = {float(pa * pb):.6g} (difference {float(pj - pa * pb):.3g}, exact in rational "
+                "arithmetic); the dynamics are not a permutation (a moving target)", "exact",
+                {"policies": "every policy that collects both readings", "beliefs": f"b{bi}", "t": str(m)})
+    if undetermined == 0:
+        return Hypothesis(NAME, "holds",
+                          f"{why}, and at each of the {len(B)} beliefs the states s^t..s^k are functions of s^k on the "
+                          "support (exact): all readings independent given s^k", "exact",
+                          {"policies": "every policy", "beliefs": f"the check's {len(B)} beliefs", "t": steps})
+    return Hypothesis(NAME, "undecided",
+                      f"{why}; the states are not determined by s^k, yet no pair of readings was found dependent "
+                      f"(largest float difference below {tol:g})", "exact",
+                      {"policies": "every policy", "beliefs": f"the check's {len(B)} beliefs", "t": steps})
