@@ -1,4 +1,8 @@
-"""Suite reports: ``report.json`` (schema ``apverify/report@1``), ``report.md`` and PNG plots.
+"""Suite reports: ``report.json`` (schema ``apverify/report@2``), ``report.md`` and PNG plots.
+
+Version 2 (this one) records each hypothesis three-valued, with its method and scope, the
+tolerance that judged the conclusion and a one-line reason per result, and opens the summary with
+what exit 1 means and the violated rows (:func:`headline`).
 
 Plots read two figure conventions of the checks' results:
 
@@ -20,14 +24,18 @@ from pathlib import Path
 
 import jsonschema
 
-__all__ = ["build_report", "write_report", "report_schema", "FORMAT"]
+__all__ = ["build_report", "write_report", "report_schema", "headline", "FORMAT", "EXIT_MEANING"]
 
-FORMAT = "apverify/report@1"
+FORMAT = "apverify/report@2"
+#: What the suite's exit status says (printed first in the terminal and in report.md).
+EXIT_MEANING = ("exit 1 means at least one check is `violated`: every hypothesis of that claim, as the paper states it, "
+                "was decided true (exactly or certified) on the instance and the conclusion was measured false. "
+                "`vacuous` (a hypothesis fails) and `inconclusive` (one undecided, or too large) exit 0.")
 
 
 @lru_cache(maxsize=None)
 def report_schema() -> dict:
-    return json.loads(resources.files("apverify").joinpath("schemas/report-v1.json").read_text())
+    return json.loads(resources.files("apverify").joinpath("schemas/report-v2.json").read_text())
 
 
 def build_report(records: list[dict]) -> dict:
@@ -41,13 +49,69 @@ def build_report(records: list[dict]) -> dict:
     report = {
         "format": FORMAT, "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "apverify_version": __version__,
-        "summary": {"total": len(records), "by_verdict": dict(by_verdict),
+        "summary": {"total": len(records), "by_verdict": dict(by_verdict), "exit_code_meaning": EXIT_MEANING,
+                    "violated": [_violated_row(r) for r in sorted(records, key=_order) if r["verdict"] == "violated"],
                     "by_claim": {c: dict(v) for c, v in sorted(by_claim.items())},
                     "violations": by_verdict.get("violated", 0), "errors": by_verdict.get("error", 0)},
-        "results": sorted(records, key=lambda r: (r["task"]["claim"], r["task"]["model"], r["task"]["horizon"])),
+        "results": sorted(records, key=_order),
     }
     jsonschema.validate(report, report_schema())
     return report
+
+
+def _order(r):
+    t = r["task"]
+    return (t["claim"], t["model"], t["horizon"], json.dumps(t.get("options") or {}, sort_keys=True))
+
+
+def _violated_row(r) -> dict:
+    t = r["task"]
+    return {"claim": t["claim"], "model": t["model"], "horizon": t["horizon"], "options": dict(t.get("options") or {}),
+            "reason": _reason(r)}
+
+
+def _reason(r) -> str:
+    res = r.get("result") or {}
+    if res.get("reason"):
+        return res["reason"]
+    return r.get("error", "")
+
+
+def _options(t) -> str:
+    opts = t.get("options") or {}
+    return " ".join(f"-o {k}={v}" for k, v in sorted(opts.items()))
+
+
+def headline(report: dict) -> list[str]:
+    """The lines a suite opens with: what exit 1 means, then each violated row with its reason."""
+    s = report["summary"]
+    lines = [s.get("exit_code_meaning", EXIT_MEANING)]
+    viol = s.get("violated", [])
+    if viol:
+        lines.append(f"{len(viol)} violated (exit 1):")
+        for v in viol:
+            opts = " ".join(f"-o {k}={x}" for k, x in sorted(v.get("options", {}).items()))
+            lines.append(f"- {v['claim']} on {v['model']} --horizon {v['horizon']}{' ' + opts if opts else ''}: "
+                         f"{v['reason']}")
+    else:
+        lines.append("no check is violated (exit 0).")
+    return lines
+
+
+def _hyp_cell(res: dict) -> str:
+    out = []
+    for h in res.get("hypotheses", []):
+        scope = "; ".join(f"{k}: {v}" for k, v in (h.get("scope") or {}).items())
+        out.append(f"{h['name']}: **{h.get('status', 'holds' if h.get('holds') else 'fails')}** "
+                   f"({h.get('method', '?')}{'; ' + scope if scope else ''})")
+    return "<br>".join(out).replace("|", "/")
+
+
+def _tol_cell(res: dict) -> str:
+    tol = res.get("tolerance") or {}
+    if not tol:
+        return ""
+    return f"{tol.get('kind', '')} {tol.get('value')}".strip().replace("|", "/")
 
 
 def _fmt(v) -> str:
@@ -60,25 +124,29 @@ def _fmt(v) -> str:
 
 def markdown(report: dict) -> str:
     s = report["summary"]
-    lines = ["# apverify suite report", "",
+    lines = ["# apverify suite report", ""] + headline(report) + ["",
              f"{s['total']} checks; " + ", ".join(f"{k}: {v}" for k, v in sorted(s["by_verdict"].items())), "",
              "| claim | holds | violated | vacuous | inconclusive | error |", "|---|---|---|---|---|---|"]
     for claim, counts in s["by_claim"].items():
         lines.append(f"| {claim} | " + " | ".join(str(counts.get(v, 0)) for v in
                                                  ("holds", "violated", "vacuous", "inconclusive", "error")) + " |")
     lines += ["", "## Every check", "",
-              "| claim | model | H | verdict | key figures | seconds |", "|---|---|---|---|---|---|"]
+              "Each hypothesis: status (method; scope). The conclusion's tolerance is in its own column.", "",
+              "| claim | model | options | H | verdict | reason | hypotheses | conclusion tolerance | key figures | seconds |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in report["results"]:
         t = r["task"]
-        figs = r.get("result", {}).get("figures", {})
+        res = r.get("result", {}) or {}
+        figs = res.get("figures", {})
         shown = "; ".join(f"{k}={_fmt(v)}" for k, v in list(figs.items())[:3]) if figs else r.get("error", "")
-        lines.append(f"| {t['claim']} | `{t['model']}` | {t['horizon']} | **{r['verdict']}** | "
+        lines.append(f"| {t['claim']} | `{t['model']}` | {_options(t)} | {t['horizon']} | **{r['verdict']}** | "
+                     f"{_reason(r).replace('|', '/')} | {_hyp_cell(res)} | {_tol_cell(res)} | "
                      f"{shown.replace('|', '/')} | {r['seconds']:.2f} |")
     viol = [r for r in report["results"] if r["verdict"] == "violated"]
     if viol:
         lines += ["", "## Violations", ""]
         for r in viol:
-            lines.append(f"- **{r['task']['claim']}** on `{r['task']['model']}`: "
+            lines.append(f"- **{r['task']['claim']}** on `{r['task']['model']}` {_options(r['task'])}: "
                          f"witness `{json.dumps(r['result'].get('witness'))[:400]}`")
     errs = [r for r in report["results"] if r["verdict"] == "error"]
     if errs:

@@ -45,6 +45,7 @@ __all__ = [
     "Case", "q_rows", "q_cases", "sensor_lattices", "shift_weight", "reward_floor", "shift_amount",
     "SHIFTS", "lattice_check", "Record", "per_case_verdict", "case_witness", "policy_values",
     "midpoint_convexity", "jensen_chord", "element_names", "fl", "parse_choice", "FAMILIES", "PROOF_FAMILIES",
+    "rho_convex", "convexity_for_all_policies", "proof_class_convexity",
 ]
 
 #: Value functions / policy classes a check can measure.
@@ -221,10 +222,11 @@ def beliefs_and_policies(model, horizon: int, seed, *, beliefs: int, policies, n
 
 
 def assumed(hypotheses: Iterable[Hypothesis], assume: Iterable[str]) -> list[Hypothesis]:
-    """``hypotheses`` with those named in ``assume`` taken as holding (the measurement kept in the reason)."""
+    """``hypotheses`` with those named in ``assume`` taken as holding, method ``assumed`` (the
+    measurement kept in the reason)."""
     assume = set(assume)
-    return [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})") if h.name in assume else h
-            for h in hypotheses]
+    return [Hypothesis(h.name, True, f"assumed by the caller (measured: {h.reason})", "assumed", h.scope)
+            if h.name in assume else h for h in hypotheses]
 
 
 # --------------------------------------------------------------------------- Q tables as cases
@@ -375,39 +377,69 @@ class Record:
     group: str = ""
 
 
+def _status(v) -> str:
+    if isinstance(v, str):
+        return v
+    return "holds" if v else "fails"
+
+
 def per_case_verdict(records: Sequence[Record], names: Sequence[str], *, assume: Iterable[str] = (),
-                     reasons: dict | None = None):
+                     reasons: dict | None = None, methods: dict | None = None, scope: dict | None = None):
     """Hypotheses, conclusion and witness of "for every case: hypotheses ⇒ conclusion".
 
-    The conclusion is judged on the cases whose hypotheses all hold (names in ``assume`` are taken
-    as given); with none, every hypothesis that fails somewhere is reported failed (vacuous) and
-    the conclusion is reported over all cases. The witness is the failing case of smallest margin.
+    A record's hypotheses are ``True``/``False`` or ``"holds"``/``"fails"``/``"undecided"``, each
+    decided by ``methods[name]`` (default ``"exact"``: exhaustive on the case). A case whose
+    hypotheses all hold and whose conclusion fails violates the claim; a case where one is
+    undecided and the conclusion fails leaves it undecided; a failing hypothesis or a true
+    conclusion satisfies the implication. The conclusion is judged on the cases whose hypotheses all
+    hold (names in ``assume`` are taken as given); with none, each hypothesis is reported as
+    measured (failed somewhere → ``fails``; else undecided somewhere → ``undecided``). The witness is
+    the failing case of smallest margin.
 
     Returns ``(hypotheses, conclusion, witness, figures)``.
     """
     assume = set(assume)
     reasons = reasons or {}
+    methods = methods or {}
+    scope = dict(scope or {})
     n = len(records)
     if n == 0:
         return [Hypothesis("cases", False, "no case was measured")], None, None, {"n_cases": 0}
-    ok = [all(r.hypotheses.get(k, True) or k in assume for k in names) for r in records]
+
+    def st(r, k):
+        return "holds" if k in assume else _status(r.hypotheses.get(k, True))
+
+    ok = [all(st(r, k) == "holds" for k in names) for r in records]
     judged = [r for r, o in zip(records, ok) if o]
-    counts = {k: sum(bool(r.hypotheses.get(k, True)) for r in records) for k in names}
+    counts = {k: sum(_status(r.hypotheses.get(k, True)) == "holds" for r in records) for k in names}
+    undecided_bad = [r for r, o in zip(records, ok) if not o and not r.conclusion
+                     and all(st(r, k) != "fails" for k in names)]
     hyps = []
     for k in names:
         extra = f"; {reasons[k]}" if k in reasons else ""
+        how = methods.get(k, "exact")
+        sc = dict(scope, cases=f"{counts[k]}/{n}")
         if k in assume:
-            hyps.append(Hypothesis(k, True, f"assumed by the caller (measured: holds on {counts[k]}/{n} cases){extra}"))
-        elif judged:
+            hyps.append(Hypothesis(k, True, f"assumed by the caller (measured: holds on {counts[k]}/{n} cases){extra}",
+                                   "assumed", sc))
+        elif judged and not undecided_bad:
             note = "" if counts[k] == n else f"; the conclusion is judged on the {len(judged)} cases where every hypothesis holds"
-            hyps.append(Hypothesis(k, True, f"holds on {counts[k]}/{n} cases{note}{extra}"))
+            hyps.append(Hypothesis(k, "holds", f"holds on {counts[k]}/{n} cases{note}{extra}", how,
+                                   dict(sc, judged_cases=len(judged))))
         else:
-            hyps.append(Hypothesis(k, counts[k] == n, f"holds on {counts[k]}/{n} cases{extra}"))
+            stats = [_status(r.hypotheses.get(k, True)) for r in (undecided_bad or records)]
+            status = "fails" if (not undecided_bad and "fails" in stats) else (
+                "undecided" if "undecided" in stats else "holds")
+            hyps.append(Hypothesis(k, status, f"holds on {counts[k]}/{n} cases{extra}", how, sc))
     pool = judged if judged else list(records)
     conclusion = all(r.conclusion for r in pool)
-    failing = [r for r in pool if not r.conclusion]
+    if undecided_bad and conclusion:
+        conclusion = False
+    failing = [r for r in (judged if judged and not all(r.conclusion for r in judged) else
+                           (undecided_bad or pool)) if not r.conclusion]
     witness = min(failing, key=lambda r: r.margin).witness if failing else None
     figures = {"n_cases": n, "n_cases_hypotheses_hold": len(judged),
+               "n_cases_undecided_and_conclusion_fails": len(undecided_bad),
                "conclusion_on_all_cases": all(r.conclusion for r in records),
                "n_conclusion_failures_all_cases": sum(not r.conclusion for r in records),
                "worst_margin_judged": fl(min(r.margin for r in judged)) if judged else None,
@@ -511,3 +543,107 @@ def midpoint_convexity(value_fn, pool, n_pairs: int, seed=0, tol: float = 1e-9) 
             "worst": {"b1": [fl(x) for x in B1[k]], "b2": [fl(x) for x in B2[k]], "lambda": fl(lam[k]),
                       "V(b1)": fl(v1[k]), "V(b2)": fl(v2[k]), "V(mix)": fl(vm[k]),
                       "chord": fl(lam[k] * v1[k] + (1 - lam[k]) * v2[k])}}
+
+
+# --------------------------------------------------------------------------- "for all pi" hypotheses
+
+def rho_convex(model) -> tuple[str, str]:
+    """``(status, reason)`` of "ρ convex on the simplex": exact for −H (plus a constant) and PWLC ρ."""
+    rho = model.belief_reward
+    if isinstance(rho, NegativeEntropy):
+        return "holds", "rho = -H (+ constant) is convex"
+    if isinstance(rho, PWLCReward):
+        return "holds", "rho is PWLC (a max of linear functions), hence convex"
+    return "undecided", f"convexity of {type(rho).__name__} is not decided here"
+
+
+def convexity_for_all_policies(model, beliefs, horizon: int, *, terminal=None, tol: float = 1e-9) -> Hypothesis:
+    r"""Decide "V^π_t convex over the belief space for all t, π" (Theorems 6 and 7) as stated.
+
+    * One feasible sensor set: every policy is the one open-loop policy, and
+      :math:`V_t(b) = \rho(b) + \gamma\sum_z \Pr(z|b) V_{t-1}(b^z)` is convex when :math:`V_{t-1}` is:
+      each term is the perspective :math:`x \mapsto \mathbf 1^\top x\, V_{t-1}(x / \mathbf 1^\top x)` of a
+      convex function at the unnormalised posterior :math:`x = (bT)\odot O_z`, linear in b. By
+      induction from a convex ρ: **holds, exact** (structural), every belief and t.
+    * Otherwise a policy is constructed whose value is not convex: at t steps to go it takes the
+      best sensor set at the midpoint :math:`b_m` of two beliefs and the worst at both ends (then
+      acts optimally), so :math:`V^\pi_t(b_m) = \max_a Q^*_t(b_m, a)` against the chord
+      :math:`\tfrac12[\min_a Q^*_t(b_1, a) + \min_a Q^*_t(b_2, a)]`; for nearby beliefs the gap tends to
+      :math:`\max_a Q^*_t - \min_a Q^*_t > 0`. The three values come from the exhaustive tree: **fails,
+      exact** (the gap is reported against ``tol``). A policy is any map from beliefs to feasible
+      sensor sets, as in the paper's "for all π"; the value functions its proofs use (V*, V^G) are
+      reported separately.
+    * If every feasible set ties at every belief tried: **undecided**.
+    """
+    status, why = rho_convex(model)
+    steps = range(1, horizon + 1)
+    if status != "holds":
+        return Hypothesis("V^pi_t convex for all t, pi", "undecided", why, "exact", {"policies": "every policy"})
+    acts = model.action_list()
+    if len(acts) == 1:
+        return Hypothesis("V^pi_t convex for all t, pi", "holds",
+                          f"one feasible sensor set, so every policy is the same open-loop policy; its V_t is convex "
+                          f"by induction ({why}; each E_z V_(t-1)(b^z) is a perspective of a convex function at a "
+                          "linear image of b)", "exact",
+                          {"policies": "every policy", "beliefs": "every belief", "t": f"0..{horizon}"})
+    B = np.asarray(beliefs, float)
+    S = B.shape[1]
+    u = np.full(S, 1.0 / S)
+    best = None
+    for t in steps:
+        for i, b in enumerate(B):
+            for eps in (0.5, 0.1, 0.01):
+                for target in (u, *np.eye(S)):
+                    c = (1 - eps) * b + eps * target
+                    if np.allclose(c, b):
+                        continue
+                    pts = np.vstack([b, c, (b + c) / 2])
+                    tab = q_table(model, pts, t, "optimal", terminal=terminal)
+                    vals = np.asarray(tab.values, float)
+                    feas = np.asarray(tab.feasible, bool)
+                    vals = np.where(feas, vals, np.nan)
+                    hi = float(np.nanmax(vals[2]))
+                    chord = 0.5 * (float(np.nanmin(vals[0])) + float(np.nanmin(vals[1])))
+                    gap = hi - chord
+                    scale = 1.0 + float(np.nanmax(np.abs(vals)))
+                    if gap > tol * scale and (best is None or gap > best[0]):
+                        best = (gap, t, i, eps, pts, "the uniform belief" if target is u else
+                                f"the vertex {model.states[int(np.argmax(target))]}")
+                if best is not None:
+                    break
+            if best is not None:
+                break
+        if best is not None:
+            break
+    if best is not None:
+        gap, t, i, eps, pts, d = best
+        return Hypothesis(
+            "V^pi_t convex for all t, pi", "fails",
+            f"a policy that takes the best sensor set at b_m = (b{i} + c)/2 and the worst at b{i} and at c = "
+            f"{1 - eps:g} b{i} + {eps:g} d, d {d} (then optimal) has V^pi_{t}(b_m) {gap:.4g} above its chord (values by the "
+            "exhaustive tree)", "exact",
+            {"policies": "a constructed belief policy", "beliefs": f"b{i} and c = {[fl(x, 6) for x in pts[1]]}",
+             "t": str(t)})
+    return Hypothesis("V^pi_t convex for all t, pi", "undecided",
+                      "every feasible sensor set ties at every belief tried, so no switching policy shows non-convexity; "
+                      "'for all pi' cannot be enumerated", "exact", {"policies": "every policy"})
+
+
+def proof_class_convexity(model, beliefs, horizon: int, specs, *, n_pairs: int, seed, terminal=None) -> dict:
+    """Per value function of ``specs`` and t: convexity of V_t decided where it can be — V* and open-loop
+    V^π exactly (structure, when ρ is convex), others by sampled chords (which can only refute)."""
+    status, why = rho_convex(model)
+    out = {}
+    for spec in specs:
+        for t in range(0, horizon + 1):
+            key = f"{spec.v_label}_{t}"
+            if status == "holds" and (t == 0 or spec.family in ("optimal", "open-loop")):
+                out[key] = {"status": "holds", "method": "exact",
+                            "reason": "rho" if t == 0 else ("a max of convex functions" if spec.family == "optimal"
+                                                            else "perspective argument (open-loop)")}
+                continue
+            r = midpoint_convexity(lambda X, t=t, spec=spec: policy_values(model, X, t, spec, terminal=terminal),
+                                   beliefs, n_pairs, seed=(seed or 0) + 7919 * t)
+            out[key] = {"status": "undecided" if r["holds"] else "fails", "method": "sampled",
+                        "max_gap": r["max_gap"], "pairs": r["pairs"]}
+    return out

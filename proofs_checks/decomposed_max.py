@@ -65,6 +65,7 @@ class DecomposedMax(Claim):
     statement = ("Section 6 (sec:decompMax): max_{<a_n,a_p>}[sum_s b(s)R(s,a_p) + sum_z Pr(z|a_n,b)V_{t-1}(b^{a_n,z})] "
                  "= max_{a_p} sum_s b(s)R(s,a_p) + max_{a_n} sum_z Pr(z|a_n,b)V_{t-1}(b^{a_n,z})")
     reference = "Section 6, the decomposed Bellman optimality equation"
+    requires_sensors = False
 
     def check(self, model, *, horizon: int = 2, seed: int | None = 0, exact: bool = False,
               beliefs: int = 0, tol: float = 1e-9, predictions: str | None = None,

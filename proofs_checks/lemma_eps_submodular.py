@@ -102,8 +102,10 @@ class LemmaEpsSubmodular(Claim):
             eps = lattice_check(qt, "epsilon", tol=tol, claimed=allowed)
             found = float(eps.figures["epsilon"])
             scale = 1e-10 * max(1.0, float(np.nanmax(np.abs(qt))))
+            proven = spec.kind != "greedy" and e >= eta_for("horizon", eta_rho, g, t) * (1 - 1e-12)
+            value_status = "fails" if post_err > e + scale else ("holds" if proven else "undecided")
             hyp = {HYPOTHESES[0]: sub.verdict == "holds", HYPOTHESES[1]: abs(drho) <= e + scale and eta_rho <= e + scale,
-                   HYPOTHESES[2]: post_err <= e + scale}
+                   HYPOTHESES[2]: value_status}
             case = Case(t, i, B[i], spec, qt, m)
             w = case_witness(model, case, eps.witness, eps_found=found, eps_allowed=allowed, eta=e,
                              eta_reward=eta_rho, value_error_at_posteriors=post_err,
@@ -118,7 +120,13 @@ class LemmaEpsSubmodular(Claim):
                 em = eta_for(mode, eta_rho, g, t)
                 by_mode[mode]["violations"] += int(hyp[HYPOTHESES[0]] and found > eps_prime(g, em) + scale)
                 by_mode[mode]["value_hypothesis_refuted"] += int(post_err > em + scale)
-        hyps, conclusion, witness, figs = per_case_verdict(records, HYPOTHESES, assume=assume)
+        hyps, conclusion, witness, figs = per_case_verdict(
+            records, HYPOTHESES, assume=assume,
+            methods={HYPOTHESES[0]: "exact", HYPOTHESES[1]: "certified", HYPOTHESES[2]: "certified"},
+            reasons={HYPOTHESES[1]: f"eta_rho = {eta_rho:.6g} is a certified bound (cell vertices)",
+                     HYPOTHESES[2]: "certified where eta >= eta_rho sum_{k<t} gamma^k for a fixed policy or V* (the "
+                                    "same belief process, a non-expansive max); for V^G or a smaller eta it is only "
+                                    "measured at the case's posteriors: refuted there (fails) or undecided"})
         judged = [r for r in records if all(r.hypotheses[k] or k in assume for k in HYPOTHESES)] or records
         worst = max(judged, key=lambda r: r.witness["eps_found"] / max(r.witness["eps_allowed"], 1e-300))
         for mode in ETA_MODES:

@@ -32,7 +32,7 @@ import numpy as np
 from apverify.claims import Claim
 from proofs_checks._common import (Record, beliefs_and_policies, case_witness, fl, jensen_chord,
                                    lattice_check, midpoint_convexity, per_case_verdict, policy_values,
-                                   q_cases, reject_options)
+                                   q_cases, reject_options, rho_convex)
 
 __all__ = ["LemmaMonotone", "HYPOTHESES"]
 
@@ -47,6 +47,7 @@ class LemmaMonotone(Claim):
     statement = ("If V^pi_t is convex over the belief space for all t, then Q^pi_t(b, a) is monotone in a: "
                  "Q^pi_t(b, a_M) <= Q^pi_t(b, a_N) for all b and a_M ⊆ a_N (Lemma lem:mono)")
     reference = "Appendix, results from subsection 6.2, Lemma lem:mono"
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each monotonicity inequality, scaled by max |Q|"}
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, policies="all", n_open_loop=2, n_adaptive=3,
               n_pairs=40, tol=None, terminal=None, assume=(), inject=None, **options):
@@ -67,6 +68,7 @@ class LemmaMonotone(Claim):
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         records, by_family = [], {}
+        rho_ok, _ = rho_convex(model)
         for spec in specs:
             for t in range(1, horizon + 1):
                 conv = midpoint_convexity(
@@ -100,8 +102,16 @@ class LemmaMonotone(Claim):
                     w = case_witness(model, wcase, wres.witness, violation=worst)
                 w["convexity_of_V_t-1"] = {"holds": conv["holds"], "max_gap": conv["max_gap"],
                                            "pairs": conv["pairs"], **({} if conv["holds"] else {"worst": conv["worst"]})}
-                records.append(Record({HYPOTHESES[0]: conv["holds"]}, mono, -max(worst, 0.0), w, spec.family))
-        hyps, conclusion, witness, figs = per_case_verdict(records, HYPOTHESES, assume=assume)
+                structural = rho_ok == "holds" and (t == 1 or spec.family in ("optimal", "open-loop"))
+                status = "fails" if not conv["holds"] else ("holds" if structural else "undecided")
+                w["convexity_of_V_t-1"]["status"] = status
+                records.append(Record({HYPOTHESES[0]: status}, mono, -max(worst, 0.0), w, spec.family))
+        hyps, conclusion, witness, figs = per_case_verdict(
+            records, HYPOTHESES, assume=assume, methods={HYPOTHESES[0]: "exact"},
+            reasons={HYPOTHESES[0]: "decided true by structure (V_0 = rho convex; V* a max of convex functions; "
+                                    "open-loop V^pi by the perspective argument), false by a chord above the "
+                                    "value (sampled or the proof's posterior chord), undecided otherwise"},
+            scope={"policies": ", ".join(s.name for s in specs), "beliefs": f"the check's {len(B)} beliefs"})
         figures = {"by_family": by_family, **figs, "beliefs": len(B), "policies": [s.name for s in specs]}
         notes = [f"cases are (pi, t) for {len(specs)} value functions x t=1..{horizon}; monotonicity decided "
                  f"on the 2^{model.n_sensors} sensor subsets at {len(B)} beliefs; convexity by {n_pairs} "

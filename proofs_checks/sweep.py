@@ -3,8 +3,10 @@
 Each row is exactly ``apverify check CLAIM ring:cells=N,k=K --horizon H --seed S -o beliefs=B``;
 run ``python -m proofs_checks.sweep --help``. ``thm4`` prints Theorem 4's ratio table: the
 smallest V^G_t / V*_t per t (corrected shift +log|S|, and without shift), against
-(1 − 1/e)^{2t} and the tighter (1 − 1/e)^t. ``thm5-random`` counts random instances that violate
-Theorem 5 with V* and V^G alone.
+(1 − 1/e)^{2t} and the tighter (1 − 1/e)^t. ``thm5-random`` counts random instances that break
+Theorem 5's conclusion with V* and V^G alone (their hypothesis fails: random dynamics move).
+``verdicts --static`` runs the rings with ``stay=1.0`` (static worlds, where z^{t:k} ⊥ given s^k
+holds). The "hypotheses" column lists each hypothesis that fails or is undecided, with its method.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ KEYS = {
                                    f"{f['by_eps_mode']['lemma']['held']} / {f['by_eps_mode']['measured']['held']}; "
                                    f"d_h = {_f(list(f['by_eps_mode']['lemma']['by_t'].values())[-1]['d'], 1)} / "
                                    f"{_f(list(f['by_eps_mode']['measured']['by_t'].values())[-1]['d'])}",
+    "ci-multistep": lambda f: f"{f['multistep']['status']} over {f['reading_steps']} reading steps",
     "matroid-greedy": lambda f: f"worst ratio {_f(f['worst_ratio_all_cases'])} (bound 0.5); "
                                 f"{f['n_cases_hypotheses_hold']}/{f['n_cases']} cases meet the hypotheses",
 }
@@ -67,21 +70,27 @@ def key_figures(claim_id: str, result: dict) -> str:
         return f"(figures: {exc})"
 
 
-def verdict_table(claims, cells, ks, horizons, seed=0, beliefs=3, out=sys.stdout) -> list[dict]:
-    """One Markdown row per (claim, N, K, h): verdict, failed hypotheses, key figures."""
+def verdict_table(claims, cells, ks, horizons, seed=0, beliefs=3, out=sys.stdout, stay=None) -> list[dict]:
+    """One Markdown row per (claim, N, K, h): verdict, the hypotheses not decided true, key figures,
+    and the command that reproduces the row."""
     rows = []
-    out.write("| claim | model | h | verdict | hypotheses that fail | key figures |\n|---|---|---|---|---|---|\n")
+    out.write("| claim | model | h | verdict | hypotheses that fail / are undecided (method) | conclusion | key figures |"
+              " command |\n|---|---|---|---|---|---|---|---|\n")
     for cid in claims:
         for n in cells:
             for k in ks:
                 if k > n:
                     continue
                 for h in horizons:
-                    spec = f"ring:cells={n},k={k}"
+                    spec = f"ring:cells={n},k={k}" + ("" if stay is None else f",stay={stay}")
                     t0 = time.perf_counter()
                     res = run(cid, spec, h, seed, beliefs=beliefs)
-                    bad = ", ".join(x["name"] for x in res["hypotheses"] if not x["holds"]) or "–"
-                    out.write(f"| {cid} | {spec} | {h} | {res['verdict']} | {bad} | {key_figures(cid, res)} |\n")
+                    bad = "; ".join(f"{x['name']}: {x['status']} ({x['method']})" for x in res["hypotheses"]
+                                    if x["status"] != "holds") or "–"
+                    concl = {True: "true", False: "false", None: "–"}[res["conclusion"]]
+                    cmd = f"`apverify check {cid} {spec} --horizon {h} --seed {seed} -o beliefs={beliefs}`"
+                    out.write(f"| {cid} | {spec} | {h} | {res['verdict']} | {bad.replace('|', '/')} | {concl} | "
+                              f"{key_figures(cid, res)} | {cmd} |\n")
                     out.flush()
                     rows.append({"claim": cid, "model": spec, "horizon": h, "verdict": res["verdict"],
                                  "seconds": time.perf_counter() - t0, "figures": res["figures"]})
@@ -109,8 +118,8 @@ def theorem4_table(cells, ks, horizon=3, seed=0, beliefs=3, out=sys.stdout) -> d
             for t, v in f["ratio_by_t"].items():
                 minima[t] = min(minima[t], v)
             raw = f["by_shift"]["none"]
-            bad = [x["name"] for x in res["hypotheses"] if not x["holds"]]
-            out.write(f"| {spec} | {res['verdict']}{' (' + ', '.join(bad) + ' fails)' if bad else ''} | "
+            bad = [f"{x['name']} {x['status']}" for x in res["hypotheses"] if x["status"] != "holds"]
+            out.write(f"| {spec} | {res['verdict']}{' (' + ', '.join(bad) + ')' if bad else ''} | "
                       + " | ".join(_f(v) for v in f["ratio_by_t"].values())
                       + f" | {f['tighter_held']} | " + ", ".join(_f(v) for v in raw["loss_factor_negative_by_t"].values())
                       + f"; {raw['held']} |\n")
@@ -122,14 +131,17 @@ def theorem4_table(cells, ks, horizon=3, seed=0, beliefs=3, out=sys.stdout) -> d
 def thm5_random_scan(seeds: int = 100, configs=((3, 2, 1), (4, 3, 1), (3, 3, 2)), horizon: int = 2,
                      out=sys.stdout) -> dict:
     """Theorem 5 on ``random:states=S,sensors=N,k=K,seed=i`` at the initial belief, V* and V^G only
-    (``-o policies=proof -o beliefs=0``): how many instances violate it, and the largest violation."""
-    counts, worst = {}, (0.0, None)
+    (``-o policies=proof -o beliefs=0``): how many instances break its *conclusion*, and the largest
+    violation. Random dynamics move the state, so the hypothesis z^{t:k} ⊥ given s^k fails and those
+    rows are ``vacuous`` (``verdicts`` counts them), not counterexamples."""
+    counts, worst, verdicts = {}, (0.0, None), {}
     for S, N, K in configs:
         bad = 0
         for i in range(seeds):
             spec = f"random:states={S},sensors={N},k={K},seed={i}"
             res = run("thm5-submodular", spec, horizon, 0, policies="proof", beliefs=0)
-            if res["verdict"] == "violated":
+            verdicts[res["verdict"]] = verdicts.get(res["verdict"], 0) + 1
+            if res["conclusion"] is False:
                 bad += 1
                 v = res["figures"]["max_violation"]
                 if v > worst[0]:
@@ -137,7 +149,8 @@ def thm5_random_scan(seeds: int = 100, configs=((3, 2, 1), (4, 3, 1), (3, 3, 2))
         counts[f"states={S},sensors={N},k={K}"] = bad
         out.write(f"| states={S}, sensors={N}, k={K} | {bad}/{seeds} |\n")
     out.write(f"| largest violation | {worst[0]:.4g} on {worst[1]} |\n")
-    return {"violating": counts, "seeds": seeds, "largest": worst}
+    out.write(f"| verdicts | {', '.join(f'{k} {v}' for k, v in sorted(verdicts.items()))} |\n")
+    return {"violating": counts, "seeds": seeds, "largest": worst, "verdicts": verdicts}
 
 
 def main(argv=None) -> int:
@@ -150,6 +163,7 @@ def main(argv=None) -> int:
     p.add_argument("--horizons", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--beliefs", type=int, default=3)
+    p.add_argument("--static", action="store_true", help="verdicts: rings with stay=1.0 (T = I)")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     a = p.parse_args(argv)
     if a.what == "thm4":
@@ -157,7 +171,8 @@ def main(argv=None) -> int:
     elif a.what == "thm5-random":
         rows = thm5_random_scan(a.seeds)
     else:
-        rows = verdict_table([c for c in a.claims.split(",") if c], a.cells, a.k, a.horizons, a.seed, a.beliefs)
+        rows = verdict_table([c for c in a.claims.split(",") if c], a.cells, a.k, a.horizons, a.seed, a.beliefs,
+                             stay=1.0 if a.static else None)
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1, default=str)

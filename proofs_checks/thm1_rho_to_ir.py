@@ -45,6 +45,7 @@ class Theorem1(Claim):
                  "pi_IR(b) = <pi_rho(b), argmax_{a_p} sum_s b(s) R(s, a_p)>, "
                  "V^IR_t(b) = V^rho_t(b) for all b and t")
     reference = "Section 5, Theorem 1 and its proof in the appendix (eqs. base-case1, ind-step1)"
+    requires_sensors = False
 
     def check(self, model, *, horizon: int = 2, seed: int | None = 0, exact: bool = False,
               policies: int = 3, beliefs: int = 0, tol: float = 1e-9, tangents: str | None = None,

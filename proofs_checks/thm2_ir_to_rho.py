@@ -89,6 +89,7 @@ class Theorem2(Claim):
                  "pi_IR = <a_n, a_p> with a_p = argmax_{a_p'} sum_s b(s) R(s, a_p'), "
                  "V^rho_t(b) = V^IR_t(b) for all b and t")
     reference = "Section 5, Theorem 2 and its proof in the appendix (eqs. base-case2, ind-step2)"
+    requires_sensors = False
 
     def check(self, model, *, horizon: int = 2, seed: int | None = 0, exact: bool = False,
               policies: int = 3, beliefs: int = 0, tol: float = 1e-9, predictions: str | None = None,

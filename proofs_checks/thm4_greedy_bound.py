@@ -22,7 +22,9 @@ value :math:`V^{\min}_t = -\log|S|\sum_{k\le t}\gamma^k`. The figures ``by_shift
 numbers with no shift and with the paper's shift :math:`\log(1/|S|)` (Theorem 6).
 
 **Hypotheses.** Non-negativity for all π follows exactly from ρ + shift ≥ 0 on the simplex. "For
-all π" monotone and submodular cannot be enumerated; the proof (Lemma ``eoptimal2`` with
+all π" monotone and submodular cannot be enumerated: a measured Q^π that fails one (decided
+exhaustively on the lattice) makes the hypothesis fail; none failing leaves it ``undecided``
+(sampled policies and beliefs), so the verdict is at best ``inconclusive``. The proof (Lemma ``eoptimal2`` with
 :math:`V^\pi = V^G_{t-1}` and Corollary ``Lemma1`` with :math:`V^*_{t-1}`) uses only :math:`Q^G_t` and
 :math:`Q^*_t`, so ``policies="proof"`` (default) tests those, ``policies="all"`` adds sampled
 open-loop and adaptive policies, at every belief of the set and t = 1..h.
@@ -113,19 +115,26 @@ def q_hypotheses(model, beliefs, horizon, specs, *, shift, tol=None, terminal=No
                 bad[prop].append((float(r.figures["max_violation"]), c))
     names = ", ".join(s.v_label for s in specs)
     where = f"{len(cases)} cases ({names}; {len(beliefs)} beliefs; t = 1..{horizon})"
+    scope = {"policies": names, "beliefs": f"the check's {len(beliefs)} beliefs", "t": f"1..{horizon}"}
     if floor >= -1e-12:
-        nonneg = Hypothesis("non-negative", True, f"min_b rho(b) + shift = {floor:.6g} >= 0, so Q^pi >= 0 for every pi")
+        nonneg = Hypothesis("non-negative", True, f"min_b rho(b) + shift = {floor:.6g} >= 0, so Q^pi >= 0 for every pi",
+                            "exact", {"policies": "every policy", "beliefs": "every belief"})
+    elif min_q < 0:
+        nonneg = Hypothesis("non-negative", False, f"min_b rho(b) + shift = {floor:.6g} < 0; smallest Q over {where}: "
+                                                   f"{min_q:.6g}", "exact", scope)
     else:
-        nonneg = Hypothesis("non-negative", bool(min_q >= 0),
-                            f"min_b rho(b) + shift = {floor:.6g} < 0; smallest Q over {where}: {min_q:.6g}")
+        nonneg = Hypothesis("non-negative", True, f"min_b rho(b) + shift = {floor:.6g} < 0, yet Q >= 0 on {where}",
+                            "sampled", scope)
     hyps = [nonneg]
     for prop, items in bad.items():
         if items:
             v, c = max(items, key=lambda x: x[0])
             hyps.append(Hypothesis(prop, False, f"fails on {len(items)}/{len(cases)} cases; worst "
-                                                f"{v:.4g} at {c.label}, t={c.t}"))
+                                                f"{v:.4g} at {c.label}, t={c.t} (exhaustive over the lattice)",
+                                   "exact", dict(scope, policies=c.policy.description)))
         else:
-            hyps.append(Hypothesis(prop, True, f"holds on all {where}"))
+            hyps.append(Hypothesis(prop, True, f"holds on all {where}; 'for all pi' and all b are not enumerable",
+                                   "sampled", scope))
     return hyps, {"min_Q": fl(min_q), "max_Q": fl(max_q), "n_cases": len(cases),
                   **{f"n_not_{p}": len(v) for p, v in bad.items()}}
 
@@ -138,6 +147,8 @@ class Theorem4GreedyBound(Claim):
     statement = ("If for all policies pi, Q^pi_t(b, a) is non-negative, monotone and submodular in a, "
                  "then for all b V^G_t(b) >= (1 - e^-1)^{2t} V*_t(b) (Theorem 4, eq. bound)")
     reference = "Section 6.1, Theorem 4 (th:bound); appendix Lemma eoptimal2 and Corollary Lemma1"
+    tolerance = {"value": 1e-10, "kind": "relative",
+                 "applies_to": "V^G_t(b) - (1-1/e)^{2t} V*_t(b) >= -1e-10 max(1, |V*_t(b)|)"}
 
     def default_instances(self):
         return [f"ring:cells={n},k={k}" for n in (3, 4, 5) for k in (1, 2, 3) if k <= n]

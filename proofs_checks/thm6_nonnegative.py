@@ -14,12 +14,15 @@ conclusion at every belief, for every instance with |S| ≥ 2. With the opposite
 ρ ≥ 0 and the conclusion can be measured meaningfully.
 
 The check applies the shift itself (``shift="paper"`` by default; ``"corrected"`` for +log|S|;
-both are always in ``by_shift``). Hypotheses tested: conditional independence of the sensors,
-ρ = −H (before the shift), and convexity of :math:`V^\pi_t`, t = 0..h, by sampled chords (a
-violation refutes it; none found does not prove it) for π ∈ {*, G} (``policies="proof"``, the
-value functions the proof uses) or also sampled open-loop and adaptive policies
-(``policies="all"``, the literal "for all π" — adaptive policies have non-convex values, see
-``lemma-monotone``). Non-negativity is **not** a hypothesis of Theorem 6 but a step of its proof;
+both are always in ``by_shift``). Hypotheses, as the paper states them, each decided exactly:
+:math:`\mathfrak z^{t:k}` conditionally independent given :math:`s^k`
+(:func:`apverify.independence.decide_multistep_ci`), ρ = −H (before the shift), and
+":math:`V^\pi_t` convex for all t, π" (:func:`~proofs_checks._common.convexity_for_all_policies`:
+it holds when only one sensor set is feasible, so every policy is one open-loop policy, and fails
+otherwise by a constructed belief policy that switches sensor sets). The value functions the proof
+uses are reported in ``convexity`` (V* and open-loop V^π exactly convex, V^G and adaptive
+policies by sampled chords, which can only refute; ``policies`` chooses them). A witness where
+every hypothesis holds: ``ring:cells=2,k=2,mode=exactly,stay=1.0`` (``docs/witnesses/``). Non-negativity is **not** a hypothesis of Theorem 6 but a step of its proof;
 it is reported in ``proof_steps`` with the other hypotheses of Theorem 4 (monotone and submodular
 :math:`Q^G_t`) as measured. ``ratio_by_t`` (for the suite plots) is the smallest :math:`V^G_t/V^*_t`
 with the corrected shift, the only shift under which that ratio compares like with like.
@@ -31,35 +34,14 @@ import numpy as np
 
 from apverify.bounds import entropy_shift, nonnegativity_shift
 from apverify.claims import Claim, Hypothesis
+from apverify.independence import decide_multistep_ci, reading_steps
 from apverify.rewards import NegativeEntropy
-from proofs_checks._common import (SHIFTS, assumed, beliefs_and_policies, fl, midpoint_convexity, policy_set,
-                                   policy_values, reject_options, shift_amount)
+from proofs_checks._common import (SHIFTS, assumed, beliefs_and_policies, convexity_for_all_policies, fl,
+                                   midpoint_convexity, policy_set, policy_values, proof_class_convexity,
+                                   reject_options, shift_amount)
 from proofs_checks.thm4_greedy_bound import greedy_bound_table, plot_ratios, q_hypotheses, shifted_comparison
 
-__all__ = ["Theorem6Nonnegative", "convexity_hypothesis"]
-
-
-def convexity_hypothesis(model, beliefs, horizon, specs, *, n_pairs, seed, terminal=None, t_values=None):
-    """Hypothesis "V^π_t convex" for each spec and t, by sampled chords; plus per-spec details."""
-    details, failures = {}, []
-    ts = range(0, horizon + 1) if t_values is None else t_values
-    for spec in specs:
-        for t in ts:
-            r = midpoint_convexity(lambda B, t=t, spec=spec: policy_values(model, B, t, spec, terminal=terminal),
-                                   beliefs, n_pairs, seed=seed + 7919 * t)
-            details[f"{spec.v_label}_{t}"] = {"holds": r["holds"], "max_gap": r["max_gap"]}
-            if not r["holds"]:
-                failures.append((spec, t, r))
-    names = ", ".join(s.v_label for s in specs)
-    if failures:
-        spec, t, r = max(failures, key=lambda x: x[2]["max_gap"])
-        hyp = Hypothesis("V^pi_t convex", False,
-                         f"refuted for {len(failures)} (pi, t) pairs; worst {spec.v_label}_{t}: value "
-                         f"{r['worst']['V(mix)']:.6g} above the chord {r['worst']['chord']:.6g}")
-    else:
-        hyp = Hypothesis("V^pi_t convex", True, f"no chord violation among {n_pairs} sampled pairs for each of "
-                                                f"{names}, t = {min(ts)}..{max(ts)} (sampling cannot prove convexity)")
-    return hyp, details, failures
+__all__ = ["Theorem6Nonnegative"]
 
 
 class Theorem6Nonnegative(Claim):
@@ -93,16 +75,15 @@ class Theorem6Nonnegative(Claim):
             ``inject(name, t, kind, array) -> array`` (``"V"`` and ``"Q"``), for negative controls.
         """
         reject_options(options)
-        ci, ci_reason = model.is_conditionally_independent()
         rho = model.belief_reward
         is_h = isinstance(rho, NegativeEntropy)
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
-        conv, conv_details, _ = convexity_hypothesis(model, B, horizon, specs, n_pairs=n_pairs, seed=seed,
-                                                     terminal=terminal)
-        hyps = [Hypothesis("conditionally independent sensors", ci, ci_reason),
-                conv,
-                Hypothesis("rho = -H (shifted by the check)", is_h, f"belief reward is {rho!r}")]
+        conv = convexity_for_all_policies(model, B, horizon, terminal=terminal)
+        conv_details = proof_class_convexity(model, B, horizon, specs, n_pairs=n_pairs, seed=seed, terminal=terminal)
+        hyps = [decide_multistep_ci(model, B, reading_steps(horizon, terminal)), conv,
+                Hypothesis("rho = -H (shifted by the check)", is_h, f"belief reward is {rho!r}", "exact",
+                           {"beliefs": "every belief"})]
         hyps = assumed(hyps, assume)
         c = shift_amount(model, shift)
         table = greedy_bound_table(model, B, horizon, terminal=terminal, inject=inject)
@@ -140,3 +121,6 @@ class Theorem6Nonnegative(Claim):
                  f"verdict for shift={shift!r} ({c:.6g} added to rho)"]
         return self.result(model, hyps, chosen["held"], horizon=horizon, seed=seed, figures=figures,
                            witness=witness, notes=notes, beliefs=len(B))
+
+    tolerance = {"value": 1e-10, "kind": "relative",
+                 "applies_to": "V^G_t(b) - (1-1/e)^{2t} V*_t(b) >= -1e-10 max(1, |V*_t(b)|)"}

@@ -34,7 +34,8 @@ from proofs_checks._approx import approximate, eta_for
 from proofs_checks._common import (assumed, beliefs_and_policies, fl, lattice_check, policy_set, q_cases,
                                    reject_options, reward_floor, shift_amount, shift_weight)
 from proofs_checks.thm4_greedy_bound import greedy_bound_table
-from proofs_checks.thm6_nonnegative import convexity_hypothesis
+from apverify.independence import decide_multistep_ci, reading_steps
+from proofs_checks._common import convexity_for_all_policies, proof_class_convexity
 
 __all__ = ["Theorem7ApproxBound", "EPS_MODES"]
 
@@ -72,6 +73,7 @@ class Theorem7ApproxBound(Claim):
                  "V^pi_t is convex for all pi, t, and z^{t:k} is conditionally independent given s^k "
                  "(Theorem 7); measured as V~G_t >= (1-1/e)^{2t} V~*_t - d_t (apverify.bounds.theorem7_bound)")
     reference = "Section 6.3, Theorem 7 (th:approx-bound); appendix Lemmas etasubmod and oneappG"
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "V~G_t - (c_t V~*_t - d_t), scaled by max(1, |V~*_t|)"}
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eps="lemma", eta="paper",
               shift="corrected", policies="proof", n_open_loop=2, n_adaptive=2, n_pairs=40, tol=None,
@@ -92,17 +94,17 @@ class Theorem7ApproxBound(Claim):
         reject_options(options)
         if eps not in EPS_MODES:
             raise UsageError(f"option eps: expected one of {', '.join(EPS_MODES)}, found {eps!r}")
-        ci, ci_reason = model.is_conditionally_independent()
         rho = model.belief_reward
         approx, gamma, eres = approximate(model, tangents, seed)
         eta_rho, g, K = float(eres.bound), float(model.discount), max(model.budget, 1)
         c = shift_amount(approx, shift)
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive, policy_model=approx)
-        conv, conv_details, _ = convexity_hypothesis(approx, B, horizon, specs, n_pairs=n_pairs, seed=seed,
-                                                     terminal=terminal)
-        hyps = [Hypothesis("rho = -H (approximated by tangents)", isinstance(rho, NegativeEntropy), f"belief reward is {rho!r}"),
-                conv, Hypothesis("conditionally independent sensors", ci, ci_reason)]
+        conv = convexity_for_all_policies(approx, B, horizon, terminal=terminal)
+        conv_details = proof_class_convexity(approx, B, horizon, specs, n_pairs=n_pairs, seed=seed, terminal=terminal)
+        hyps = [Hypothesis("rho = -H (approximated by tangents)", isinstance(rho, NegativeEntropy),
+                           f"belief reward is {rho!r}", "exact", {"beliefs": "every belief"}),
+                conv, decide_multistep_ci(model, B, reading_steps(horizon, terminal))]
         hyps = assumed(hyps, assume)
         table = greedy_bound_table(approx, B, horizon, terminal=terminal, inject=inject)
         proof = [s for s in policy_set(approx, horizon, seed, families=("optimal", "greedy"))]

@@ -25,7 +25,7 @@ def configure(parser) -> None:
 
 def run(args) -> int:
     from apverify.io import load_model
-    from apverify.report import write_report
+    from apverify.report import headline, write_report
     from apverify.suite import default_tasks, run_suite
 
     if args.horizon < 1:
@@ -44,7 +44,7 @@ def run(args) -> int:
     mine = [r for r in records if r["task"]["key"] in keys]
     report = write_report(mine, args.out, plots=not args.no_plots)
     s = report["summary"]
-    text = (f"{s['total']} checks: " + ", ".join(f"{k} {v}" for k, v in sorted(s["by_verdict"].items()))
-            + f"\nreport: {args.out}/report.md")
+    text = "\n".join(headline(report) + [f"{s['total']} checks: " + ", ".join(
+        f"{k} {v}" for k, v in sorted(s["by_verdict"].items())), f"report: {args.out}/report.md"])
     emit(args, {"out": args.out, "summary": s}, text)
     return 1 if s["violations"] else 0

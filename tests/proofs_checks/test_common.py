@@ -79,7 +79,7 @@ def test_assumed_replaces_only_the_named_hypotheses_and_keeps_the_measurement():
     from apverify.claims import Hypothesis
     hyps = [Hypothesis("a", False, "failed on 2 cases"), Hypothesis("b", False, "failed")]
     out = C.assumed(hyps, ["a"])
-    assert out[0] == Hypothesis("a", True, "assumed by the caller (measured: failed on 2 cases)")
+    assert out[0] == Hypothesis("a", True, "assumed by the caller (measured: failed on 2 cases)", "assumed")
     assert out[1] is hyps[1]
     assert C.assumed(hyps, ()) == hyps
 

@@ -13,9 +13,15 @@ from tests.proofs_checks._claim_helpers import run_cli
 CLAIM = Theorem4GreedyBound()
 
 
-def test_holds_on_a_ring_with_figures_for_every_shift():
+def test_ring_is_inconclusive_for_all_pi_with_figures_for_every_shift():
+    """Monotone and submodular "for all pi" are measured on V* and V^G only: undecided, so the
+    verdict is inconclusive although the conclusion holds."""
     r = CLAIM.check(from_spec("ring:cells=4,k=2"), horizon=2, seed=0)
-    assert r.verdict == "holds", r.summary()
+    assert r.verdict == "inconclusive", r.summary()
+    status = {h.name: (h.status, h.method) for h in r.hypotheses}
+    assert status == {"non-negative": ("holds", "exact"), "monotone": ("undecided", "sampled"),
+                      "submodular": ("undecided", "sampled")}
+    assert r.conclusion is True
     f = r.figures
     assert set(f["ratio_by_t"]) == {"1", "2"}
     for t, ratio in f["ratio_by_t"].items():
@@ -41,6 +47,8 @@ def test_negative_control_injected_greedy_values():
             return np.full_like(V, -c * shift_weight(m, t))  # shifted V^G = 0
         return V
     r = CLAIM.check(m, horizon=2, seed=0, inject=inject)
+    assert r.verdict == "inconclusive" and r.conclusion is False  # undecided hypotheses: never violated
+    r = CLAIM.check(m, horizon=2, seed=0, inject=inject, assume=["monotone", "submodular"])
     assert all(h.holds for h in r.hypotheses)
     assert r.verdict == "violated"
     assert r.witness["VG"] == pytest.approx(0.0, abs=1e-9) and r.witness["V*"] > 0
@@ -49,7 +57,7 @@ def test_negative_control_injected_greedy_values():
 @pytest.mark.parametrize("spec", ["ring:cells=3,k=2", "ring:cells=4,k=1", "ring:cells=4,k=3"])
 def test_never_violated_and_above_the_bound_on_small_rings(spec):
     r = CLAIM.check(from_spec(spec), horizon=2, seed=1)
-    assert r.verdict in ("holds", "vacuous")
+    assert r.verdict in ("holds", "vacuous", "inconclusive")
     for t, ratio in r.figures["ratio_by_t"].items():
         assert ratio >= (1 - math.exp(-1)) ** int(t)
 

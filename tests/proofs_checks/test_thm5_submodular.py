@@ -11,25 +11,55 @@ from tests.proofs_checks._claim_helpers import bad_greedy_table, replace_rows, r
 CLAIM = Theorem5Submodular()
 
 
-def test_holds_on_a_ring():
-    r = CLAIM.check(from_spec("ring:cells=3,k=1"), horizon=3, seed=0)
+STATIC_WITNESS = "ring:cells=3,k=2,p=0.8,stay=1.0,false_positive=0.3"
+
+
+def test_holds_on_a_static_ring():
+    r = CLAIM.check(from_spec("ring:cells=3,k=1,stay=1.0"), horizon=3, seed=0)
     assert r.verdict == "holds", r.summary()
-    assert all(h.holds for h in r.hypotheses)
+    assert all(h.holds and h.method == "exact" for h in r.hypotheses)
     assert r.figures["n_violating_cases"] == 0
     assert set(r.figures["max_violation_by_family"]) == {"optimal", "greedy", "open-loop", "adaptive"}
 
 
-def test_parity_dynamics_violate_theorem5_with_independent_sensors():
-    """Genuine counterexample: deterministic, conditionally independent sensors, t = 2, Q*."""
+def test_moving_ring_is_vacuous_because_the_multistep_independence_fails():
+    r = CLAIM.check(from_spec("ring:cells=3,k=1"), horizon=3, seed=0)
+    assert r.verdict == "vacuous"
+    h = r.hypotheses[0]
+    assert h.name.startswith("z^{t:k}") and h.status == "fails" and h.method == "exact"
+
+
+def test_parity_dynamics_break_the_conclusion_but_the_hypothesis_fails_there():
+    """The README's old headline: the conclusion fails by gamma^2 ln 2, yet the world moves, so the
+    multi-step independence hypothesis fails and the verdict is vacuous, not violated."""
     m = from_spec("parity:k=1")
     r = CLAIM.check(m, horizon=2, seed=0, policies="proof")
-    assert r.verdict == "violated"
-    assert all(h.holds for h in r.hypotheses)
+    assert r.verdict == "vacuous"
+    assert r.conclusion is False
+    failed = [h for h in r.hypotheses if h.status == "fails"]
+    assert [h.name for h in failed] == ["z^{t:k} conditionally independent given s^k"]
     w = r.witness
     assert w["t"] == 2 and w["q"] in ("Q*", "QG")
     assert len(w["X"]) == 0 and len(w["Y"]) == 1 and w["e"] not in w["Y"]
     assert w["violation"] == pytest.approx(0.9 ** 2 * math.log(2), rel=1e-9)
     assert r.figures["t1_submodular"] is True  # Lemma 4 (t = 1) holds
+
+
+def test_static_world_witness_violates_theorem5_with_every_hypothesis_exact():
+    """A valid counterexample: T = I (hypothesis holds structurally), rho = -H, and Q* itself is
+    not submodular at t = 2 (docs/witnesses/thm5-static-ring.json replays it)."""
+    r = CLAIM.check(from_spec(STATIC_WITNESS), horizon=2, seed=0, policies="optimal")
+    assert r.verdict == "violated", r.summary()
+    assert all(h.status == "holds" and h.method == "exact" for h in r.hypotheses)
+    assert r.witness["q"] == "Q*" and r.witness["t"] == 2 and r.witness["violation"] > 1e-3
+
+
+def test_terminal_zero_shifts_the_failing_horizon_of_parity():
+    """With V_0 = 0 one reading fewer is rewarded: horizon 2 is eq. 16 only (holds), 3 fails."""
+    r2 = CLAIM.check(from_spec("parity:k=1"), horizon=2, seed=0, policies="optimal", terminal="zero")
+    r3 = CLAIM.check(from_spec("parity:k=1"), horizon=3, seed=0, policies="optimal", terminal="zero")
+    assert r2.hypotheses[0].status == "holds" and r2.verdict == "holds", r2.summary()
+    assert r3.conclusion is False and r3.verdict == "vacuous"
 
 
 def test_negative_control_injected_supermodular_table_is_flagged():
@@ -43,20 +73,27 @@ def test_cli_xor_is_vacuous_with_exit_0(capsys):
     code, res = run_cli(capsys, "check", "thm5-submodular", "xor:states=2,k=2")
     assert code == 0
     assert res["verdict"] == "vacuous"
-    hyp = {h["name"]: h["holds"] for h in res["hypotheses"]}
-    assert hyp["conditionally independent sensors"] is False
+    hyp = {h["name"]: h["status"] for h in res["hypotheses"]}
+    assert hyp["z^{t:k} conditionally independent given s^k"] == "fails"
     assert res["conclusion"] is False  # measured: Q is not submodular
     assert res["figures"]["max_violation"] > 0
 
 
 def test_cli_violation_exits_1_with_witness(capsys, tmp_path):
     out = tmp_path / "witness.json"
-    code, res = run_cli(capsys, "check", "thm5-submodular", "parity:k=1", "--horizon", "2",
-                        "--save-witness", str(out))
+    code, res = run_cli(capsys, "check", "thm5-submodular", STATIC_WITNESS, "--horizon", "2",
+                        "-o", "policies=optimal", "--save-witness", str(out))
     assert code == 1 and res["verdict"] == "violated"
     assert res["witness"]["model_file"] == str(out) and out.is_file()
-    code2, res2 = run_cli(capsys, "check", "thm5-submodular", str(out), "--horizon", "2")
+    code2, res2 = run_cli(capsys, "check", "thm5-submodular", str(out), "--horizon", "2", "-o", "policies=optimal")
     assert code2 == 1 and res2["verdict"] == "violated"
+
+
+def test_cli_parity_is_vacuous_exit_0_and_names_the_failed_hypothesis(capsys):
+    code, res = run_cli(capsys, "check", "thm5-submodular", "parity:k=1", "--horizon", "2")
+    assert code == 0 and res["verdict"] == "vacuous"
+    assert "z^{t:k} conditionally independent given s^k" in res["reason"]
+    assert res["conclusion"] is False and res["figures"]["max_violation"] == pytest.approx(0.9 ** 2 * math.log(2))
 
 
 def test_lemma4_proof_identity_is_off_by_the_intersection_entropy():
@@ -69,25 +106,21 @@ def test_lemma4_proof_identity_is_off_by_the_intersection_entropy():
     assert abs(d0["paper_identity_error"]) < 1e-12  # disjoint sets: the two identities agree
 
 
-def test_even_the_optimal_q_violates_theorem5_on_the_papers_ring():
+def test_the_papers_moving_ring_breaks_q_star_but_is_vacuous():
     r = CLAIM.check(from_spec("ring:cells=5,k=2"), horizon=3, seed=0, policies="proof")
-    assert r.verdict == "violated"
+    assert r.verdict == "vacuous" and r.conclusion is False
     assert r.witness["q"] in ("Q*", "QG") and r.witness["t"] == 3
     assert r.figures["t1_submodular"] is True
 
 
-def test_open_loop_policies_violate_theorem5_too():
-    r = CLAIM.check(from_spec("ring:cells=5,k=1"), horizon=3, seed=0, policies="open-loop")
-    assert r.verdict == "violated" and r.witness["policy"].startswith("open-loop")
-
-
 @pytest.mark.slow
-def test_random_instances_violate_theorem5_with_v_star_alone():
+def test_random_instances_break_theorem5s_conclusion_but_are_vacuous():
     import io
 
     from proofs_checks.sweep import thm5_random_scan
     res = thm5_random_scan(seeds=20, out=io.StringIO())
     assert sum(res["violating"].values()) > 0
+    assert set(res["verdicts"]) <= {"vacuous", "holds"}  # random dynamics: the hypothesis fails
 
 
 def test_cli_bad_options_exit_2(capsys):

@@ -11,21 +11,35 @@ from tests.proofs_checks._claim_helpers import run_cli
 CLAIM = Theorem6Nonnegative()
 
 
-def test_paper_shift_violates_theorem6_with_its_hypotheses_holding(capsys):
-    code, res = run_cli(capsys, "check", "thm6-nonnegative", "ring:cells=3,k=1", "--horizon", "2")
+SINGLE_ACTION_STATIC = "ring:cells=2,k=2,mode=exactly,stay=1.0"
+
+
+def test_paper_shift_violates_theorem6_where_every_hypothesis_is_exact(capsys):
+    """One feasible sensor set (every policy is the same open-loop one, so "V^pi convex for all
+    pi" holds structurally) in a static world (z^{t:k} independent given s^k): every hypothesis holds
+    exactly, and the paper's shift log(1/|S|) still breaks the conclusion."""
+    code, res = run_cli(capsys, "check", "thm6-nonnegative", SINGLE_ACTION_STATIC, "--horizon", "2")
     assert code == 1 and res["verdict"] == "violated"
-    assert all(h["holds"] for h in res["hypotheses"])
+    assert all(h["status"] == "holds" and h["method"] == "exact" for h in res["hypotheses"])
     f = res["figures"]
     assert f["proof_step_nonnegative"] == {"paper": False, "corrected": True}
-    assert f["proof_steps"]["paper"]["max_QG"] < 0
     assert f["by_shift"]["paper"]["held"] is False and f["by_shift"]["corrected"]["held"] is True
     w = res["witness"]
     assert w["V*"] < 0 and w["VG"] <= w["V*"] + 1e-12 and w["VG"] < w["bound_times_V*"]
-    assert f["paper_shift"] == pytest.approx(-math.log(3))
+    assert f["paper_shift"] == pytest.approx(-math.log(2))
 
 
-def test_corrected_shift_holds_on_a_ring():
-    r = CLAIM.check(from_spec("ring:cells=4,k=2"), horizon=2, seed=0, shift="corrected")
+def test_paper_shift_on_a_moving_ring_is_vacuous_with_the_conclusion_still_false(capsys):
+    code, res = run_cli(capsys, "check", "thm6-nonnegative", "ring:cells=3,k=1", "--horizon", "2")
+    assert code == 0 and res["verdict"] == "vacuous" and res["conclusion"] is False
+    status = {h["name"]: h["status"] for h in res["hypotheses"]}
+    assert status["z^{t:k} conditionally independent given s^k"] == "fails"
+    assert status["V^pi_t convex for all t, pi"] == "fails"  # a constructed switching policy
+    assert res["figures"]["proof_steps"]["paper"]["max_QG"] < 0
+
+
+def test_corrected_shift_holds_on_the_single_action_static_ring():
+    r = CLAIM.check(from_spec(SINGLE_ACTION_STATIC), horizon=2, seed=0, shift="corrected")
     assert r.verdict == "holds", r.summary()
     assert r.figures["values_nonnegative"] is True
 
@@ -33,4 +47,4 @@ def test_corrected_shift_holds_on_a_ring():
 def test_correlated_sensors_are_vacuous():
     r = CLAIM.check(from_spec("xor:states=2,k=2"), horizon=1, seed=0)
     assert r.verdict == "vacuous"
-    assert {h.name: h.holds for h in r.hypotheses}["conditionally independent sensors"] is False
+    assert {h.name: h.status for h in r.hypotheses}["z^{t:k} conditionally independent given s^k"] == "fails"
