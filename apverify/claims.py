@@ -214,8 +214,8 @@ def verdict_reason(verdict: str, hypotheses, conclusion) -> str:
             return "hypothesis undecided: " + "; ".join(f"{h.name} ({h.method})" for h in undecided)
         return "the conclusion could not be measured"
     if verdict == "violated":
-        return "every hypothesis decided true and the conclusion measured false"
-    return "every hypothesis decided true and the conclusion measured true"
+        return "every hypothesis decided true, conclusion measured false"
+    return "every hypothesis decided true, conclusion measured true"
 
 
 def _short(v):
@@ -261,10 +261,23 @@ class Claim(ABC):
         return ["ring:cells=3,k=1", "ring:cells=4,k=2"]
 
     def result(self, model, hypotheses, conclusion, *, horizon, seed, figures=None,
-               witness=None, notes=None, tolerance=None, reason="", **instance_extra) -> CheckResult:
-        """Assemble a :class:`CheckResult` with the verdict decided by :func:`decide`."""
+               witness=None, notes=None, tolerance=None, reason="", conclusion_text="",
+               **instance_extra) -> CheckResult:
+        """Assemble a :class:`CheckResult` with the verdict decided by :func:`decide`.
+
+        ``conclusion_text`` (e.g. "Q*_2 not submodular by 0.0079 at b1") is appended to the
+        one-line reason of every verdict."""
+        verdict = decide(hypotheses, conclusion)
+        if not reason:
+            reason = verdict_reason(verdict, hypotheses, conclusion)
+            if conclusion_text:
+                word = {True: "true", False: "false", None: "not measured"}[conclusion]
+                if verdict in ("holds", "violated"):
+                    reason = f"every hypothesis decided true; conclusion {word}: {conclusion_text}"
+                else:
+                    reason += f"; conclusion {word}: {conclusion_text}"
         return CheckResult(
-            claim=self.id, verdict=decide(hypotheses, conclusion), statement=self.statement,
+            claim=self.id, verdict=verdict, statement=self.statement,
             hypotheses=list(hypotheses), conclusion=conclusion, figures=dict(figures or {}),
             instance=instance_info(model, horizon=horizon, **instance_extra), seed=seed,
             witness=witness if conclusion is False else None, notes=list(notes or []),

@@ -48,7 +48,9 @@ BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THR
 #: The built-in instances of the default suite (small enough for exact checks).
 DEFAULT_MODELS = ("ring:cells=3,k=1", "ring:cells=4,k=2", "ring:cells=5,k=2",
                   "ring:cells=4,k=2,false_positive=0.1", "random:states=3,sensors=3,k=2,seed=1",
-                  "xor:states=2,k=2", "parity:k=1")
+                  "xor:states=2,k=2", "parity:k=1",
+                  # static worlds (T = I), where Theorem 5's z^{t:k} ⊥ given s^k holds exactly: witnesses
+                  "ring:cells=4,k=1,p=0.9,stay=1.0", "ring:cells=2,k=2,stay=1.0,mode=exactly")
 
 #: Extra variants of a claim run by default: Theorem 1 needs a PWLC ρ, so besides the entropy
 #: model itself (vacuous) it is also checked with a tangent set in place of −H.

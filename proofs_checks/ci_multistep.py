@@ -59,5 +59,6 @@ class MultiStepIndependence(Claim):
         notes = [f"reading steps 1..{steps} ({'V_0 = 0' if terminal == 'zero' else 'V_0 = rho'}: the last rewarded "
                  "posterior)", "exact: joint law of two readings and the later state from b, T and the sensors' "
                  "matrices, in Fraction arithmetic"]
+        text = multi.reason.split(";")[0] if conclusion is False else f"{multi.status} ({multi.method})"
         return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures, witness=witness,
-                           notes=notes, beliefs=len(B))
+                           notes=notes, conclusion_text=text, beliefs=len(B))

@@ -195,5 +195,8 @@ class Theorem4GreedyBound(Claim):
         if not chosen["values_nonnegative"]:
             notes.append("values are negative under this shift: V^G <= V* < 0 makes the bound fail for any "
                          "factor below 1, and V^G/V* >= 1 (see the module docstring)")
+        w = chosen["worst"]
+        text = (f"smallest margin V^G - (1-1/e)^{{2t}} V* = {w['margin']:.4g} at t={w['t']}, b{w['belief_index']}; "
+                f"min V^G/V* per t {plot_ratios(by_shift['corrected'])} (corrected shift)")
         return self.result(model, hyps, chosen["held"], horizon=horizon, seed=seed, figures=figures,
-                           witness=witness, notes=notes, beliefs=len(B))
+                           witness=witness, notes=notes, conclusion_text=text, beliefs=len(B))

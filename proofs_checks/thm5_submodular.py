@@ -51,6 +51,9 @@ from proofs_checks._common import (beliefs_and_policies, case_witness, fl, latti
 
 __all__ = ["Theorem5Submodular", "lemma4_terms"]
 
+#: Witness preference: a violation of Q* is reported before one of Q^G, open-loop or adaptive Q^π.
+_FAMILY_ORDER = ("optimal", "greedy", "open-loop", "adaptive")
+
 
 def _entropy(P, axis=-1):
     P = np.asarray(P, float)
@@ -132,7 +135,7 @@ class Theorem5Submodular(Claim):
             {"beliefs": "every belief"})]
         cases = q_cases(model, B, horizon, specs, terminal=terminal, inject=inject)
         K = model.budget
-        worst, wcase, wres = -np.inf, None, None
+        worst, wcase, wres, wrank = -np.inf, None, None, 9
         by_family, by_t, bad_by_t, in_budget = {}, {}, {}, -np.inf
         n_bad = 0
         for c in cases:
@@ -145,10 +148,12 @@ class Theorem5Submodular(Claim):
                 bad_by_t[c.t] = bad_by_t.get(c.t, 0) + 1
                 rb = lattice_check(c.values, "submodular", tol=tol, max_size=K + 1)
                 in_budget = max(in_budget, float(rb.figures.get("max_violation", 0.0)))
-                if v > worst:
-                    worst, wcase, wres = v, c, r
+                # the witness: the largest violation of the most basic value function that has one
+                rank = _FAMILY_ORDER.index(c.policy.family) if c.policy.family in _FAMILY_ORDER else 9
+                if wcase is None or (rank, -v) < (wrank, -worst):
+                    worst, wcase, wres, wrank = v, c, r, rank
         conclusion = n_bad == 0
-        figures = {"max_violation": fl(max(0.0, worst)), "n_cases": len(cases), "n_violating_cases": n_bad,
+        figures = {"max_violation": fl(max([0.0] + [v for v in by_family.values()])), "n_cases": len(cases), "n_violating_cases": n_bad,
                    "max_violation_by_family": {k: fl(max(0.0, v)) for k, v in by_family.items()},
                    "max_violation_by_t": {str(k): fl(max(0.0, v)) for k, v in sorted(by_t.items())},
                    "n_violating_cases_by_t": {str(k): bad_by_t.get(k, 0) for k in sorted(by_t)},
@@ -166,5 +171,11 @@ class Theorem5Submodular(Claim):
                  "t = 1 is Lemma 4 (Q_1 = rho - gamma H(s'|z)); for t >= 2 the proof's Lemma 2 does not apply "
                  "(later observation sets depend on pi and on earlier readings)"]
         tolerance = dict(self.tolerance, value=1e-10 if tol is None else tol)
+        if wcase is not None:
+            names = witness.get("X_names", []), witness.get("Y_names", []), witness.get("e_name")
+            text = (f"{wcase.label} not submodular by {worst:.4g} (gain of {names[2]} on {{{', '.join(names[0])}}} "
+                    f"below its gain on {{{', '.join(names[1])}}}); {n_bad}/{len(cases)} cases")
+        else:
+            text = f"every Q_t(b, ·) submodular ({len(cases)} cases)"
         return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures,
-                           witness=witness, notes=notes, tolerance=tolerance, beliefs=len(B))
+                           witness=witness, notes=notes, tolerance=tolerance, conclusion_text=text, beliefs=len(B))

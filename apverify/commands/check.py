@@ -82,7 +82,8 @@ def run(args) -> int:
 
         save_model(model, args.save_witness)
         result.witness = dict(result.witness or {}, model_file=args.save_witness,
-                              replay=f"apverify check {args.claim} {args.save_witness} --horizon {args.horizon} --seed {args.seed}")
+                              replay=f"apverify check {args.claim} {args.save_witness} --horizon {args.horizon} --seed {args.seed}"
+                              + "".join(f" -o {o}" for o in args.option))
         sys.stderr.write(f"witness model written to {args.save_witness}\n")
     emit(args, result.to_json(), result.summary())
     return result.exit_code

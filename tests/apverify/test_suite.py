@@ -93,6 +93,23 @@ def test_report_is_schema_valid_with_markdown_and_plots(tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert "## Violations" in md and "test-sleepy" in md
     assert (tmp_path / "ratio_by_t.png").stat().st_size > 1000
+    # report.md opens with what exit 1 means and each violated row with its one-line reason
+    head = md.split("| claim |")[0]
+    assert "exit 1 means" in head and "2 violated (exit 1):" in head
+    assert "- test-sleepy on ring:cells=2,k=1 --horizon 1 -o delay=0.0: every hypothesis decided true" in head
+    assert "- test-sleepy on ring:cells=4,k=1" in head and "ring:cells=3,k=1" not in head
+    assert report["summary"]["violated"][0]["reason"].startswith("every hypothesis decided true")
+    assert "always: **holds** (exact)" in md
+
+
+def test_report_rows_that_differ_by_options_show_them(tmp_path):
+    from apverify.suite import Task
+    recs = run_suite([Task("test-sleepy", "ring:cells=3,k=1", 1, 0, {}),
+                      Task("test-sleepy", "ring:cells=3,k=1", 1, 0, {"delay": 0.0})], tmp_path, workers=1,
+                     progress=False)
+    write_report(recs, tmp_path, plots=False)
+    rows = [x for x in (tmp_path / "report.md").read_text().splitlines() if x.startswith("| test-sleepy | `ring")]
+    assert len(rows) == 2 and sum("-o delay=0.0" in r for r in rows) == 1
 
 
 def test_suite_command_exit_codes(tmp_path, capsys):
