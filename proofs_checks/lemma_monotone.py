@@ -102,7 +102,7 @@ class LemmaMonotone(Claim):
                     w = case_witness(model, wcase, wres.witness, violation=worst)
                 w["convexity_of_V_t-1"] = {"holds": conv["holds"], "max_gap": conv["max_gap"],
                                            "pairs": conv["pairs"], **({} if conv["holds"] else {"worst": conv["worst"]})}
-                structural = rho_ok == "holds" and (t == 1 or spec.family in ("optimal", "open-loop"))
+                structural = rho_ok == "holds" and spec.family in ("optimal", "open-loop")
                 status = "fails" if not conv["holds"] else ("holds" if structural else "undecided")
                 w["convexity_of_V_t-1"]["status"] = status
                 records.append(Record({HYPOTHESES[0]: status}, mono, -max(worst, 0.0), w, spec.family))
