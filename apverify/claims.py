@@ -289,8 +289,10 @@ def _guarded(check):
     import functools
 
     @functools.wraps(check)
-    def run(self, model, *args, horizon: int = 2, seed: int | None = 0, **options):
+    def run(self, model, *args, **options):
         from apverify.errors import TreeTooLarge
+
+        horizon, seed = options.get("horizon", 2), options.get("seed", 0)  # for the result only
 
         if self.requires_sensors and not hasattr(model, "n_sensors"):
             hyp = Hypothesis("the model has sensors", "fails",
@@ -302,7 +304,7 @@ def _guarded(check):
                                notes=["the conclusion is about sensor sets and cannot be measured on this model"],
                                tolerance=dict(self.tolerance))
         try:
-            return check(self, model, *args, horizon=horizon, seed=seed, **options)
+            return check(self, model, *args, **options)
         except TreeTooLarge as exc:
             return CheckResult(claim=self.id, verdict="inconclusive", statement=self.statement, hypotheses=[],
                                conclusion=None, figures={"resource_limit": str(exc)},

@@ -35,6 +35,14 @@ def _ring():
         lambda t: f"ring:cells={t[0]},k={t[1]},p={t[2]},stay={t[3]},false_positive={t[4]},mode={t[5]}")
 
 
+def _static_ring():
+    """Rings in a static world (stay = 1, T = I): Theorem 5's z^{t:k} ⊥ given s^k holds exactly there."""
+    return st.integers(2, 5).flatmap(lambda n: st.tuples(
+        st.just(n), st.integers(1, min(3, n)), st.sampled_from(_P), st.sampled_from([0.0, 0.1, 0.3]),
+        st.sampled_from(["at_most", "exactly"]))).map(
+        lambda t: f"ring:cells={t[0]},k={t[1]},p={t[2]},stay=1.0,false_positive={t[3]},mode={t[4]}")
+
+
 def _random():
     return st.integers(2, 4).flatmap(lambda n: st.tuples(
         st.just(n), st.integers(2, 4), st.integers(0, 10_000), st.sampled_from([0.3, 1.0, 3.0]))).flatmap(
@@ -48,7 +56,7 @@ def _xor():
 
 
 #: Family name → strategy of generator specs.
-FAMILIES = {"ring": _ring, "random": _random, "xor": _xor}
+FAMILIES = {"ring": _ring, "random": _random, "xor": _xor, "static-ring": _static_ring}
 
 
 def family_strategy(name: str, max_horizon: int = 3):

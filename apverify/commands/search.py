@@ -13,7 +13,7 @@ HELP = "search generated instances for counterexamples to a claim (exit 1 if one
 
 def configure(parser) -> None:
     parser.add_argument("claim", metavar="CLAIM")
-    parser.add_argument("--families", default="ring,random,xor", help="comma-separated: ring, random, xor")
+    parser.add_argument("--families", default="ring,random,xor", help="comma-separated: ring, random, xor, static-ring (stay=1)")
     parser.add_argument("--budget-seconds", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-horizon", type=int, default=3)

@@ -35,3 +35,18 @@ def test_search_reports_nothing_when_the_claim_holds(tmp_path, capsys):
     # xor instances have 2..4 states: odd ones hold; even ones are violations of test-sleepy
     assert code == 1 and out["counterexamples"][0]["spec"].startswith("xor:states=2")
     assert main(["search", "test-sleepy", "--families", "bogus", "--out", str(tmp_path)]) == 2
+
+
+def test_static_ring_family_draws_only_static_worlds():
+    import numpy as np
+    from hypothesis import given, settings
+
+    from apverify.search import family_strategy
+
+    @settings(max_examples=15, deadline=None)
+    @given(family_strategy("static-ring"))
+    def check(item):
+        spec, h = item
+        m = load_model(spec)
+        assert "stay=1.0" in spec and np.array_equal(np.asarray(m.transition(()), float), np.eye(m.n_states))
+    check()
