@@ -291,13 +291,15 @@ assert all(r >= bounds.greedy_bellman_ratio(t) for r, t in zip(ratios, ts))"""),
     md("""## The registered check
 
 `thm4-greedy-bound` does the above over several beliefs and policies, and reports all three shifts
-(none, the paper's, the corrected one)."""),
+(none, the paper's, the corrected one). Its hypotheses are "for all π": measured on V* and V^G only,
+they stay undecided, so the verdict is `inconclusive` while the bound itself is measured true."""),
     code("""from apverify import registry
 from apverify.claims import assert_claim
 
 if "thm4-greedy-bound" in registry.available("check"):
-    r = assert_claim("thm4-greedy-bound", "ring:cells=4,k=2", horizon=2)
-    print(r.verdict, r.figures["ratio_by_t"], r.figures["bound_by_t"])"""),
+    r = assert_claim("thm4-greedy-bound", "ring:cells=4,k=2", horizon=2, allow=("holds", "vacuous", "inconclusive"))
+    print(r.verdict, "—", r.reason)
+    print(r.figures["ratio_by_t"], r.figures["bound_by_t"])"""),
     md("""## Greedy PBVI at scale
 
 On larger models the tree is out of reach; greedy PBVI against exhaustive PBVI is the comparison of
@@ -317,11 +319,14 @@ for mx in ("exhaustive", "greedy", "lazy"):
 COUNTER = [
     md("""# 05 · Counterexamples: where the paper's hypotheses (or conclusions) fail
 
-A check reports what it measures, never what the paper promises. Three findings:
+A check reports what it measures, never what the paper promises. A verdict is `violated` only when
+every hypothesis, as the paper states it, was decided true (exactly or certified); a hypothesis that
+fails makes it `vacuous`, one that is only sampled `inconclusive` — the conclusion is measured either way.
+Three findings:
 
 1. **Correlated sensors break submodularity** (the `xor` model): Theorem 5 assumes conditionally
    independent sensors; with z3 = z1 XOR z2 XOR parity(s), the third sensor is worth nothing alone and
-   everything with the other two.
+   everything with the other two. And **Theorem 5 fails where its hypotheses hold**: in a static world.
 2. **The sign of Theorem 6's shift**: ρ = −H + log(1/|S|) is *negative*; the shift that makes ρ ≥ 0
    is +log|S|.
 3. **Witnesses**: every violated check carries the sets, beliefs and numbers, replayable from a seed.
@@ -354,13 +359,19 @@ if "thm5-submodular" in available:
     print(r.verdict, "— hypothesis:", r.hypotheses[0].reason)
     print("conclusion measured anyway, max violation:", r.figures["max_violation"])
     assert r.verdict == "vacuous" and r.conclusion is False"""),
-    md("""Theorem 5 also fails *with* conditionally independent sensors once t ≥ 2 (the check's finding,
-`docs/claims.md`): here on the 3-cell ring, for an adaptive policy."""),
+    md("""Theorem 5's hypothesis is "z^{t:k} conditionally independent given s^k". On the paper's moving ring
+two readings of one step are dependent given the next state, so the hypothesis fails (vacuous) although
+the conclusion fails too. In a static world (stay = 1) the hypothesis holds exactly, and Q* itself is
+still not submodular at t = 2 — a counterexample (`docs/claims.md`)."""),
     code("""if "thm5-submodular" in available:
-    r = registry.get("check", "thm5-submodular")().check(load_model("ring:cells=3,k=2"), horizon=2, seed=0)
-    print(r.verdict, r.figures["max_violation_by_t"])
+    check = registry.get("check", "thm5-submodular")()
+    r = check.check(load_model("ring:cells=3,k=2"), horizon=2, seed=0)
+    print(r.verdict, "—", r.reason)
+    r = check.check(load_model("ring:cells=4,k=1,p=0.9,stay=1.0"), horizon=2, seed=0, policies="optimal")
+    print(r.verdict, "—", r.reason)
     w = r.witness
-    print({k: w[k] for k in ("t", "q", "X_names", "Y_names", "e_name")}, w["numbers"])"""),
+    print({k: w[k] for k in ("t", "q", "X_names", "Y_names", "e_name")}, w["numbers"])
+    assert r.verdict == "violated" and all(h.method == "exact" for h in r.hypotheses)"""),
     md("""## 2 · The sign of Theorem 6's shift"""),
     code("""S = 3
 print("log(1/|S|) =", bounds.entropy_shift(S), "   +log|S| =", bounds.nonnegativity_shift(S))
@@ -371,8 +382,9 @@ for name, c in (("paper", bounds.entropy_shift(S)), ("corrected", bounds.nonnega
     print(f"{name:9s} rho at the corners {vals[0]:+.4f}, at uniform {vals[-1]:+.4f}")
 assert NegativeEntropy(bounds.entropy_shift(S)).value(uniform) < 0"""),
     code("""if "thm6-nonnegative" in available:
-    r = registry.get("check", "thm6-nonnegative")().check(load_model("ring:cells=3,k=1"), horizon=1, seed=0)
-    print(r.verdict)
+    r = registry.get("check", "thm6-nonnegative")().check(load_model("ring:cells=2,k=2,stay=1.0,mode=exactly"),
+                                                           horizon=1, seed=0)
+    print(r.verdict, "—", r.reason)   # one sensor set: every policy is open-loop, V^pi convex exactly
     print("non-negative with the paper's shift / corrected:", r.figures["proof_step_nonnegative"])
     print("rho range with the paper's shift:", r.figures["rho_range_paper_shift"])"""),
     md("""## 3 · Witnesses and replay
