@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
-from solvers.backup import MAXIMIZERS, BackupModel, pbvi_backup
+from apverify.conventions import TIE_RTOL, first_max
+from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
 from solvers.belief_sets import EXPANSIONS, belief_set
 
 __all__ = ["PBVISolver", "TERMINALS", "factored_action", "factored_value", "q_values",
@@ -51,8 +52,11 @@ class PBVISolver:
     ----------
     horizon : int
         h, the number of backups (decisions). The paper uses h = 10, γ = 0.99.
-    maximizer : {"exhaustive", "greedy", "lazy"}
-        The argmax over actions (plain POMDPs: exhaustive only).
+    maximizer : {"exhaustive", "greedy", "lazy"} or a maximizer object
+        The argmax over actions (plain POMDPs: exhaustive only): a name of
+        :data:`solvers.backup.MAXIMIZERS` or an object with ``select(ctx)``
+        (:class:`~solvers.backup.Exhaustive`, :class:`~solvers.greedy_backup.Greedy`,
+        :class:`~solvers.greedy_backup.LazyGreedy`, or a user's).
     beliefs : None, int or array (n, S)
         An array is the fixed belief set; an int the number of beliefs to generate.
     expansion : {"reachable", "simulate", "fixed"}
@@ -70,8 +74,11 @@ class PBVISolver:
         Decomposed maximization over Γρ (Section 5) or naive joint actions; same values.
     sparse : bool
         Closed form for single-state posteriors, skip impossible observations (all maximizers).
-    prune : bool
-        Drop duplicate and pointwise-dominated vectors of each Γ_t (the value is unchanged).
+    prune : bool or {"pointwise", "belief", "none"}
+        ``True``/``"pointwise"`` (default): drop duplicate and pointwise-dominated vectors of each
+        Γ_t (the value function is unchanged everywhere). ``"belief"``: point-based — keep only
+        each belief's best vector (duplicates and vectors dominated at every b ∈ B dropped), so
+        |Γ_t| ≤ |B| at any horizon; V_t is unchanged on B. ``False``/``"none"``: keep all.
     tie_tol : float
         See :func:`solvers.backup.pbvi_backup`.
 
@@ -85,7 +92,7 @@ class PBVISolver:
     def __init__(self, horizon: int, maximizer: str = "exhaustive", beliefs=None,
                  expansion: str = "reachable", n_beliefs: int = 100, tangents=None, terminal=None,
                  discount=None, seed=0, decomposed: bool = True, sparse: bool = True,
-                 prune: bool = True, tie_tol: float = 1e-12, max_expansion_actions: int = 64):
+                 prune: bool = True, tie_tol: float = TIE_RTOL, max_expansion_actions: int = 64):
         self.horizon = horizon
         self.maximizer = maximizer
         self.beliefs = beliefs
@@ -119,12 +126,21 @@ class PBVISolver:
         h = self.horizon
         if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
             raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
-        if self.maximizer not in MAXIMIZERS:
-            raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {self.maximizer!r}")
+        as_maximizer(self.maximizer)           # a name in MAXIMIZERS or an object with select()
         if self.expansion not in EXPANSIONS:
             raise ValueError(f"expansion: expected one of {', '.join(EXPANSIONS)}, found {self.expansion!r}")
+        if self._prune_mode() not in PRUNES:
+            raise ValueError(f"prune: expected True, False or one of {', '.join(PRUNES)}, found {self.prune!r}")
         if self.terminal is not None and not isinstance(self.terminal, np.ndarray) and self.terminal not in TERMINALS:
             raise ValueError(f"terminal: expected 'rho', 'zero', an (m, S) array or None, found {self.terminal!r}")
+
+    def _prune_mode(self) -> str:
+        return {True: "pointwise", False: "none"}[self.prune] if isinstance(self.prune, bool) else self.prune
+
+    def _n_beliefs_bound(self) -> int:
+        if isinstance(self.beliefs, (np.ndarray, list, tuple)):
+            return len(self.beliefs)
+        return int(self.beliefs) if isinstance(self.beliefs, (int, np.integer)) else int(self.n_beliefs)
 
     def belief_set(self, model) -> np.ndarray:
         """The belief set this solver uses on ``model``."""
@@ -154,9 +170,12 @@ class PBVISolver:
         self._validate()
         start = time.perf_counter()
         bm = BackupModel(model, self.tangents, self.sparse)
-        if not bm.active and self.maximizer != "exhaustive":
-            raise ValueError(f"maximizer {self.maximizer!r} needs an active-perception model (sensor "
+        mx = as_maximizer(self.maximizer)
+        if not bm.active and mx.name != "exhaustive":
+            raise ValueError(f"maximizer {mx.name!r} needs an active-perception model (sensor "
                              "sets); a plain POMDP is solved with maximizer='exhaustive'")
+        if hasattr(mx, "check"):           # refuse an exhaustive solve that would not fit, before any work
+            mx.check(bm, self._n_beliefs_bound())
         gamma = bm.discount if self.discount is None else float(self.discount)
         B = self.belief_set(model)
         t_expand = time.perf_counter() - start
@@ -165,9 +184,9 @@ class PBVISolver:
         values = [policies[0].values(B)]
         backups = []
         for t in range(1, int(self.horizon) + 1):
-            res = pbvi_backup(bm, B, Gamma, maximizer=self.maximizer, decomposed=self.decomposed,
+            res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
                               discount=gamma, tie_tol=self.tie_tol)
-            keep = prune_vectors(res.vectors) if self.prune else np.arange(len(B))
+            keep = prune_vectors(res.vectors, beliefs=B, mode=self._prune_mode())
             Gamma = res.vectors[keep]
             policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
             values.append(policies[-1].values(B))
@@ -179,10 +198,10 @@ class PBVISolver:
                  "candidate_evaluations": [s["candidate_evaluations"] for s in backups],
                  "branches": [s["branches"] for s in backups], "n_beliefs": len(B),
                  "n_candidates": bm.n_candidates, "value_b0": [p.value(b0) for p in policies]}
-        params = {"horizon": int(self.horizon), "maximizer": self.maximizer, "expansion":
+        params = {"horizon": int(self.horizon), "maximizer": maximizer_name(self.maximizer), "expansion":
                   "fixed" if isinstance(self.beliefs, (np.ndarray, list, tuple)) else self.expansion,
                   "n_beliefs": len(B), "terminal": term, "discount": gamma, "decomposed": self.decomposed,
-                  "sparse": self.sparse, "prune": self.prune, "tie_tol": self.tie_tol,
+                  "sparse": self.sparse, "prune": self._prune_mode(), "tie_tol": self.tie_tol,
                   "n_reward_vectors": 0 if bm.rho is None else len(bm.rho)}
         tables = {"V": ValueTable(beliefs=B, values=values, label="V_pbvi")}
         if bm.rho is not None:
@@ -206,7 +225,7 @@ def _read_beliefs(path: str) -> np.ndarray:
 
 
 def factored_action(model, solution: SolveResult, person_beliefs, t: int | None = None, *,
-                    maximizer: str = "greedy", tangents=None, discount=None, tie_tol: float = 1e-12):
+                    maximizer: str = "greedy", tangents=None, discount=None, tie_tol: float = TIE_RTOL):
     r"""The sensor set for several people tracked with one single-person solution (Section 7.1.2).
 
     .. math:: 𝔞 = \operatorname{argmax}_𝔞 \sum_i Q_t(b^i, 𝔞),\qquad
@@ -266,24 +285,61 @@ def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> 
     return Q
 
 
-def prune_vectors(V, tol: float = 0.0) -> np.ndarray:
-    """Indices of the vectors kept after removing duplicates and pointwise-dominated ones.
+PRUNES = ("pointwise", "belief", "none")
 
-    α_i is dropped when some α_j ≥ α_i − tol in every state (j < i for equal vectors). Beliefs
-    and posteriors are non-negative, so max_α u·α is unchanged for every u ≥ 0: the value function
-    is the same everywhere, only ties between equal vectors can change.
+
+def _first_distinct(V: np.ndarray) -> np.ndarray:
+    """Indices of the first occurrence of each distinct row of V, in order (rows hashed as bytes;
+    +0.0 turns −0.0 into 0.0 so that equal rows hash equal)."""
+    W = np.ascontiguousarray(V + 0.0)
+    seen: dict = {}
+    for i, row in enumerate(W):
+        seen.setdefault(row.tobytes(), i)
+    return np.fromiter(seen.values(), dtype=np.intp, count=len(seen))
+
+
+def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
+    """Indices of the vectors kept, in order.
+
+    ``mode="pointwise"``: duplicates and pointwise-dominated vectors are removed — α_i is dropped
+    when some α_j ≥ α_i − tol in every state (j < i for equal vectors). Beliefs and posteriors are
+    non-negative, so max_α u·α is unchanged for every u ≥ 0: the value function is the same
+    everywhere, only ties between equal vectors can change. With ``beliefs`` the test is only run
+    for the vectors that are not the clear winner at some belief (a winner by more than the
+    rounding of b·α cannot be dominated), so it costs O(|B|·|Γ|·S) plus the few left.
+
+    ``mode="belief"`` (point-based, needs ``beliefs``): keep the first vector of largest b·α at
+    each belief b (ties within :func:`apverify.conventions.first_max`'s tolerance to the first), so
+    |Γ| ≤ |B| and V is unchanged on B; elsewhere V can only drop (a subset of vectors), so PBVI
+    stays a lower bound of V*.
     """
     V = np.asarray(V, float)
-    _, first = np.unique(V, axis=0, return_index=True)
-    first = np.sort(first)                       # distinct vectors, first occurrences
+    if mode == "none":
+        return np.arange(len(V))
+    if mode not in PRUNES:
+        raise ValueError(f"prune: expected one of {', '.join(PRUNES)}, found {mode!r}")
+    first = _first_distinct(V)                   # distinct vectors, first occurrences
     U = V[first]
     n = len(U)
+    if mode == "belief":
+        if beliefs is None:
+            raise ValueError("prune='belief' needs the belief set (beliefs=)")
+        win = first_max(np.atleast_2d(np.asarray(beliefs, float)) @ U.T, axis=1)
+        return first[np.unique(win)]
     keep = np.ones(n, bool)
-    order = np.arange(n)[None, :]
-    for i0 in range(0, n, 64):
-        blk = U[i0:i0 + 64]
+    check = np.arange(n)
+    if beliefs is not None and n > 1:
+        P = np.atleast_2d(np.asarray(beliefs, float)) @ U.T              # (nB, n)
+        two = np.partition(P, n - 2, axis=1)[:, n - 2:]                   # second and first largest
+        margin = tol + 1e-9 * np.maximum(1.0, np.abs(two[:, 1]))
+        clear = two[:, 1] - two[:, 0] > margin
+        winners = np.unique(P.argmax(axis=1)[clear])
+        check = np.setdiff1d(check, winners)
+    for i0 in range(0, check.size, 64):
+        rows = check[i0:i0 + 64]
+        blk = U[rows]
         ge = np.all(U[None, :, :] >= blk[:, None, :] - tol, axis=2)     # ge[i, j]: α_j ≥ α_i
         le = np.all(U[None, :, :] <= blk[:, None, :] + tol, axis=2)
-        rows = np.arange(i0, i0 + len(blk))[:, None]
-        keep[rows[:, 0]] = ~((ge & ~le) | (ge & le & (order < rows))).any(axis=1)
+        order = np.arange(n)[None, :]
+        keep[rows] = ~((ge & ~le) | (ge & le & (order < rows[:, None]))).any(axis=1)
     return first[keep]
