@@ -8,7 +8,6 @@ the notebooks cannot drift apart).
 from __future__ import annotations
 
 import importlib.util
-import time
 from pathlib import Path
 
 import nbformat
@@ -18,7 +17,7 @@ from nbclient import NotebookClient
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("[0-9][0-9]_*.ipynb"))
-CELL_TIMEOUT = 300          # seconds per cell; a whole notebook takes well under two minutes
+CELL_TIMEOUT = 300          # seconds per cell: a hang guard, not a speed test (speed is benchmarks/' job)
 
 
 def _builder():
@@ -47,10 +46,7 @@ def test_notebook_runs_top_to_bottom(path, monkeypatch):
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
                             resources={"metadata": {"path": str(NOTEBOOK_DIR)}})
-    t0 = time.perf_counter()
     client.execute()                        # raises CellExecutionError on the first failing cell
-    elapsed = time.perf_counter() - t0
-    assert elapsed < 120, f"{path.name} took {elapsed:.0f} s (the budget is two minutes)"
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors
