@@ -165,11 +165,20 @@ def test_exit_codes_are_documented_in_help(capsys):
 
 
 def test_a_suite_whose_check_could_not_run_exits_3_not_0(tmp_path, capsys):
-    """The issue's case: thm5-submodular on a plain POMDP is an error result, not a success."""
-    from tests.conftest import DATA
+    """An error result (a check that raises) is exit 3, never 0 ("1 checks: error 1")."""
+    from apverify import registry
+    from apverify.claims import Claim
 
-    code = main(["suite", str(DATA / "peer-models" / "tiger.95.POMDP"), "--claims", "thm5-submodular",
-                 "--workers", "1", "--out", str(tmp_path), "--no-plots", "--no-progress"])
+    class Raises(Claim):
+        id = "test-raises"
+        statement = "never checked"
+
+        def check(self, model, **options):
+            raise RuntimeError("cannot run")
+
+    registry.register("check", Raises.id, Raises)
+    code = main(["suite", "ring:cells=3,k=1", "--claims", "test-raises", "--workers", "1",
+                 "--out", str(tmp_path), "--no-plots", "--no-progress"])
     assert "error 1" in capsys.readouterr().out
     assert code == EXIT_ERROR
 
