@@ -15,7 +15,13 @@ r"""Maximization of a :class:`~apverify.setfun.SetFunction` over sensor subsets.
 
 Results are :class:`GreedyResult`, :class:`ExhaustiveResult` and :class:`OnlineBound`. The
 lattice checks of the hypotheses (submodularity, monotonicity, ε, ratio, curvature) are in
-:mod:`apverify.setfun`, whose relative tolerance ``tol`` lazy greedy shares for its tie-break.
+:mod:`apverify.setfun`.
+
+Ties follow :mod:`apverify.conventions`: two scores tie when they differ by at most
+``TIE_RTOL · max(1, f.scale())`` (``TIE_RTOL = 1e-9``; ``f.scale() = max_X |f(X)|``, the scale of the
+values whose differences the gains are; 0 in exact mode), and the lowest index (bitmask for
+:func:`exhaustive_argmax`) among the tied wins. Greedy, lazy greedy and exhaustive share this rule,
+so on a symmetric instance all three name the same set.
 """
 
 from __future__ import annotations
@@ -27,7 +33,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from apverify.setfun import Feasible, SetFunction, _abs_tol, _feasible_array, mask_to_set, popcounts
+from apverify.conventions import TIE_RTOL, feasible_sizes, tie_tolerance
+from apverify.setfun import Feasible, SetFunction, _feasible_array, mask_to_set, popcounts
 
 __all__ = [
     "GreedyResult", "ExhaustiveResult", "OnlineBound",
@@ -65,6 +72,20 @@ class GreedyResult:
     candidate_gains: tuple | None = None
 
 
+def _tie_tol(f: SetFunction, rtol=None):
+    """Absolute tie tolerance for scores (values or gains) of ``f``: 0 in exact mode, else
+    ``rtol · max(1, f.scale())`` with ``rtol = TIE_RTOL`` by default."""
+    if f.exact:
+        return 0
+    return float(tie_tolerance(f.scale(), TIE_RTOL if rtol is None else float(rtol)))
+
+
+def _first_within(g, tol) -> int:
+    """Index of the first entry of ``g`` within ``tol`` of its maximum (exact when tol is 0)."""
+    top = g.max()
+    return int(np.argmax(g >= top - tol)) if tol else int(np.argmax(g == top))
+
+
 def _is_feasible(feasible, mask: int) -> bool:
     if feasible is None:
         return True
@@ -78,11 +99,12 @@ def greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None) -> Greed
 
     .. math:: \operatorname{argmax}_{e \in V \setminus Y,\ Y + e \text{ feasible}} \Delta_f(e \mid Y),
 
-    ties broken toward the lowest element index. Steps add an element even when its gain is negative;
+    ties (:mod:`apverify.conventions`) broken toward the lowest element index. Steps add an element even when its gain is negative;
     the run stops early only when no feasible element is left. For non-negative monotone submodular
     ``f``, :math:`f(Y) \ge (1 - e^{-1}) \max_{|A| \le K} f(A)` (Nemhauser et al. 1978, Theorem 3).
     """
     t = f.table
+    tol = _tie_tol(f)
     Y, order, gains, cands, evals = 0, [], [], [], 1
     for _ in range(K):
         es = [e for e in range(f.n) if not (Y >> e) & 1 and _is_feasible(feasible, Y | (1 << e))]
@@ -92,7 +114,7 @@ def greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None) -> Greed
         g = t[Y | (1 << es)] - t[Y]
         evals += es.size
         cands.append(dict(zip(es.tolist(), g)))
-        i = int(np.argmax(g))
+        i = _first_within(g, tol)
         order.append(int(es[i]))
         gains.append(g[i])
         Y |= 1 << int(es[i])
@@ -105,13 +127,13 @@ def lazy_greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None, tol
 
     Returns exactly :func:`greedy_argmax`'s set, order and gains on submodular ``f`` (stale bounds are
     then upper bounds), including the tie-break toward the lowest index: when a fresh gain ``g`` is
-    on top, every element whose bound exceeds ``g - tol·scale`` is refreshed too, so float rounding
-    of exactly tied gains (up to the tolerance) cannot change the choice. In exact mode the tolerance
-    is 0 and this is plain Minoux. On a **non-submodular** ``f`` a stale bound can be too low and
+    on top, every element whose bound is within the tie tolerance of ``g`` (``tol`` relative, default
+    ``TIE_RTOL``; :mod:`apverify.conventions`) is refreshed too, and the lowest index among the gains
+    tied with the best wins, as in greedy. In exact mode the tolerance is 0 and this is plain Minoux. On a **non-submodular** ``f`` a stale bound can be too low and
     lazy greedy may return a different set than greedy. Never uses more evaluations than greedy.
     """
     t = f.table
-    abs_tol = _abs_tol(f, tol)
+    abs_tol = _tie_tol(f, tol)
     heap = [(-float("inf"), e, -1) for e in range(f.n)]
     Y, order, gains, evals = 0, [], [], 1
     for step in range(K):
@@ -135,7 +157,8 @@ def lazy_greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None, tol
                     evals += 1
                     nub2 = -(t[Y | (1 << e2)] - t[Y])
                 pool.append((-nub2, e2))
-            g, chosen = max(pool, key=lambda p: (p[0], -p[1]))
+            top = max(p[0] for p in pool)
+            g, chosen = min((p for p in pool if p[0] >= top - abs_tol), key=lambda p: p[1])
             for g2, e2 in pool:
                 if e2 != chosen:
                     heapq.heappush(heap, (-g2, e2, step))
@@ -189,15 +212,13 @@ def exhaustive_argmax(f: SetFunction, K: int, *, mode: str = "at_most",
                       feasible: Feasible = None) -> ExhaustiveResult:
     r""":math:`\max f(A)` over feasible :math:`A` with :math:`|A| \le K` (``mode="at_most"``, the
     paper's :math:`A = \{\mathfrak a : |\mathfrak a| \le K\}`) or :math:`|A| = K` (``"exactly"``)."""
-    if mode not in ("at_most", "exactly"):
-        raise ValueError(f"mode: expected 'at_most' or 'exactly', found {mode!r}")
-    pc = popcounts(f.n)
-    ok = (pc <= K) if mode == "at_most" else (pc == K)
+    sizes = feasible_sizes(K, mode)
+    ok = np.isin(popcounts(f.n), np.asarray(sizes))
     ok &= _feasible_array(f, feasible, None)
     cand = np.flatnonzero(ok)
     if cand.size == 0:
         raise ValueError(f"K: no feasible set of size {'<=' if mode == 'at_most' else '=='} {K}")
-    i = int(cand[int(np.argmax(f.table[cand]))])
+    i = int(cand[_first_within(f.table[cand], _tie_tol(f))])
     return ExhaustiveResult(mask_to_set(i), f.table[i], int(cand.size))
 
 

@@ -23,6 +23,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from apverify.conventions import BUDGET_MODES, feasible_sizes
 from apverify.rewards import BeliefReward, NegativeEntropy
 
 __all__ = [
@@ -36,8 +37,6 @@ __all__ = [
 #: Default tolerance on row sums of stochastic matrices. Model files carry 6 decimals
 #: (Cassandra's files print ``%f``), so a row may be off by ~1e-6 times its length.
 DEFAULT_ATOL = 1e-5
-
-BUDGET_MODES = ("at_most", "exactly")
 
 
 class ModelError(ValueError):
@@ -426,17 +425,14 @@ class ActivePerceptionPOMDP:
         elements = set(elements)
         sensors = [e for e in elements if e < self.n_sensors]
         moves = [e for e in elements if e >= self.n_sensors]
-        if self.budget_mode == "exactly" and len(sensors) != self.budget:
-            return False
-        if len(sensors) > self.budget:
+        if len(sensors) not in feasible_sizes(self.budget, self.budget_mode):
             return False
         return len(moves) == 1 if self.has_movements else not moves
 
     def sensor_sets(self) -> list[tuple[int, ...]]:
         """Feasible sensor sets, by size then lexicographically."""
         N, K = self.n_sensors, self.budget
-        sizes = [K] if self.budget_mode == "exactly" else range(K + 1)
-        return [c for k in sizes for c in itertools.combinations(range(N), k)]
+        return [c for k in feasible_sizes(K, self.budget_mode) for c in itertools.combinations(range(N), k)]
 
     def actions(self) -> list[tuple[int, ...]]:
         """Every feasible action as a sorted tuple of elements.

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from apverify.evaluation import Policy, as_policy
+from apverify.policy import FunctionPolicy, as_policy
 from apverify.frameworks import POMDPIR, RhoPOMDP
 from apverify.rewards import PWLCReward
 
@@ -38,13 +38,17 @@ def reduce_ir_to_rho(ir: POMDPIR) -> RhoPOMDP:
 
 def reduce_policy_rho_to_ir(policy, ir: POMDPIR):
     """REDUCE-POLICY-ρ-IR: π_IR(b) = ⟨π_ρ(b), argmax_{a_p} Σ_s b(s) R(s, a_p)⟩, ties to the
-    lowest index. ``policy`` is anything :func:`apverify.evaluation.as_policy` accepts."""
+    lowest index. ``policy`` is anything :func:`apverify.policy.as_policy` accepts; the result
+    reads t and the history exactly when ``policy`` does."""
     pol = as_policy(policy)
-    return Policy(lambda b, h: (pol(b, h), int(ir.best_prediction(np.asarray(b)))),
-                  description=f"reduce-policy-rho-IR({pol.description})")
+    return FunctionPolicy(lambda b, t, h: (pol.action(b, t, h), int(ir.best_prediction(np.asarray(b)))),
+                          ("belief", "t", "history"), f"reduce-policy-rho-IR({pol.description})",
+                          uses_history=pol.uses_history, uses_t=pol.uses_t)
 
 
 def reduce_policy_ir_to_rho(policy):
     """REDUCE-POLICY-IR-ρ: π_ρ(b) = π^n_IR(b), the normal action of the pair."""
     pol = as_policy(policy)
-    return Policy(lambda b, h: pol(b, h)[0], description=f"reduce-policy-IR-rho({pol.description})")
+    return FunctionPolicy(lambda b, t, h: pol.action(b, t, h)[0], ("belief", "t", "history"),
+                          f"reduce-policy-IR-rho({pol.description})",
+                          uses_history=pol.uses_history, uses_t=pol.uses_t)

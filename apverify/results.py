@@ -19,6 +19,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from apverify.conventions import first_max
+from apverify.policy import AlphaVectorPolicy
 from apverify.setfun import mask_to_set, set_to_mask
 
 __all__ = ["AlphaVectorPolicy", "ValueTable", "QTable", "SolveResult", "compare_values",
@@ -27,51 +29,6 @@ __all__ = ["AlphaVectorPolicy", "ValueTable", "QTable", "SolveResult", "compare_
 
 mask_of = set_to_mask      # bitmask of a set of element indices
 subset_of = mask_to_set    # sorted tuple of the elements of a bitmask
-
-
-@dataclass
-class AlphaVectorPolicy:
-    """V(b) = max_i b·α_i; the action at b is the action of the maximising vector.
-
-    Attributes
-    ----------
-    vectors : ndarray, shape (n, S)
-    actions : list
-        ``actions[i]`` is the action of vector i (an index for a POMDP, a sorted tuple for an
-        active-perception model, a pair (normal, prediction) for a POMDP-IR).
-    horizon : int
-        Number of decisions this value function plans for (t).
-    """
-
-    vectors: np.ndarray
-    actions: list
-    horizon: int = 0
-
-    def __post_init__(self):
-        self.vectors = np.atleast_2d(np.asarray(self.vectors))
-        if len(self.actions) != len(self.vectors):
-            raise ValueError(f"AlphaVectorPolicy: {len(self.vectors)} vectors but {len(self.actions)} actions")
-
-    def __len__(self) -> int:
-        return len(self.vectors)
-
-    def values(self, B) -> np.ndarray:
-        """V at each belief of ``B[..., S]``."""
-        return (np.asarray(B) @ self.vectors.T).max(axis=-1)
-
-    def value(self, b) -> float:
-        return float(self.values(np.asarray(b, float)[None])[0])
-
-    def best(self, B) -> np.ndarray:
-        """Index of the maximising vector at each belief (ties to the lowest index)."""
-        return np.argmax(np.asarray(B) @ self.vectors.T, axis=-1)
-
-    def action(self, b):
-        """The action of the maximising vector at belief ``b``."""
-        return self.actions[int(self.best(np.asarray(b)[None])[0])]
-
-    def __call__(self, b):
-        return self.action(b)
 
 
 @dataclass
@@ -110,9 +67,10 @@ class QTable:
         return float(self.values[i, mask_of(subset)])
 
     def best_feasible(self, i: int) -> tuple[tuple[int, ...], float]:
-        """The feasible subset of largest Q at belief i (ties to the lowest bitmask)."""
+        """The feasible subset of largest Q at belief i; ties (:mod:`apverify.conventions`) to the
+        lowest bitmask."""
         vals = np.where(self.feasible, self.values[i], -np.inf)
-        m = int(np.argmax(vals))
+        m = int(first_max(vals))
         return subset_of(m), float(vals[m])
 
 

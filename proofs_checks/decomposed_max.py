@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from apverify.claims import Claim, Hypothesis
-from apverify.evaluation import optimal_values
+from solvers.tree import optimal_values
 from proofs_checks.thm1_rho_to_ir import compare, root_beliefs, summarize, values_up_to
 from proofs_checks.thm2_ir_to_rho import ir_from_model
 

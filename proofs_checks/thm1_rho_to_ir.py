@@ -29,10 +29,11 @@ from fractions import Fraction
 import numpy as np
 
 from apverify.claims import Claim, Hypothesis
-from apverify.errors import UsageError
-from apverify.evaluation import (TreeTooLarge, optimal_values, policy_values, random_history_policy)
+from apverify.errors import TreeTooLarge, UsageError
+from apverify.policy import random_history_policy
 from apverify.frameworks import RhoPOMDP, approximation_error, tangent_set_from_spec
 from apverify.reductions import reduce_policy_rho_to_ir, reduce_rho_to_ir
+from solvers.tree import optimal_values, policy_values
 
 __all__ = ["Theorem1", "root_beliefs", "random_policies", "values_up_to", "compare", "summarize",
            "attains_max"]

@@ -23,9 +23,10 @@ import numpy as np
 
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
-from apverify.evaluation import Policy, optimal_values, policy_values, random_history_policy
+from apverify.policy import Policy, belief_history_policy, random_history_policy
 from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
 from apverify.reductions import reduce_ir_to_rho, reduce_policy_ir_to_rho, reduce_rho_to_ir
+from solvers.tree import optimal_values, policy_values
 from proofs_checks.thm1_rho_to_ir import (_numeric_view, attains_max, compare, root_beliefs,
                                           summarize, values_up_to)
 
@@ -78,7 +79,7 @@ def random_ir_policies(ir: POMDPIR, n: int, seed, prediction_policy: str = "myop
 
             def act(b, h, normal=normal, pred=pred):
                 return normal(b, h), int(pred(b, h))
-        out.append(Policy(act, f"random IR policy (seed {int(s)}, {prediction_policy} predictions)"))
+        out.append(belief_history_policy(act, f"random IR policy (seed {int(s)}, {prediction_policy} predictions)"))
     return out
 
 

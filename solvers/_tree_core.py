@@ -27,13 +27,18 @@ from fractions import Fraction
 import numpy as np
 
 from apverify.beliefs import update
+from apverify.conventions import TIE_RTOL, first_max, resolve_terminal, tie_tolerance
+from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge
-from apverify.model import ActivePerceptionPOMDP
+from apverify.frameworks import POMDPIR, RhoPOMDP
+from apverify.model import POMDP, ActivePerceptionPOMDP
+from apverify.policy import Decision
 
 __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "build_levels",
-           "backward", "policy_values", "to_fraction"]
+           "backward", "policy_values", "to_fraction", "METHODS"]
 
-TERMINALS = ("rho", "zero")
+#: How a POMDP-IR's prediction actions are maximised: apart (Section 6) or jointly with A_n.
+METHODS = ("decomposed", "naive")
 
 
 def to_fraction(x) -> Fraction:
@@ -46,57 +51,135 @@ def to_fraction(x) -> Fraction:
 
 
 def _fraction_array(a) -> np.ndarray:
-    a = np.asarray(a)
-    out = np.empty(a.shape, dtype=object)
-    out.reshape(-1)[:] = [to_fraction(v) for v in a.reshape(-1)]
-    return out
+    return to_fraction_array(a)
+
+
+def _update(B, T, O, cache: dict | None = None):
+    """:func:`apverify.beliefs.update` (posteriors and Pr(z | b, a), the same numbers) with b T
+    computed once per transition matrix: ``cache`` maps ``id(T)`` to ``B T`` for one ``B``
+    (sensor selections share one transition)."""
+    B = np.asarray(B)
+    if cache is None:
+        P = B @ T
+    else:
+        P = cache.get(id(T))
+        if P is None:
+            P = cache[id(T)] = B @ T
+    U = P[..., None, :] * O.T
+    probs = U.sum(axis=-1)
+    if U.dtype == object:
+        zero = np.vectorize(lambda p: p == 0, otypes=[bool])(probs) if probs.size else probs.astype(bool)
+        safe = probs.copy()
+        safe[zero] = 1
+        post = U / safe[..., None]
+        if zero.any():
+            post[zero] = np.broadcast_to(P[..., None, :], U.shape)[zero]
+        return post, probs
+    safe = np.where(probs > 0, probs, 1.0)
+    post = np.where((probs > 0)[..., None], U / safe[..., None], P[..., None, :])
+    return post, probs
+
+
+def _nonzero(R, exact) -> bool:
+    return any(v != 0 for v in R.reshape(-1)) if exact else bool(np.any(R != 0))
 
 
 class ModelView:
-    """What the tree needs of a model: actions, kernels (T, O, R column), ρ, γ, arithmetic.
+    """What the tree needs of a problem: actions, kernels (T, O, R column), ρ, V_0, γ, arithmetic.
 
-    For an :class:`~apverify.model.ActivePerceptionPOMDP` the ground set is its elements
-    (sensors, then movements) and every set with at most one movement has a kernel; for a
-    :class:`~apverify.model.POMDP` the ground set is its actions and only singletons {a} are
-    actions.
+    ``problem`` is a model or a framework view:
+
+    * :class:`~apverify.model.ActivePerceptionPOMDP` — the ground set is its elements (sensors,
+      then movements) and every set with at most one movement has a kernel; reward ρ(b).
+    * :class:`~apverify.model.POMDP` — the ground set is its actions, only singletons {a} are
+      actions; reward ρ(b) (its belief reward, if any) + Σ_s b(s) R(s, a).
+    * :class:`~apverify.frameworks.RhoPOMDP` — its ρ and state reward over its dynamics.
+    * :class:`~apverify.frameworks.POMDPIR` — prediction actions a_p with reward Σ_s b(s) R(s, a_p):
+      ``method="decomposed"`` takes max_{a_p} apart at each node (Section 6: the ρPOMDP with
+      Γρ = {R(·, a_p)}), ``"naive"`` maximises jointly over A_n × A_p. Policies return pairs
+      (normal action, prediction index). V_0 of ``terminal="rho"`` is max_{a_p} Σ_s b(s) R(s, a_p).
 
     Parameters
     ----------
-    model : POMDP or ActivePerceptionPOMDP
-    terminal : {"rho", "zero"} or None
-        V_0 = ρ or V_0 = 0; ``None`` picks "rho" when the model has a belief reward, else "zero".
+    terminal : {"rho", "zero"}, callable ``B -> values`` or None
+        V_0 (:func:`apverify.conventions.resolve_terminal`: ``None`` is "rho" with a belief reward).
     exact : bool or None
-        ``None``: exact when the model has ``Fraction`` entries and its ρ is absent or PWLC.
+        ``None``: exact when every number is rational (a view: its own ``exact``; a model: Fraction
+        entries and ρ absent or PWLC).
     decimals : int
         Beliefs equal after rounding to this many digits share one node (float mode).
+    method : {"decomposed", "naive"}
+        POMDP-IR only.
     """
 
-    def __init__(self, model, terminal=None, exact=None, decimals: int = 12):
-        self.model = model
-        self.is_ap = isinstance(model, ActivePerceptionPOMDP)
-        rho = model.belief_reward
-        can_exact = bool(model.exact) and (rho is None or rho.is_pwlc)
-        if exact is None:
-            exact = can_exact
-        elif exact and not can_exact:
-            raise ValueError("exact=True needs a model with Fraction entries and a PWLC or state "
-                             f"reward; this model has exact={model.exact}, reward {rho!r}")
+    def __init__(self, problem, terminal=None, exact=None, decimals: int = 12, method: str = "decomposed"):
+        if method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, found {method!r}")
+        self.problem = problem
+        self.is_ir = isinstance(problem, POMDPIR)
+        self.joint = None                     # (S, P) prediction rewards maximised jointly (naive IR)
+        if isinstance(problem, (RhoPOMDP, POMDPIR)):
+            self.model = problem.model
+            if exact is None:
+                exact = problem.exact
+            view = problem.as_exact() if exact else problem.as_float()
+            if self.is_ir:
+                Rs, Rp = view.normal_rewards, view.prediction_rewards
+                rho_vectors = Rp.T
+                self._pred = Rp
+                if method == "naive":
+                    self.joint, rho_vectors = Rp, None
+            else:
+                Rs = view.state_reward
+                rho_vectors = view.gamma_rho if (problem.rho is not None and problem.rho.is_pwlc) else None
+            rho = problem.rho if not self.is_ir else None
+            has_rho = self.is_ir or rho is not None
+            self._dyn = view
+        elif isinstance(problem, (POMDP, ActivePerceptionPOMDP)):
+            self.model = problem
+            rho = problem.belief_reward
+            can_exact = rho is None or rho.is_pwlc
+            if exact is None:
+                exact = bool(problem.exact) and can_exact
+            elif exact and not can_exact:
+                raise ValueError("exact=True needs a PWLC or state reward (floats are read as decimals); "
+                                 f"this model has reward {rho!r}")
+            Rs = problem.R if isinstance(problem, POMDP) else None
+            rho_vectors = rho.vectors if (rho is not None and rho.is_pwlc) else None
+            has_rho = rho is not None
+            self._dyn = None
+        else:
+            raise TypeError("problem: expected a POMDP, ActivePerceptionPOMDP, RhoPOMDP or POMDPIR, "
+                            f"found {type(problem).__name__}")
         self.exact = bool(exact)
-        if terminal is None:
-            terminal = "rho" if rho is not None else "zero"
-        if terminal not in TERMINALS:
-            raise ValueError(f"terminal: expected 'rho' or 'zero', found {terminal!r}")
-        self.terminal = terminal
+        self.is_ap = isinstance(self.model, ActivePerceptionPOMDP)
+        self.has_belief_reward = has_rho
+        if callable(terminal):
+            self._terminal_fn, self.terminal = terminal, "callable"
+        else:
+            self._terminal_fn, self.terminal = None, resolve_terminal(terminal, has_rho)
         self.decimals = decimals
-        self.n_states = model.n_states
-        self.discount = to_fraction(model.discount) if self.exact else float(model.discount)
+        self.n_states = self.model.n_states
+        self.discount = to_fraction(self.model.discount) if self.exact else float(self.model.discount)
         self._rho = rho
-        self._rho_vectors = None
-        if rho is not None and self.exact:
-            self._rho_vectors = _fraction_array(rho.vectors)
-        self.actions = list(model.action_list())
-        self.n_elements = model.n_elements if self.is_ap else model.n_actions
+        self._rho_vectors = None if rho_vectors is None else self.array(rho_vectors)
+        self._R = None if Rs is None else self.array(Rs)
+        if self._R is not None and not _nonzero(self._R, self.exact):
+            self._R = None
+        if self.is_ir:
+            self._pred = self.array(self._pred)
+            if self.joint is not None:
+                self.joint = self._pred
+        self.actions = list(self.model.action_list())
+        self._index = {a: i for i, a in enumerate(self.actions)}
+        self.n_elements = self.model.n_elements if self.is_ap else self.model.n_actions
         self._kernels: dict = {}
+        self._transitions: dict = {}
+        if self.exact and not self.model.exact and isinstance(self.model, POMDP):
+            for field, arr in (("T", self.model.T), ("O", self.model.O)):
+                sums = self.array(arr).sum(axis=-1)
+                if any(v != 1 for v in sums.reshape(-1)):
+                    raise ValueError(f"{field}: a row does not sum to 1 exactly after reading floats as decimals")
 
     # arithmetic ----------------------------------------------------------------------------
     def array(self, a) -> np.ndarray:
@@ -131,16 +214,27 @@ class ModelView:
 
     # rewards -------------------------------------------------------------------------------
     def rho(self, B) -> np.ndarray:
-        """ρ at each belief of ``B[n, S]`` (zeros when the model has no belief reward)."""
-        if self._rho is None:
-            return self.zeros(B.shape[:-1])
+        """The belief reward earned at each belief of ``B[n, S]`` (ρ; for a decomposed POMDP-IR the
+        best prediction; zeros when there is none, or when predictions are maximised jointly)."""
         if self._rho_vectors is not None:
             return (B @ self._rho_vectors.T).max(axis=-1)
+        if self._rho is None:
+            return self.zeros(B.shape[:-1])
         return np.asarray(self._rho.value(B), dtype=float)
+
+    def predictions(self, B) -> np.ndarray:
+        """Σ_s b(s) R(s, a_p) for every prediction a_p, shape (n, P) (a POMDP-IR only)."""
+        return B @ self._pred
 
     def terminal_values(self, B) -> np.ndarray:
         """V_0 at each belief."""
-        return self.rho(B) if self.terminal == "rho" else self.zeros(B.shape[:-1])
+        if self._terminal_fn is not None:
+            return np.asarray(self._terminal_fn(B))
+        if self.terminal == "zero":
+            return self.zeros(B.shape[:-1])
+        if self.joint is not None:
+            return self.predictions(B).max(axis=-1)
+        return self.rho(B)
 
     def immediate(self, B, rhoB, action) -> np.ndarray:
         """r(b, a) = ρ(b) + Σ_s b(s) R[s, a] at each belief."""
@@ -154,17 +248,35 @@ class ModelView:
         out = self._kernels.get(key)
         if out is None:
             m = self.model
+            R = None
+            if self._R is not None:
+                if key not in self._index:
+                    raise ValueError(f"{key!r} is not an action of the model, and the model has a state reward")
+                R = self._R[:, self._index[key]]
             if self.is_ap:
-                out = (self.array(m.transition(key)), self.array(m.observation_matrix(key)), None)
+                T, O = self.array(m.transition(key)), self.array(m.observation_matrix(key))
             else:
-                R = self.array(m.R[:, key])
-                nonzero = any(v != 0 for v in R) if self.exact else bool(np.any(R != 0))
-                out = (self.array(m.T[key]), self.array(m.O[key]), R if nonzero else None)
+                T, O = self.array(m.T[key]), self.array(m.O[key])
+            # equal transitions are one object, so that b T is computed once for all of them
+            tkey = tuple(T.ravel().tolist()) if self.exact else (T.shape, T.tobytes())
+            out = (self._transitions.setdefault(tkey, T), O, R)
             self._kernels[key] = out
         return out
 
     def normalize_action(self, action):
-        """A policy's action as this view's key; raises ValueError when it is not feasible."""
+        """A policy's action as (dynamics key, prediction index or None); raises ValueError when it
+        is not feasible. A POMDP-IR's policy returns pairs (normal action, prediction index)."""
+        pred = None
+        if self.is_ir:
+            try:
+                action, pred = action
+                pred = int(pred)
+            except (TypeError, ValueError):
+                raise ValueError(f"policy returned {action!r}; a POMDP-IR policy returns "
+                                 "(normal action, prediction index)") from None
+            P = self._pred.shape[1]
+            if not 0 <= pred < P:
+                raise ValueError(f"prediction action: expected an index in [0, {P}), found {pred}")
         if self.is_ap:
             try:
                 key = tuple(sorted(set(int(e) for e in action)))
@@ -172,10 +284,16 @@ class ModelView:
                 raise ValueError(f"policy returned {action!r}; expected a set of element indices") from None
             if not self.model.is_feasible(key):
                 raise ValueError(f"policy returned {key}, which is not a feasible action of the model")
-            return key
+            return key, pred
         if isinstance(action, (int, np.integer)) and 0 <= int(action) < self.model.n_actions:
-            return int(action)
+            return int(action), pred
+        if isinstance(action, str) and action in self.model.actions:
+            return self.model.actions.index(action), pred
         raise ValueError(f"policy returned {action!r}; expected an action index in [0, {self.model.n_actions})")
+
+    def label(self, key):
+        """The action as the model lists it (a history entry)."""
+        return key
 
     def mask_action(self, mask: int):
         """The action key of a subset bitmask, or None when the subset has no kernel."""
@@ -211,9 +329,11 @@ class ModelView:
 
 
 def exhaustive_max(Q) -> tuple[np.ndarray, np.ndarray]:
-    """max_a Q(b, a) over the columns and the maximising column (ties to the lowest)."""
-    arg = np.argmax(Q, axis=1)
-    return Q[np.arange(len(Q)), arg], arg
+    """max_a Q(b, a) over the columns, and the first column tied with it (:mod:`apverify.conventions`).
+
+    The value is the maximum itself; the tie tolerance only decides which column is named."""
+    arg = first_max(Q, axis=1)
+    return Q.max(axis=1), arg
 
 
 class GreedyMaximizer:
@@ -221,18 +341,19 @@ class GreedyMaximizer:
 
     From Y = ∅, ``steps`` times add the element e ∉ Y of largest marginal gain
     Δ(e | Y) = Q(b, Y ∪ {e}) − Q(b, Y); gains within ``tie_tol · max(1, max_𝔞 |Q(b, 𝔞)|)`` of
-    the largest count as ties and go to the lowest element index (``tie_tol = 0`` in exact
-    mode). Sensor models: ``steps = K`` and every step adds a sensor, so the result has exactly K
-    sensors also when ``budget_mode == "at_most"`` (the paper's algorithm never stops early, and
-    never returns ∅ for K ≥ 1). Mobile-robot models (Section 6.4): the partition matroid "at
-    most K sensors, at most one movement", ``steps = K + 1``; a set without a movement uses the
-    model's ``default_movement``.
+    the largest count as ties and go to the lowest element index (the rule of
+    :mod:`apverify.conventions`, ``tie_tol = TIE_RTOL``; 0 in exact mode). Sensor models:
+    ``steps = K`` and every step adds a sensor, so the result has exactly K sensors also when
+    ``budget_mode == "at_most"`` (the paper's algorithm never stops early, and never returns ∅
+    for K ≥ 1). Mobile-robot models (Section 6.4): the partition matroid "at most K sensors, at
+    most one movement", ``steps = K + 1``; a set without a movement uses the model's
+    ``default_movement``.
 
     ``actions`` lists the subsets whose Q the algorithm may consult (∅ included), in column
     order; ``masks`` their bitmasks.
     """
 
-    def __init__(self, view: ModelView, tie_tol: float = 1e-12):
+    def __init__(self, view: ModelView, tie_tol: float = TIE_RTOL):
         m = view.model
         if not view.is_ap:
             raise ValueError("greedy maximisation needs an ActivePerceptionPOMDP (sets of sensors)")
@@ -262,8 +383,8 @@ class GreedyMaximizer:
         n_sens = np.zeros(n, dtype=np.int64)
         moved = np.zeros(n, dtype=bool)
         exact = Q.dtype == object
-        if not exact and self.tie_tol:
-            scale = np.maximum(1.0, np.abs(Q).max(axis=1)) * self.tie_tol
+        if not exact:
+            scale = np.abs(Q).max(axis=1)[:, None]
         for _ in range(self.steps):
             base = Q[rows, self.column(Y)]
             G = np.full((n, self.n_elements), -np.inf, dtype=Q.dtype)
@@ -273,11 +394,11 @@ class GreedyMaximizer:
                 if ok.any():
                     r = rows[ok]
                     G[r, e] = Q[r, self.column(Y[r] | (1 << e))] - base[r]
-            best = G.max(axis=1)
             if exact or not self.tie_tol:
+                best = G.max(axis=1)
                 choice = np.argmax(G == best[:, None], axis=1)
             else:
-                choice = np.argmax(G >= (best - scale)[:, None], axis=1)
+                choice = first_max(G, axis=1, rtol=self.tie_tol, scale=scale)
             Y |= np.int64(1) << choice.astype(np.int64)
             is_sensor = choice < self.n_sensors
             n_sens += is_sensor
@@ -294,27 +415,62 @@ class Level:
     rho: np.ndarray
     children: list = field(default_factory=list)       # per action: (index into next level, probs)
     terminal_next: list | None = None                  # deepest level: E_z V_0(b^{a,z}) per action
+    v0: np.ndarray | None = None                       # V_0 at B, once needed
 
 
-def _expected_terminal(view: ModelView, B, T, O) -> np.ndarray:
-    post, probs = update(B, T, O)
+def _expected_terminal(view: ModelView, B, T, O, cache=None) -> np.ndarray:
+    post, probs = _update(B, T, O, cache)
     vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
     return (probs * vals).sum(axis=1)
 
 
-def _expand(view: ModelView, B, actions, max_nodes: int):
-    """Children of every belief under every action, deduplicated (one update per action)."""
-    parts, layout = [], []
+def _expected_terminals(view: ModelView, parts) -> list:
+    """E_z V_0(b^{a,z}) for each (beliefs, action) of ``parts``. Exact views value each distinct
+    posterior once (Fraction arithmetic costs far more than finding duplicates); float views value
+    the posteriors directly."""
+    shared = len({id(B) for B, _ in parts}) == 1
+    cache = {} if shared else None
+    if not view.exact:
+        return [_expected_terminal(view, B, *view.kernel(a)[:2], cache) for B, a in parts]
+    posts, layout = [], []
+    for B, a in parts:
+        post, probs = _update(B, *view.kernel(a)[:2], cache)
+        live = (probs > 0).astype(bool)
+        posts.append(post[live])
+        layout.append((live, probs))
+    kids, inv = view.unique(np.concatenate(posts)) if posts else (None, None)
+    v0 = view.terminal_values(kids) if kids is not None and len(kids) else view.zeros(0)
+    out, off = [], 0
+    for live, probs in layout:
+        cnt = int(live.sum())
+        vals = view.zeros(probs.shape)
+        vals[live] = v0[inv[off:off + cnt]]
+        off += cnt
+        out.append((probs * vals).sum(axis=1))
+    return out
+
+
+def _too_large(what: str, depth: int, total: int, max_nodes: int) -> TreeTooLarge:
+    return TreeTooLarge(f"{what}: level {depth + 1} would hold {total} nodes before deduplication "
+                        f"(max_nodes={max_nodes}); use a shorter horizon or raise max_nodes",
+                        depth=depth, nodes=total, max_nodes=max_nodes)
+
+
+def _expand(view: ModelView, B, actions, max_nodes: int, depth: int = 0):
+    """Children of every belief under every action, deduplicated (one update per action).
+
+    Raises :class:`TreeTooLarge` with ``depth`` = the levels that fit (horizons up to ``depth``
+    need no larger level: the deepest level is valued on the fly)."""
+    parts, layout, cache = [], [], {}
     for a in actions:
         T, O, _ = view.kernel(a)
-        post, probs = update(B, T, O)
+        post, probs = _update(B, T, O, cache)
         live = (probs > 0).astype(bool)
         parts.append(post[live])
         layout.append((live, probs))
     total = sum(len(p) for p in parts)
     if total > max_nodes:
-        raise TreeTooLarge(f"belief tree: a level would hold {total} nodes before deduplication "
-                           f"(max_nodes={max_nodes}); use a shorter horizon or raise max_nodes")
+        raise _too_large("belief tree", depth, total, max_nodes)
     kids, inv = view.unique(np.concatenate(parts) if parts else B[:0])
     out, off = [], 0
     for live, probs in layout:
@@ -333,9 +489,9 @@ def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = 5
     for d in range(depth):
         L = Level(B=B, rho=view.rho(B))
         if d < depth - 1:
-            B, L.children = _expand(view, B, actions, max_nodes)
-        elif view.terminal == "rho":
-            L.terminal_next = [_expected_terminal(view, B, *view.kernel(a)[:2]) for a in actions]
+            B, L.children = _expand(view, B, actions, max_nodes, d + 1)
+        elif view.terminal != "zero":
+            L.terminal_next = _expected_terminals(view, [(B, a) for a in actions])
         levels.append(L)
     return levels
 
@@ -344,11 +500,18 @@ def _continuation(probs, idx, V) -> np.ndarray:
     return (probs * V[idx]).sum(axis=1) if len(V) else probs.sum(axis=1) * 0
 
 
+def _joint(view: ModelView, B, Q) -> np.ndarray:
+    """Q over A_n × A_p (normal-major) from Q over A_n: Q(b, ⟨a_n, a_p⟩) = Q(b, a_n) + Σ_s b(s) R(s, a_p)."""
+    pr = view.predictions(B)
+    return (Q[:, :, None] + pr[:, None, :]).reshape(len(B), -1)
+
+
 def backward(view: ModelView, levels: list[Level], t: int, actions, maximizer, roots=None):
     """V_t at the beliefs of level 0 of ``levels`` (built to a depth >= t).
 
     Returns ``(V, Q, choice)``: V_t at level 0, the matrix Q_t(b, a) over ``actions`` at level
-    0 and the maximising column (``Q`` and ``choice`` are None for t = 0).
+    0 (over A_n × A_p for a POMDP-IR maximised jointly) and the maximising column (``Q`` and
+    ``choice`` are None for t = 0).
     """
     if t == 0:
         B0 = levels[0].B if levels else roots
@@ -368,53 +531,78 @@ def backward(view: ModelView, levels: list[Level], t: int, actions, maximizer, r
                 cont = L.terminal_next[k]
             else:
                 nxt = levels[t]
-                cont = _continuation(*L.children[k][::-1], nxt.rho)
+                if nxt.v0 is None:
+                    nxt.v0 = view.terminal_values(nxt.B)
+                cont = _continuation(*L.children[k][::-1], nxt.v0)
             cols.append(r if cont is None else r + view.discount * cont)
         Q = np.stack(cols, axis=1)
+        if view.joint is not None:
+            Q = _joint(view, L.B, Q)
         V, choice = maximizer(Q)
     return V, Q, choice
 
 
-def policy_values(view: ModelView, roots, t: int, policy, max_nodes: int = 5_000_000) -> np.ndarray:
-    """V^π_t at each root: the policy's action at belief b with k steps to go is ``policy(b, k)``.
+# -- policies ------------------------------------------------------------------------------------
 
-    V^π_k(b) = r(b, π(b, k)) + γ Σ_z Pr(z | b, π(b, k)) V^π_{k-1}(b^{π(b,k), z}), V^π_0 = V_0.
-    """
-    if t == 0:
-        return view.terminal_values(roots)
+def _policy_level(view, B, togo, policy, hist, roots, depth, record):
+    """The policy's actions at a level, grouped: {(dynamics key, prediction): rows}, and r(b, π(b))."""
+    if policy.uses_history:
+        raw = policy.batch(B, togo, hist)
+    else:
+        raw = policy.batch(B, togo)
+    groups: dict = {}
+    for i, a in enumerate(raw):
+        groups.setdefault(view.normalize_action(a), []).append(i)
+    if record is not None:
+        record.extend(Decision(int(roots[i]), depth, B[i], hist[i], raw[i]) for i in range(len(B)))
+    rhoB = view.rho(B)
+    r = view.zeros(len(B))
+    for (key, pred), rows in groups.items():
+        rows = np.array(rows)
+        r[rows] = view.immediate(B[rows], rhoB[rows], key)
+        if pred is not None:
+            r[rows] = r[rows] + view.predictions(B[rows])[:, pred]
+    return groups, r
+
+
+def _policy_tree(view, roots, depth: int, policy, togo, max_nodes: int, merge: bool, record):
+    """Levels 0..depth-1 of the tree the policy visits (``togo(d)`` the steps to go at depth d)."""
     levels = []
     B = roots
-    for d in range(t):
-        togo = t - d
-        acts = [view.normalize_action(policy(b, togo)) for b in B]
-        groups: dict = {}
-        for i, a in enumerate(acts):
-            groups.setdefault(a, []).append(i)
-        rhoB = view.rho(B)
-        r = view.zeros(len(B))
-        for a, rows in groups.items():
-            rows = np.array(rows)
-            r[rows] = view.immediate(B[rows], rhoB[rows], a)
+    hist = [()] * len(roots)
+    root = np.arange(len(roots))
+    for d in range(depth):
+        groups, r = _policy_level(view, B, togo(d), policy, hist, root, d, record)
         entry = {"B": B, "r": r}
-        if d == t - 1:
+        if d == depth - 1:
             cont = view.zeros(len(B))
-            if view.terminal == "rho":
-                for a, rows in groups.items():
-                    rows = np.array(rows)
-                    cont[rows] = _expected_terminal(view, B[rows], *view.kernel(a)[:2])
+            if view.terminal != "zero":
+                rows_of = [np.array(rows) for rows in groups.values()]
+                conts = _expected_terminals(view, [(B[rows], key) for (key, _), rows in zip(groups, rows_of)])
+                for rows, c in zip(rows_of, conts):
+                    cont[rows] = c
             entry["cont"] = cont
         else:
-            parts, layout = [], []
-            for a, rows in groups.items():
+            parts, layout, nh, nroot = [], [], [], []
+            for (key, _), rows in groups.items():
                 rows = np.array(rows)
-                post, probs = update(B[rows], *view.kernel(a)[:2])
+                post, probs = _update(B[rows], *view.kernel(key)[:2])
                 live = (probs > 0).astype(bool)
                 parts.append(post[live])
                 layout.append((rows, live, probs))
+                if not merge:
+                    p_idx, z_idx = np.nonzero(live)
+                    nh.extend(hist[rows[i]] + ((view.label(key), int(z)),) for i, z in zip(p_idx, z_idx))
+                    nroot.append(root[rows[p_idx]])
             total = sum(len(p) for p in parts)
             if total > max_nodes:
-                raise TreeTooLarge(f"policy tree: a level would hold {total} nodes (max_nodes={max_nodes})")
-            B, inv = view.unique(np.concatenate(parts))
+                raise _too_large("policy tree", d + 1, total, max_nodes)
+            kids = np.concatenate(parts)
+            if merge:
+                B, inv = view.unique(kids)
+            else:
+                B, inv = kids, np.arange(len(kids))
+                hist, root = nh, np.concatenate(nroot)
             entry["kids"], off = [], 0
             for rows, live, probs in layout:
                 idx = np.full(probs.shape, -1, dtype=np.intp)
@@ -423,14 +611,51 @@ def policy_values(view: ModelView, roots, t: int, policy, max_nodes: int = 5_000
                 off += cnt
                 entry["kids"].append((rows, idx, probs))
         levels.append(entry)
+    return levels
+
+
+def _policy_backward(view, levels, t: int):
+    """V^π_t at level 0 of a policy tree built to a depth >= t."""
     V = None
     for d in range(t - 1, -1, -1):
         e = levels[d]
-        if d == t - 1:
+        if d == len(levels) - 1:
             cont = e["cont"]
         else:
+            nxt = V if d < t - 1 else view.terminal_values(levels[d + 1]["B"])
             cont = view.zeros(len(e["B"]))
             for rows, idx, probs in e["kids"]:
-                cont[rows] = _continuation(probs, idx, V)
+                cont[rows] = _continuation(probs, idx, nxt)
         V = e["r"] + view.discount * cont
     return V
+
+
+def policy_values(view: ModelView, roots, horizons, policy, max_nodes: int = 5_000_000,
+                  record: list | None = None) -> dict:
+    """V^π_t at each root for every t of ``horizons``: ``{t: values}``.
+
+    V^π_k(b) = r(b, π(b, k)) + γ Σ_z Pr(z | b, π(b, k)) V^π_{k-1}(b^{π(b,k), z}), V^π_0 = V_0, where
+    π(b, k) is ``policy.action(b, k, history)`` (:class:`apverify.policy.Policy`). Nodes with equal
+    beliefs are merged unless the policy reads the history or ``record`` is given (it receives a
+    :class:`~apverify.policy.Decision` per node visited). A policy that does not read t is
+    evaluated for every horizon on one tree; one that does gets one tree per horizon (t at the
+    root).
+    """
+    hs = sorted(set(int(t) for t in horizons))
+    out = {}
+    merge = not policy.uses_history and record is None
+    if 0 in hs:
+        out[0] = view.terminal_values(roots)
+    rest = [t for t in hs if t > 0]
+    if not rest:
+        return out
+    if policy.uses_t:
+        for t in rest:
+            levels = _policy_tree(view, roots, t, policy, lambda d, t=t: t - d, max_nodes, merge, record)
+            out[t] = _policy_backward(view, levels, t)
+    else:
+        H = rest[-1]
+        levels = _policy_tree(view, roots, H, policy, lambda d: None, max_nodes, merge, record)
+        for t in rest:
+            out[t] = _policy_backward(view, levels, t)
+    return out

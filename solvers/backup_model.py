@@ -14,6 +14,7 @@ from itertools import combinations
 
 import numpy as np
 
+from apverify.conventions import feasible_sizes
 from apverify.model import POMDP, ActivePerceptionPOMDP
 
 __all__ = ["BackupModel"]
@@ -115,7 +116,7 @@ class BackupModel:
                 real[i, :n] = True
             real[self.N, 0] = True
             self.real, self.n_real = real, real.sum(axis=1)
-            sizes = [self.K] if base.budget_mode == "exactly" else range(self.K + 1)
+            sizes = feasible_sizes(self.K, base.budget_mode)
             self.combos = [np.array(list(combinations(range(self.N), k)), dtype=np.intp).reshape(-1, k)
                            if k else np.zeros((1, 0), np.intp) for k in sizes]
             self.n_sets = sum(len(c) for c in self.combos)

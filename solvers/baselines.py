@@ -25,6 +25,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from apverify.beliefs import as_rng, update
+from apverify.conventions import TIE_RTOL, first_max
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP, POMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
@@ -33,15 +34,10 @@ __all__ = ["coverage_matrix", "coverage_pomdp", "LookaheadPolicy", "MyopicExhaus
            "MyopicGreedy", "RotatePolicy", "CoveragePolicy", "RandomPolicy", "policy_from_result",
            "TIE_RTOL"]
 
-#: Relative tolerance under which two scores tie (then the lower index wins).
-TIE_RTOL = 1e-12
-
-
 def _first_max(scores: np.ndarray) -> np.ndarray:
-    """Index of the first score within ``TIE_RTOL`` of the row maximum, per row of (n, A)."""
-    top = scores.max(axis=-1, keepdims=True)
-    tol = TIE_RTOL * np.maximum(1.0, np.abs(np.where(np.isfinite(top), top, 0.0)))
-    return np.argmax(scores >= top - tol, axis=-1)
+    """Index of the first score tied with the row maximum, per row of (n, A) (the tie rule of
+    :mod:`apverify.conventions`)."""
+    return first_max(scores, axis=-1)
 
 
 def _as_batch(B) -> tuple[np.ndarray, int]:

@@ -1,6 +1,9 @@
 r"""Exhaustive expectimax over the reachable belief tree: V*, V^G, V^π and Q tables, for any ρ.
 
-The reference solver of the toolkit. For a model with belief reward ρ (absent → 0) and state
+The one exact engine of the toolkit: every exact finite-horizon value (checks, reductions,
+experiments, ``apverify value``/``qtable``) comes from here, for plain POMDPs, active-perception
+POMDPs and the ρPOMDP and POMDP-IR views of :mod:`apverify.frameworks` (naive or decomposed
+maximisation of the predictions), in float or Fraction arithmetic. For a model with belief reward ρ (absent → 0) and state
 reward R (absent → 0), with r(b, 𝔞) = ρ(b) + Σ_s b(s) R[s, 𝔞],
 
 .. math::
@@ -9,8 +12,9 @@ reward R (absent → 0), with r(b, 𝔞) = ρ(b) + Σ_s b(s) R[s, 𝔞],
 
 (the paper's Bellman optimality equation, eq. ``boe``, with discount), and the terminal value
 V_0 is a parameter: ``terminal="rho"``, V_0 = ρ (the paper: horizon t means t decisions and t + 1
-rewards), or ``terminal="zero"``, V_0 = 0 (Cassandra's pomdp-solve). The default is "rho" for
-models with a belief reward and "zero" for state-reward POMDPs.
+rewards), or ``terminal="zero"``, V_0 = 0 (Cassandra's pomdp-solve), or a callable ``B -> V_0``.
+The default is "rho" for models with a belief reward and "zero" for state-reward POMDPs
+(:func:`apverify.conventions.resolve_terminal`). Horizons count decisions (:mod:`apverify.conventions`).
 
 * :math:`V^G_t = \mathfrak{B}^G V^G_{t-1}` (Section 6.1): the max is replaced by Algorithm 1,
   ``greedy-argmax(Q^G_t(b, ·), A^+, K)`` with Q^G_t(b, 𝔞) = r(b, 𝔞) + γ E V^G_{t-1}: K steps from
@@ -20,12 +24,12 @@ models with a belief reward and "zero" for state-reward POMDPs.
   included) actions; so V^G ≤ V*, with equality for K = 1 only when no set smaller than K is
   strictly better. For a plain POMDP greedy is the exhaustive max.
 * :math:`V^π_t(b) = r(b, π(b, t)) + γ \sum_𝐳 \Pr(𝐳 \mid b, π(b, t)) V^π_{t-1}(b^{π(b,t),𝐳})`.
-  **Policy protocol**: a policy is a callable ``policy(belief, steps_to_go) -> action`` (an
-  action of ``model.action_list()``: a sorted tuple of elements, or an action index), or a
-  callable of the belief alone, or an :class:`~apverify.results.AlphaVectorPolicy`, or a
-  sequence of them indexed by steps to go (``SolveResult.policies``). Values are memoised on the
-  belief, so a policy must be a function of (belief, steps to go); history-dependent policies
-  are not supported.
+  **Policy protocol**: :class:`apverify.policy.Policy`, ``action(belief, t, history)`` with t the
+  decisions to go (an action of ``model.action_list()``: a sorted tuple of elements, or an
+  action index; for a POMDP-IR the pair (normal action, prediction index)), or anything
+  :func:`apverify.policy.as_policy` accepts (a callable of the belief or of (belief, t), an
+  :class:`~apverify.policy.AlphaVectorPolicy`, ``SolveResult.policies``). Nodes with equal
+  beliefs are merged unless the policy reads the history (``uses_history``).
 * Q tables Q_t(b, 𝔞) for **every** subset 𝔞 of the ground set (bitmask m: bit i ⇔ element i),
   not only actions: for a sensor model all 2^N subsets; for a mobile-robot model every subset
   with at most one movement (which includes every independent set of the partition matroid;
@@ -44,19 +48,19 @@ Without coincidences the tree has (Σ_𝔞 |Z_𝔞|)^t leaves; ``max_nodes`` bou
 
 from __future__ import annotations
 
-import inspect
 import time
-from typing import Sequence
 
 import numpy as np
 
-from apverify.errors import UsageError
-from apverify.results import AlphaVectorPolicy, QTable, SolveResult, ValueTable
+from apverify.conventions import TIE_RTOL, as_horizons, check_horizon
+from apverify.policy import as_policy
+from apverify.results import QTable, SolveResult, ValueTable
 from solvers._tree_core import (GreedyMaximizer, ModelView, TreeTooLarge, backward, build_levels,
                                 exhaustive_max, policy_values as _policy_values, _expand)
 
 __all__ = ["TreeSolver", "TreeTooLarge", "optimal_value", "greedy_value", "policy_value",
-           "values", "q_table", "as_policy", "KINDS", "MAX_QTABLE_ELEMENTS"]
+           "values", "values_by_horizon", "optimal_values", "policy_values", "q_table", "ModelView",
+           "KINDS", "MAX_QTABLE_ELEMENTS"]
 
 KINDS = ("optimal", "greedy", "policy")
 #: Largest ground set for which a Q table over all 2^n subsets is built.
@@ -64,34 +68,10 @@ MAX_QTABLE_ELEMENTS = 16
 DEFAULT_MAX_NODES = 5_000_000
 
 
-def as_policy(policy):
-    """Normalise a policy to a callable ``(belief, steps_to_go) -> action`` (module docstring)."""
-    if policy is None:
-        raise ValueError("kind='policy' needs a policy")
-    if isinstance(policy, AlphaVectorPolicy):
-        return lambda b, t: policy.action(np.asarray(b, float))
-    pols = getattr(policy, "policies", None)
-    if isinstance(policy, SolveResult):
-        if not pols:
-            raise ValueError(f"{policy.solver} result has no alpha-vector policies to follow")
-        policy = pols
-    if isinstance(policy, Sequence) and not isinstance(policy, (str, bytes)):
-        seq = list(policy)
-        return lambda b, t: seq[t].action(np.asarray(b, float))
-    if not callable(policy):
-        raise ValueError(f"policy: expected a callable (belief, steps_to_go) -> action, found {policy!r}")
-    try:
-        params = [p for p in inspect.signature(policy).parameters.values()
-                  if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
-        takes_t = len(params) >= 2 or any(p.kind == p.VAR_POSITIONAL
-                                          for p in inspect.signature(policy).parameters.values())
-    except (TypeError, ValueError):
-        takes_t = True
-    return policy if takes_t else (lambda b, t: policy(b))
-
-
 def _maximizer(view: ModelView, kind: str, tie_tol: float):
     if kind == "greedy" and view.is_ap:
+        if view.joint is not None:
+            raise ValueError("greedy maximisation of a POMDP-IR needs method='decomposed'")
         g = GreedyMaximizer(view, tie_tol)
         return g.actions, g
     return view.actions, exhaustive_max
@@ -99,7 +79,7 @@ def _maximizer(view: ModelView, kind: str, tie_tol: float):
 
 def _roots(view: ModelView, beliefs) -> np.ndarray:
     if beliefs is None:
-        beliefs = view.model.initial_belief
+        beliefs = view.problem.initial_belief
     arr = np.asarray(beliefs)
     if arr.ndim == 1:
         arr = arr[None]
@@ -111,24 +91,61 @@ def _check_kind(kind):
         raise ValueError(f"kind: expected one of {', '.join(KINDS)}, found {kind!r}")
 
 
+def _view(problem, kind, terminal, exact, decimals, method):
+    # a POMDP-IR policy names its prediction: its rewards are the pairs', never max_{a_p}
+    return ModelView(problem, terminal, exact, decimals, "naive" if kind == "policy" and
+                     getattr(problem, "n_predictions", None) else method)
+
+
+def values_by_horizon(problem, horizons, kind: str = "optimal", policy=None, *, beliefs=None,
+                      terminal=None, exact=None, tie_tol: float = TIE_RTOL,
+                      max_nodes: int = DEFAULT_MAX_NODES, decimals: int = 12, method: str = "decomposed",
+                      record: list | None = None) -> dict:
+    """``{t: V_t at each belief}`` for every t of ``horizons``, from one tree.
+
+    ``problem``: a POMDP, an ActivePerceptionPOMDP, or a framework view (RhoPOMDP, POMDPIR;
+    :class:`~solvers._tree_core.ModelView`). ``kind``: "optimal" (V*), "greedy" (V^G) or "policy"
+    (V^π of ``policy``, anything :func:`apverify.policy.as_policy` accepts; ``record`` receives a
+    :class:`~apverify.policy.Decision` per node). ``method`` ("decomposed" or "naive") maximises a
+    POMDP-IR's predictions apart or jointly. ``beliefs``: shape (n, S) or (S,), the initial belief
+    by default. Values are float arrays, or object arrays of Fractions in exact mode.
+    """
+    _check_kind(kind)
+    hs = as_horizons(horizons)
+    view = _view(problem, kind, terminal, exact, decimals, method)
+    roots = _roots(view, beliefs)
+    if kind == "policy":
+        return _policy_values(view, roots, hs, as_policy(policy), max_nodes, record)
+    actions, maximizer = _maximizer(view, kind, tie_tol)
+    levels = build_levels(view, roots, hs[-1], actions, max_nodes)
+    return {t: backward(view, levels, t, actions, maximizer, roots)[0] for t in hs}
+
+
 def values(model, beliefs=None, t: int = 1, kind: str = "optimal", policy=None, *, terminal=None,
-           exact=None, tie_tol: float = 1e-12, max_nodes: int = DEFAULT_MAX_NODES,
-           decimals: int = 12) -> np.ndarray:
+           exact=None, tie_tol: float = TIE_RTOL, max_nodes: int = DEFAULT_MAX_NODES,
+           decimals: int = 12, method: str = "decomposed") -> np.ndarray:
     """V_t at each belief of ``beliefs`` (shape (n, S) or (S,); the initial belief by default).
 
     ``kind`` is "optimal" (V*), "greedy" (V^G) or "policy" (V^π of ``policy``). Returns a float
-    array, or an object array of Fractions in exact mode.
+    array, or an object array of Fractions in exact mode. See :func:`values_by_horizon`.
     """
-    _check_kind(kind)
-    if t < 0:
-        raise ValueError(f"t: expected a horizon >= 0, found {t}")
-    view = ModelView(model, terminal, exact, decimals)
-    roots = _roots(view, beliefs)
-    if kind == "policy":
-        return _policy_values(view, roots, t, as_policy(policy), max_nodes)
-    actions, maximizer = _maximizer(view, kind, tie_tol)
-    levels = build_levels(view, roots, t, actions, max_nodes)
-    return backward(view, levels, t, actions, maximizer, roots)[0]
+    t = check_horizon(t, "t")
+    return values_by_horizon(model, [t], kind, policy, beliefs=beliefs, terminal=terminal, exact=exact,
+                             tie_tol=tie_tol, max_nodes=max_nodes, decimals=decimals, method=method)[t]
+
+
+def optimal_values(problem, horizons, *, beliefs=None, terminal=None, exact=None,
+                   method: str = "decomposed", max_nodes: int = DEFAULT_MAX_NODES, decimals: int = 12) -> dict:
+    """``{t: V*_t at each belief}`` (:func:`values_by_horizon` with ``kind="optimal"``)."""
+    return values_by_horizon(problem, horizons, "optimal", beliefs=beliefs, terminal=terminal, exact=exact,
+                             max_nodes=max_nodes, decimals=decimals, method=method)
+
+
+def policy_values(problem, policy, horizons, *, beliefs=None, terminal=None, exact=None,
+                  max_nodes: int = DEFAULT_MAX_NODES, decimals: int = 12, record: list | None = None) -> dict:
+    """``{t: V^π_t at each belief}`` (:func:`values_by_horizon` with ``kind="policy"``)."""
+    return values_by_horizon(problem, horizons, "policy", policy, beliefs=beliefs, terminal=terminal,
+                             exact=exact, max_nodes=max_nodes, decimals=decimals, record=record)
 
 
 def optimal_value(model, b=None, t: int = 1, **kw):
@@ -156,13 +173,15 @@ def _q_masks(view: ModelView) -> int:
 def _q_from_view(view, roots, t, kind, policy, tie_tol, max_nodes, label=""):
     if t < 1:
         raise ValueError(f"t: a Q table needs t >= 1, found {t}")
+    if view.joint is not None:
+        raise ValueError("a Q table over sensor subsets needs a model or a decomposed view")
     n_masks = _q_masks(view)
     keys = [view.mask_action(m) for m in range(n_masks)]
     defined = [m for m in range(n_masks) if keys[m] is not None]
     acts = [keys[m] for m in defined]
     kids, children = _expand(view, roots, acts, max_nodes)
     if kind == "policy":
-        Vk = _policy_values(view, kids, t - 1, as_policy(policy), max_nodes)
+        Vk = _policy_values(view, kids, [t - 1], as_policy(policy), max_nodes)[t - 1]
     else:
         a2, mx = _maximizer(view, kind, tie_tol)
         levels = build_levels(view, kids, t - 1, a2, max_nodes)
@@ -177,7 +196,7 @@ def _q_from_view(view, roots, t, kind, policy, tie_tol, max_nodes, label=""):
 
 
 def q_table(model, beliefs=None, t: int = 1, kind: str = "optimal", policy=None, *, terminal=None,
-            exact=None, tie_tol: float = 1e-12, max_nodes: int = DEFAULT_MAX_NODES,
+            exact=None, tie_tol: float = TIE_RTOL, max_nodes: int = DEFAULT_MAX_NODES,
             decimals: int = 12) -> QTable:
     """Q_t(b, 𝔞) = r(b, 𝔞) + γ Σ_𝐳 Pr(𝐳 | b, 𝔞) V_{t-1}(b^{𝔞,𝐳}) for every subset 𝔞.
 
@@ -209,7 +228,8 @@ class TreeSolver:
         Largest level (before deduplication); beyond it :class:`TreeTooLarge` is raised.
     tie_tol : float
         Greedy ties: gains within ``tie_tol · max(1, |Q|)`` of the best go to the lowest index
-        (0 in exact mode). Rounding noise of 1e-16 must not decide between symmetric sensors.
+        (0 in exact mode; :data:`apverify.conventions.TIE_RTOL` by default). Rounding noise of
+        1e-16 must not decide between symmetric sensors.
     decimals : int
         Beliefs equal to this many decimals are one node (float mode).
 
@@ -222,7 +242,7 @@ class TreeSolver:
 
     def __init__(self, horizon: int, terminal: str | None = None, maximizer: str = "exhaustive",
                  exact: bool | None = None, q_tables: bool = True,
-                 max_nodes: int = DEFAULT_MAX_NODES, tie_tol: float = 1e-12, decimals: int = 12):
+                 max_nodes: int = DEFAULT_MAX_NODES, tie_tol: float = TIE_RTOL, decimals: int = 12):
         self.horizon = horizon
         self.terminal = terminal
         self.maximizer = maximizer
@@ -232,18 +252,8 @@ class TreeSolver:
         self.tie_tol = tie_tol
         self.decimals = decimals
 
-    @classmethod
-    def from_cli(cls, args) -> "TreeSolver":
-        """Build from ``apverify solve`` arguments (reads ``horizon``, ``terminal``, ``maximizer``)."""
-        maximizer = getattr(args, "maximizer", None) or "exhaustive"
-        if maximizer not in ("exhaustive", "greedy"):
-            raise UsageError(f"--maximizer: the tree solver supports exhaustive or greedy, found {maximizer!r}")
-        return cls(horizon=args.horizon, terminal=getattr(args, "terminal", None), maximizer=maximizer,
-                   q_tables=False)
-
     def _validate(self):
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)) or self.horizon < 0:
-            raise ValueError(f"horizon: expected an integer >= 0, found {self.horizon!r}")
+        check_horizon(self.horizon)
         if self.maximizer not in ("exhaustive", "greedy"):
             raise ValueError(f"maximizer: expected 'exhaustive' or 'greedy', found {self.maximizer!r}")
 

@@ -48,3 +48,19 @@ def rational_tangents(n_states: int, per_state: int) -> PWLCReward:
 def unit_vectors(n_states: int) -> PWLCReward:
     """The paper's Γρ of unit vectors α_i(s) = [s = i] (the POMDP-IR of eq. example)."""
     return PWLCReward(fr(np.eye(n_states, dtype=int).tolist()))
+
+
+# -- the engine at one belief and one horizon (the former apverify.evaluation signatures) ----------
+
+def optimal_value(problem, horizon, *, belief=None, terminal="rho", **kw):
+    """V*_h at one belief (the initial belief by default), from :mod:`solvers.tree`."""
+    from solvers.tree import optimal_values
+
+    return optimal_values(problem, [horizon], beliefs=belief, terminal=terminal, **kw)[horizon][0]
+
+
+def evaluate_policy(problem, policy, horizon, *, belief=None, terminal="rho", **kw):
+    """V^π_h at one belief (the initial belief by default), from :mod:`solvers.tree`."""
+    from solvers.tree import policy_values
+
+    return policy_values(problem, policy, [horizon], beliefs=belief, terminal=terminal, **kw)[horizon][0]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from apverify.dynamics_view import to_fraction_array
-from apverify.evaluation import optimal_value
+from tests.naive_tree import optimal_value
 from apverify.frameworks import RhoPOMDP
 from apverify.problems import ring_tracking
 from tests.apverify._framework_cases import unit_vectors

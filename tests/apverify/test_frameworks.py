@@ -12,15 +12,17 @@ from fractions import Fraction as F
 import numpy as np
 import pytest
 
-from apverify.evaluation import (Decision, TreeTooLarge, as_policy, belief_policy, evaluate_policy,
-                                 history_policy, optimal_value, optimal_values, policy_values,
-                                 random_history_policy)
+from apverify.errors import TreeTooLarge
+from apverify.policy import Decision, belief_policy
 from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
 from apverify.io import load_model, save_model
 from apverify.model import POMDP
 from apverify.problems import ring_tracking
 from apverify.reductions import reduce_rho_to_ir
-from tests.apverify._framework_cases import exact_ring, fr, rational_tangents, tiger_like, unit_vectors
+from solvers.tree import optimal_values, policy_values
+from tests.apverify._framework_cases import (evaluate_policy, exact_ring, fr, optimal_value, rational_tangents,
+                                            tiger_like, unit_vectors)
+
 
 
 # -- evaluation against hand computation and a brute-force recursion ---------------------------------
@@ -72,29 +74,6 @@ def test_terminal_conventions_differ_by_the_discounted_terminal_reward():
 
 
 # -- policies ----------------------------------------------------------------------------------------
-
-def test_policy_kinds():
-    b = np.array([0.5, 0.5])
-    assert as_policy(lambda b: 1)(b, ()) == 1
-    assert as_policy(lambda b, h: len(h))(b, ((0, 1),)) == 1
-    assert history_policy(lambda h: len(h))(b, ((0, 1), (0, 0))) == 2
-    t = as_policy({(): 0, ((0, 1),): 2})
-    assert t(b, ((0, 1),)) == 2
-    with pytest.raises(KeyError, match="no action for history"):
-        t(b, ((0, 0),))
-    with pytest.raises(TypeError):
-        as_policy(3)
-
-
-def test_random_history_policy_is_a_fixed_function_of_the_history():
-    acts = [(), (0,), (1,), (2,)]
-    p, q = random_history_policy(acts, 5), random_history_policy(acts, 5)
-    hs = [(), (((0,), 1),), (((1,), 0), ((2,), 1))]
-    assert [p(None, h) for h in hs] == [q(None, h) for h in reversed(hs)][::-1]
-    other = random_history_policy(acts, 6)
-    many = [(((i % 4,) if i % 4 < 3 else (), i % 2),) for i in range(40)]
-    assert [p(None, h) for h in many] != [other(None, h) for h in many]
-
 
 def test_record_lists_every_decision_node():
     rp = RhoPOMDP(tiger_like(), unit_vectors(2))
@@ -153,10 +132,12 @@ def test_from_naive_rejects_a_non_ir_pomdp():
 
 # -- numeric guards ------------------------------------------------------------------------------
 
-def test_exact_mode_needs_rational_beliefs_and_tree_guard():
+def test_exact_mode_reads_float_beliefs_as_decimals_and_tree_guard():
     rp = RhoPOMDP(tiger_like(), unit_vectors(2))
-    with pytest.raises(ValueError, match="Fraction"):
-        optimal_values(rp, [1], beliefs=np.array([0.5, 0.5]), exact=True)
+    got = optimal_values(rp, [1], beliefs=np.array([0.3, 0.7]), exact=True)[1][0]
+    want = optimal_values(rp, [1], beliefs=np.array([F(3, 10), F(7, 10)], dtype=object), exact=True)[1][0]
+    assert isinstance(got, F) and got == want
     assert isinstance(optimal_value(rp, 1, exact=False), float)
-    with pytest.raises(TreeTooLarge):
+    with pytest.raises(TreeTooLarge) as info:
         optimal_values(rp, [3], max_nodes=5)
+    assert info.value.depth == 1 and info.value.max_nodes == 5   # horizons <= 1 fit

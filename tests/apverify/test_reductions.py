@@ -16,15 +16,15 @@ import numpy as np
 import pytest
 
 from apverify.cli import main
-from apverify.evaluation import (as_policy, optimal_value, optimal_values, policy_values, random_belief_policy,
-                                 random_history_policy, table_policy)
+from apverify.policy import belief_history_policy, random_belief_policy, random_history_policy, table_policy
 from apverify.frameworks import POMDPIR, RhoPOMDP, approximation_error, tangent_points, tangent_set_from_spec
 from apverify.io import load_model
 from apverify.problems import ring_tracking
 from apverify.reductions import (reduce_ir_to_rho, reduce_policy_ir_to_rho, reduce_policy_rho_to_ir,
                                  reduce_rho_to_ir)
 from apverify.rewards import NegativeEntropy, PWLCReward
-from tests.apverify._framework_cases import exact_ring, fr, rational_tangents, tiger_like, unit_vectors
+from solvers.tree import optimal_values, policy_values
+from tests.apverify._framework_cases import exact_ring, fr, optimal_value, rational_tangents, tiger_like, unit_vectors
 
 
 # -- cases -----------------------------------------------------------------------------------------------
@@ -104,7 +104,7 @@ def random_ir(model, n_predictions, seed):
 
 def myopic_ir_policy(ir, seed):
     normal = random_history_policy(ir.action_list(), seed)
-    return as_policy(lambda b, h: (normal(b, h), int(ir.best_prediction(b))))
+    return belief_history_policy(lambda b, h: (normal(b, h), int(ir.best_prediction(b))))
 
 
 @pytest.mark.parametrize("cells,k,h", [(3, 1, 4), (4, 2, 3), (5, 1, 3), (5, 2, 2)])
@@ -126,7 +126,7 @@ def test_theorem2_needs_myopic_predictions():
     """The condition on a_p matters: a fixed non-myopic prediction loses value (negative control)."""
     ir = POMDPIR(tiger_like(), fr([[1, 0], [0, 1]]))
     rp = reduce_ir_to_rho(ir)
-    pi_ir = as_policy(lambda b, h: ("listen", 0))  # always predicts state 0, b0 = (2/5, 3/5)
+    pi_ir = belief_history_policy(lambda b, h: ("listen", 0))  # always predicts state 0, b0 = (2/5, 3/5)
     a = policy_values(ir, pi_ir, [1, 2])
     b = policy_values(rp, reduce_policy_ir_to_rho(pi_ir), [1, 2])
     assert b[1][0] - a[1][0] == F(1, 5)  # max(2/5, 3/5) − 2/5 at the root

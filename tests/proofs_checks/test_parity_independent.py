@@ -1,7 +1,7 @@
 """Theorem 5's counterexample, recomputed by a second, independent evaluator.
 
 The thm5 check measures Q tables with ``solvers.tree``. Here Q*_2(b, 𝔞) on ``parity:k=1`` is
-rebuilt from ``apverify.evaluation.optimal_value`` (a separate belief-tree implementation) and the
+rebuilt from ``tests.naive_tree.optimal_value`` (the naive oracle, a separate belief-tree implementation) and the
 Bayes update, and compared with the tree and with the closed form: at the uniform belief,
 
     Q*_2({0,1}) − Q*_2({1}) − [Q*_2({0}) − Q*_2(∅)] = γ² ln 2,
@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 
 from apverify.beliefs import update
-from apverify.evaluation import optimal_value
+from tests.naive_tree import optimal_value
 from apverify.frameworks import RhoPOMDP
 from apverify.problems import parity_dynamics
 from solvers.tree import q_table
 
 
 def q2_independent(model, b, action):
-    """Q*_2(b, 𝔞) = ρ(b) + γ Σ_z Pr(z | b, 𝔞) V*_1(b^{𝔞,z}), V*_1 from apverify.evaluation."""
+    """Q*_2(b, 𝔞) = ρ(b) + γ Σ_z Pr(z | b, 𝔞) V*_1(b^{𝔞,z}), V*_1 from the naive oracle."""
     rho = model.belief_reward
     post, probs = update(b, model.transition(action), model.observation(action))
     problem = RhoPOMDP(model)

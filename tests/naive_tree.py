@@ -1,4 +1,10 @@
-r"""Exact finite-horizon values of ρPOMDPs and POMDP-IRs on the belief tree (paper Sections 3–6).
+r"""The differential oracle: a deliberately naive, independent evaluator of exact finite-horizon
+values of ρPOMDPs and POMDP-IRs on the belief tree (paper Sections 3–6).
+
+Not a product path: the one engine is :mod:`solvers.tree`; this module (the former
+``apverify/evaluation.py``) shares no code with it beyond the model classes and is what the
+engine's tests compare it against. Policies are :class:`apverify.policy.Policy` objects, asked
+``action(belief, None, history)`` (no merging of nodes, no steps to go).
 
 Timing of rewards (the convention every function here follows). With t decisions to go,
 
@@ -38,7 +44,6 @@ the dynamics and are not part of it).
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Callable
@@ -48,12 +53,9 @@ import numpy as np
 from apverify.frameworks import POMDPIR, RhoPOMDP
 from apverify.errors import TreeTooLarge
 from apverify.model import POMDP, ActivePerceptionPOMDP, is_exact
+from apverify.policy import Decision, as_policy
 
-__all__ = [
-    "Policy", "as_policy", "belief_policy", "history_policy", "table_policy",
-    "random_history_policy", "random_belief_policy", "Decision", "TreeTooLarge",
-    "evaluate_policy", "optimal_value", "policy_values", "optimal_values", "TERMINALS",
-]
+__all__ = ["evaluate_policy", "optimal_value", "policy_values", "optimal_values", "TERMINALS"]
 
 TERMINALS = ("rho", "zero")
 
@@ -61,102 +63,6 @@ TERMINALS = ("rho", "zero")
 def _too_large(depth: int, nodes: int, max_nodes: int) -> TreeTooLarge:
     return TreeTooLarge(f"belief tree: level {depth + 1} would hold {nodes} nodes (max_nodes={max_nodes})",
                         depth=depth, nodes=nodes, max_nodes=max_nodes)
-
-
-# -- policies ------------------------------------------------------------------------------------
-
-class Policy:
-    """π(b, h) → action: a deterministic function of the belief ``b`` and the history ``h``.
-
-    ``h`` is a tuple of (normal action, observation index) pairs from the root. A ρPOMDP policy
-    returns an action of ``model.action_list()`` (or its index); a POMDP-IR policy returns the pair
-    (normal action, prediction index).
-    """
-
-    def __init__(self, fn: Callable[[np.ndarray, tuple], Any], description: str = "policy"):
-        self.fn = fn
-        self.description = description
-
-    def __call__(self, belief, history=()):
-        return self.fn(belief, tuple(history))
-
-    def __repr__(self):
-        return f"Policy({self.description})"
-
-
-def belief_policy(fn, description: str | None = None) -> Policy:
-    """A policy of the belief only: π(b)."""
-    return Policy(lambda b, h: fn(b), description or getattr(fn, "__name__", "belief policy"))
-
-
-def history_policy(fn, description: str | None = None) -> Policy:
-    """A policy of the action-observation history only: π(h)."""
-    return Policy(lambda b, h: fn(h), description or getattr(fn, "__name__", "history policy"))
-
-
-def table_policy(table: dict, default=None, description: str = "table policy") -> Policy:
-    """A policy given as a dict from history tuple to action (``default`` for missing keys)."""
-    def act(b, h):
-        if h in table:
-            return table[h]
-        if default is None:
-            raise KeyError(f"table policy: no action for history {h!r}")
-        return default
-    return Policy(act, description)
-
-
-def as_policy(obj) -> Policy:
-    """A :class:`Policy` from a Policy, a dict (table), or a callable of one argument (the
-    belief) or of two (belief, history)."""
-    if isinstance(obj, Policy):
-        return obj
-    if isinstance(obj, dict):
-        return table_policy(obj)
-    if callable(obj):
-        try:
-            n = len([p for p in inspect.signature(obj).parameters.values()
-                     if p.default is inspect.Parameter.empty and p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)])
-        except (TypeError, ValueError):
-            n = 1
-        return Policy(obj, getattr(obj, "__name__", "policy")) if n >= 2 else belief_policy(obj)
-    raise TypeError(f"policy: expected a Policy, dict or callable, found {type(obj).__name__}")
-
-
-def _history_key(history, index_of) -> list[int]:
-    out = [len(history)]
-    for a, z in history:
-        out += [index_of(a), int(z)]
-    return out
-
-
-def random_history_policy(actions, seed: int = 0, description: str | None = None, *,
-                          history_actions=None) -> Policy:
-    """A fixed random deterministic function of the history, drawn from ``seed``.
-
-    π(h) = actions[i] with i drawn by ``default_rng([seed, len(h), a_1, z_1, ...])`` (a_k the
-    index of the k-th action of the history in ``history_actions``, which defaults to
-    ``actions``): the same history gets the same action whatever the order of queries.
-    """
-    acts = list(actions)
-    hist_acts = acts if history_actions is None else list(history_actions)
-    index = {(tuple(a) if isinstance(a, (list, tuple)) else a): i for i, a in enumerate(hist_acts)}
-
-    def index_of(a):
-        return index[tuple(a) if isinstance(a, (list, tuple)) else a]
-
-    def act(b, h):
-        rng = np.random.default_rng([int(seed)] + _history_key(h, index_of))
-        return acts[int(rng.integers(len(acts)))]
-    return Policy(act, description or f"random history policy (seed {seed})")
-
-
-def random_belief_policy(actions, n_states: int, seed: int = 0) -> Policy:
-    """A fixed random deterministic function of the belief: π(b) = actions[argmax_i W_i · b] for a
-    matrix W ~ N(0, 1) of shape (|A|, S) drawn from ``seed`` (ties to the lowest index)."""
-    acts = list(actions)
-    W = np.random.default_rng(seed).standard_normal((len(acts), n_states))
-    return Policy(lambda b, h: acts[int(np.argmax(W @ np.asarray(b, dtype=float)))],
-                  f"random belief policy (seed {seed})")
 
 
 # -- problem set-up -----------------------------------------------------------------------------
@@ -275,7 +181,7 @@ def policy_values(problem, policy, horizons, *, beliefs=None, terminal="rho", ex
     problem : RhoPOMDP, POMDPIR, POMDP or ActivePerceptionPOMDP
         A plain model is read as the ρPOMDP of its belief reward (ρ ≡ 0 when it has none).
     policy : Policy, dict, or callable
-        See :func:`as_policy`. For a POMDP-IR it returns (normal action, prediction index).
+        See :func:`apverify.policy.as_policy`. For a POMDP-IR it returns (normal action, prediction index).
     horizons : iterable of int
         Decisions to go, each >= 0.
     beliefs : array_like, shape (S,) or (n, S), optional
@@ -305,7 +211,7 @@ def policy_values(problem, policy, horizons, *, beliefs=None, terminal="rho", ex
     levels = [dict(B=B, hist=[()] * n_roots, root=np.arange(n_roots))]
     for d in range(H):
         lev = levels[-1]
-        acts = [pol(lev["B"][i], lev["hist"][i]) for i in range(len(lev["B"]))]
+        acts = [pol.action(lev["B"][i], None, lev["hist"][i]) for i in range(len(lev["B"]))]
         dyn = [prob.action_index(a[0] if is_ir else a) for a in acts]
         if record is not None:
             record.extend(Decision(int(lev["root"][i]), d, lev["B"][i], lev["hist"][i], acts[i])

@@ -1,0 +1,342 @@
+r"""One policy type for every evaluator, simulator, check and command.
+
+A :class:`Policy` answers ``action(belief, t, history=())``: the action at ``belief`` with ``t``
+decisions to go (:mod:`apverify.conventions`: t = h at the root, 1 at the last decision; ``None``
+when the caller does not count), after the action-observation ``history`` (a tuple of
+(normal action, observation index) pairs from the root). Its batched form
+``batch(B, t, histories=None)`` returns one action per row of ``B`` (override it where a policy
+can decide many beliefs at once, as alpha vectors can).
+
+Two flags tell an evaluator what a policy reads, so that the exact tree can merge nodes safely:
+``uses_history`` (the action depends on the history: nodes with equal beliefs must not be merged)
+and ``uses_t`` (the action depends on the steps to go: each horizon has its own tree).
+
+An action is what the model calls an action: an index of a :class:`~apverify.model.POMDP`, a sorted
+tuple of sensors of an :class:`~apverify.model.ActivePerceptionPOMDP`, a pair (normal action,
+prediction index) of a :class:`~apverify.frameworks.POMDPIR`.
+
+:func:`as_policy` makes a Policy of anything the toolkit accepts (a Policy, a callable of the
+belief or of (belief, t), a dict from history to action, a sequence of policies indexed by steps
+to go, a solver's result); :func:`load_policy` reads one a user names on the command line — a
+Python entry point ``module:attr`` or an alpha-vector file (:func:`save_alpha_vectors`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+__all__ = ["Policy", "FunctionPolicy", "SequencePolicy", "AlphaVectorPolicy", "Decision", "as_policy", "belief_policy",
+           "history_policy", "belief_history_policy", "table_policy", "random_history_policy",
+           "random_belief_policy", "load_policy", "save_alpha_vectors", "load_alpha_vectors",
+           "ALPHA_FORMAT"]
+
+#: The ``format`` tag of apverify's alpha-vector files.
+ALPHA_FORMAT = "apverify/alpha@1"
+
+
+class Policy:
+    """π(b, t, h) → action (module docstring). Subclasses implement :meth:`action`."""
+
+    description = "policy"
+    #: The action depends on the history (an evaluator must not merge equal beliefs).
+    uses_history = False
+    #: The action depends on the steps to go (an evaluator builds one tree per horizon).
+    uses_t = False
+
+    def action(self, belief, t=None, history=()):
+        raise NotImplementedError
+
+    def batch(self, B, t=None, histories=None) -> list:
+        """One action per row of ``B`` (``histories[i]`` the history of row i)."""
+        hs = [()] * len(B) if histories is None else histories
+        return [self.action(b, t, h) for b, h in zip(B, hs)]
+
+    def __call__(self, belief, history=()):
+        """``action(belief, None, history)``: the node's action when steps to go are not counted."""
+        return self.action(belief, None, tuple(history))
+
+    def __repr__(self):
+        return f"{type(self).__name__}({self.description})"
+
+
+_ARGS = ("belief", "t", "history")
+
+
+class FunctionPolicy(Policy):
+    """A policy from a function of some of (belief, t, history), named by ``args`` in call order."""
+
+    def __init__(self, fn: Callable, args: Sequence[str] = ("belief",), description: str | None = None, *,
+                 uses_history: bool | None = None, uses_t: bool | None = None):
+        args = tuple(args)
+        if not args or any(a not in _ARGS for a in args) or len(set(args)) != len(args):
+            raise ValueError(f"args: expected distinct names among {_ARGS}, found {args!r}")
+        self.fn, self.args = fn, args
+        self.description = description or getattr(fn, "__name__", "policy")
+        # a function passed t or the history may still ignore it (a policy built from another)
+        self.uses_history = "history" in args if uses_history is None else bool(uses_history)
+        self.uses_t = "t" in args if uses_t is None else bool(uses_t)
+
+    def action(self, belief, t=None, history=()):
+        given = {"belief": belief, "t": t, "history": tuple(history)}
+        return self.fn(*(given[a] for a in self.args))
+
+
+class SequencePolicy(Policy):
+    """``policies[t]`` decides with t steps to go (value iteration's V_t, t = 0..h)."""
+
+    uses_t = True
+
+    def __init__(self, policies: Sequence, description: str = "policy per steps to go"):
+        self.policies = [as_policy(p) for p in policies]
+        self.description = description
+        self.uses_history = any(p.uses_history for p in self.policies)
+
+    def action(self, belief, t=None, history=()):
+        if t is None:
+            raise ValueError("a policy per steps to go needs t (the decisions to go)")
+        if not 0 <= int(t) < len(self.policies):
+            raise ValueError(f"t: this policy covers t = 0..{len(self.policies) - 1}, found {t}")
+        return self.policies[int(t)].action(belief, t, history)
+
+    def batch(self, B, t=None, histories=None) -> list:
+        if t is None:
+            raise ValueError("a policy per steps to go needs t (the decisions to go)")
+        return self.policies[int(t)].batch(B, t, histories)
+
+
+@dataclass
+class AlphaVectorPolicy(Policy):
+    """V(b) = max_i b·α_i; the action at b is the action of the maximising vector (a
+    :class:`~apverify.policy.Policy` of the belief alone).
+
+    Attributes
+    ----------
+    vectors : ndarray, shape (n, S)
+    actions : list
+        ``actions[i]`` is the action of vector i (an index for a POMDP, a sorted tuple for an
+        active-perception model, a pair (normal, prediction) for a POMDP-IR).
+    horizon : int
+        Number of decisions this value function plans for (t).
+    """
+
+    vectors: np.ndarray
+    actions: list
+    horizon: int = 0
+
+    def __post_init__(self):
+        self.vectors = np.atleast_2d(np.asarray(self.vectors))
+        if len(self.actions) != len(self.vectors):
+            raise ValueError(f"AlphaVectorPolicy: {len(self.vectors)} vectors but {len(self.actions)} actions")
+
+    def __len__(self) -> int:
+        return len(self.vectors)
+
+    def values(self, B) -> np.ndarray:
+        """V at each belief of ``B[..., S]``."""
+        return (np.asarray(B) @ self.vectors.T).max(axis=-1)
+
+    def value(self, b) -> float:
+        return float(self.values(np.asarray(b, float)[None])[0])
+
+    def best(self, B) -> np.ndarray:
+        """Index of the maximising vector at each belief (ties to the lowest index)."""
+        return np.argmax(np.asarray(B) @ self.vectors.T, axis=-1)
+
+    def action(self, b, t=None, history=()):
+        """The action of the maximising vector at belief ``b``."""
+        return self.actions[int(self.best(np.asarray(b, dtype=float)[None])[0])]
+
+    def batch(self, B, t=None, histories=None) -> list:
+        """The action at each belief of ``B[n, S]`` (one product for all)."""
+        return [self.actions[i] for i in self.best(np.asarray(B, dtype=float))]
+
+    @property
+    def description(self) -> str:
+        return f"alpha vectors ({len(self)}, t={self.horizon})"
+
+    def __call__(self, b, history=()):
+        return self.action(b)
+
+
+@dataclass
+class Decision:
+    """One decision node visited by an evaluator (for hypothesis tests of the policy)."""
+
+    root: int
+    depth: int
+    belief: np.ndarray
+    history: tuple
+    action: Any
+
+
+def belief_policy(fn, description: str | None = None) -> Policy:
+    """A policy of the belief only: π(b)."""
+    return FunctionPolicy(fn, ("belief",), description or getattr(fn, "__name__", "belief policy"))
+
+
+def history_policy(fn, description: str | None = None) -> Policy:
+    """A policy of the action-observation history only: π(h)."""
+    return FunctionPolicy(fn, ("history",), description or getattr(fn, "__name__", "history policy"))
+
+
+def belief_history_policy(fn, description: str | None = None) -> Policy:
+    """A policy of the belief and the history: π(b, h)."""
+    return FunctionPolicy(fn, ("belief", "history"), description or getattr(fn, "__name__", "policy"))
+
+
+def table_policy(table: dict, default=None, description: str = "table policy") -> Policy:
+    """A policy given as a dict from history tuple to action (``default`` for missing keys)."""
+    def act(h):
+        if h in table:
+            return table[h]
+        if default is None:
+            raise KeyError(f"table policy: no action for history {h!r}")
+        return default
+    return FunctionPolicy(act, ("history",), description)
+
+
+def _history_key(history, index_of) -> list[int]:
+    out = [len(history)]
+    for a, z in history:
+        out += [index_of(a), int(z)]
+    return out
+
+
+def random_history_policy(actions, seed: int = 0, description: str | None = None, *,
+                          history_actions=None) -> Policy:
+    """A fixed random deterministic function of the history, drawn from ``seed``.
+
+    π(h) = actions[i] with i drawn by ``default_rng([seed, len(h), a_1, z_1, ...])`` (a_k the
+    index of the k-th action of the history in ``history_actions``, which defaults to
+    ``actions``): the same history gets the same action whatever the order of queries.
+    """
+    acts = list(actions)
+    hist_acts = acts if history_actions is None else list(history_actions)
+    index = {(tuple(a) if isinstance(a, (list, tuple)) else a): i for i, a in enumerate(hist_acts)}
+
+    def index_of(a):
+        return index[tuple(a) if isinstance(a, (list, tuple)) else a]
+
+    def act(h):
+        rng = np.random.default_rng([int(seed)] + _history_key(h, index_of))
+        return acts[int(rng.integers(len(acts)))]
+    return FunctionPolicy(act, ("history",), description or f"random history policy (seed {seed})")
+
+
+def random_belief_policy(actions, n_states: int, seed: int = 0) -> Policy:
+    """A fixed random deterministic function of the belief: π(b) = actions[argmax_i W_i · b] for a
+    matrix W ~ N(0, 1) of shape (|A|, S) drawn from ``seed`` (ties to the lowest index)."""
+    acts = list(actions)
+    W = np.random.default_rng(seed).standard_normal((len(acts), n_states))
+    return FunctionPolicy(lambda b: acts[int(np.argmax(W @ np.asarray(b, dtype=float)))], ("belief",),
+                          f"random belief policy (seed {seed})")
+
+
+def _n_positional(fn) -> int:
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return 1
+    params = list(sig.parameters.values())
+    if any(p.kind == p.VAR_POSITIONAL for p in params):
+        return 2
+    return len([p for p in params if p.default is inspect.Parameter.empty
+                and p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)])
+
+
+def as_policy(obj) -> Policy:
+    """A :class:`Policy` from a Policy; a dict (history → action); a sequence of policies indexed
+    by steps to go; a solver result with ``policies``; or a callable of the belief (one argument)
+    or of (belief, t) (two)."""
+    if isinstance(obj, Policy):
+        return obj
+    if obj is None:
+        raise ValueError("policy: expected a policy, found None")
+    if isinstance(obj, dict):
+        return table_policy(obj)
+    pols = getattr(obj, "policies", None)
+    if pols is not None and not isinstance(obj, (list, tuple)) and not callable(obj):
+        if not pols:
+            raise ValueError(f"{getattr(obj, 'solver', 'result')}: no alpha-vector policies to follow")
+        return SequencePolicy(pols, f"{getattr(obj, 'solver', 'solver')} policy")
+    if isinstance(obj, Sequence) and not isinstance(obj, (str, bytes)):
+        return SequencePolicy(obj)
+    if callable(obj):
+        args = ("belief", "t") if _n_positional(obj) >= 2 else ("belief",)
+        return FunctionPolicy(obj, args, getattr(obj, "__name__", "policy"))
+    raise TypeError(f"policy: expected a Policy, dict, sequence or callable, found {type(obj).__name__}")
+
+
+# -- policies users name on the command line -----------------------------------------------------
+
+def _json_action(a):
+    if isinstance(a, (tuple, list, np.ndarray)):
+        return [_json_action(x) for x in a]
+    return int(a) if isinstance(a, (int, np.integer)) else a
+
+
+def _read_action(a):
+    return tuple(int(x) for x in a) if isinstance(a, list) else a
+
+
+def save_alpha_vectors(path, policy, *, model_name: str | None = None) -> None:
+    """Write an :class:`~apverify.results.AlphaVectorPolicy` (vectors and their actions) as JSON
+    ``{"format": "apverify/alpha@1", "vectors": [[...]], "actions": [...], "horizon": h}``;
+    a sensor-set action is a list of sensor indices."""
+    data = {"format": ALPHA_FORMAT, "model": model_name, "horizon": int(getattr(policy, "horizon", 0)),
+            "vectors": np.asarray(policy.vectors, dtype=float).tolist(),
+            "actions": [_json_action(a) for a in policy.actions]}
+    Path(path).write_text(json.dumps(data, indent=1) + "\n")
+
+
+def load_alpha_vectors(path):
+    """Read an alpha-vector file: apverify JSON (:func:`save_alpha_vectors`) or pomdp-solve's
+    ``.alpha`` (pairs of lines: the action index, then the vector)."""
+    p = Path(path)
+    text = p.read_text()
+    if text.lstrip().startswith("{"):
+        data = json.loads(text)
+        if data.get("format") != ALPHA_FORMAT:
+            raise ValueError(f"{p}: expected format {ALPHA_FORMAT!r}, found {data.get('format')!r}")
+        vectors, actions = data.get("vectors"), data.get("actions")
+        if not vectors or actions is None or len(actions) != len(vectors):
+            raise ValueError(f"{p}: expected as many actions as vectors (at least one)")
+        return AlphaVectorPolicy(np.asarray(vectors, dtype=float), [_read_action(a) for a in actions],
+                                 int(data.get("horizon") or 0))
+    tokens = [line.split() for line in text.splitlines() if line.strip()]
+    if len(tokens) % 2 or not tokens:
+        raise ValueError(f"{p}: expected pairs of lines (action index, vector) as pomdp-solve writes")
+    try:
+        actions = [int(t[0]) for t in tokens[0::2]]
+        vectors = np.array([[float(x) for x in t] for t in tokens[1::2]])
+    except ValueError as exc:
+        raise ValueError(f"{p}: {exc}") from None
+    return AlphaVectorPolicy(vectors, actions)
+
+
+def load_policy(spec: str) -> Policy:
+    """The policy a user names: an existing file is an alpha-vector file; otherwise ``module:attr``
+    names a Python object (a Policy, or anything :func:`as_policy` accepts)."""
+    spec = str(spec)
+    path = Path(spec)
+    if path.is_file():
+        return as_policy(load_alpha_vectors(path))
+    if ":" not in spec:
+        raise ValueError(f"policy: expected an alpha-vector file or a Python entry point 'module:attr', found {spec!r}")
+    mod_name, _, attr = spec.partition(":")
+    try:
+        obj = importlib.import_module(mod_name)
+    except ImportError as exc:
+        raise ValueError(f"policy: cannot import {mod_name!r} ({exc})") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"policy: {mod_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    return as_policy(obj)

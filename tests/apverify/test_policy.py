@@ -1,0 +1,107 @@
+"""apverify/policy.py: the one policy type, its constructors, and the policies users name."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from apverify.policy import (AlphaVectorPolicy, FunctionPolicy, Policy, SequencePolicy, as_policy,
+                             belief_history_policy, history_policy, load_alpha_vectors, load_policy,
+                             random_belief_policy, random_history_policy, save_alpha_vectors)
+
+
+def test_callables_read_belief_or_belief_and_steps_to_go():
+    b = np.array([0.5, 0.5])
+    one = as_policy(lambda b: 1)
+    assert one.action(b, 3) == 1 and not one.uses_t and not one.uses_history
+    two = as_policy(lambda b, t: t)
+    assert two.action(b, 3) == 3 and two.uses_t and not two.uses_history
+    assert history_policy(lambda h: len(h)).action(b, None, ((0, 1), (0, 0))) == 2
+    bh = belief_history_policy(lambda b, h: len(h))
+    assert bh(b, ((0, 1),)) == 1 and bh.uses_history and not bh.uses_t
+    with pytest.raises(TypeError):
+        as_policy(3)
+    with pytest.raises(ValueError, match="args"):
+        FunctionPolicy(len, ("belief", "belief"))
+
+
+def test_table_policy_and_its_missing_histories():
+    b = np.array([0.5, 0.5])
+    t = as_policy({(): 0, ((0, 1),): 2})
+    assert t(b, ((0, 1),)) == 2 and t.uses_history
+    with pytest.raises(KeyError, match="no action for history"):
+        t(b, ((0, 0),))
+
+
+def test_random_history_policy_is_a_fixed_function_of_the_history():
+    acts = [(), (0,), (1,), (2,)]
+    p, q = random_history_policy(acts, 5), random_history_policy(acts, 5)
+    hs = [(), (((0,), 1),), (((1,), 0), ((2,), 1))]
+    assert [p(None, h) for h in hs] == [q(None, h) for h in reversed(hs)][::-1]
+    other = random_history_policy(acts, 6)
+    many = [(((i % 4,) if i % 4 < 3 else (), i % 2),) for i in range(40)]
+    assert [p(None, h) for h in many] != [other(None, h) for h in many]
+
+
+def test_random_belief_policy_depends_on_the_belief_and_seed_only():
+    p = random_belief_policy([0, 1, 2], 3, seed=1)
+    B = np.random.default_rng(0).dirichlet(np.ones(3), 30)
+    acts = p.batch(B)
+    assert acts == [p.action(b, 7, ((0, 0),)) for b in B]
+    assert len(set(acts)) > 1
+    assert acts == random_belief_policy([0, 1, 2], 3, seed=1).batch(B)
+
+
+def test_sequence_policy_indexes_by_steps_to_go():
+    seq = as_policy([as_policy(lambda b: "t0"), as_policy(lambda b: "t1")])
+    assert isinstance(seq, SequencePolicy) and seq.uses_t
+    assert seq.action(None, 1) == "t1" and seq.batch([None, None], 0) == ["t0", "t0"]
+    with pytest.raises(ValueError, match="needs t"):
+        seq.action(None)
+    with pytest.raises(ValueError, match="covers"):
+        seq.action(None, 2)
+
+
+def test_alpha_vector_policy_batched_equals_one_at_a_time():
+    pol = AlphaVectorPolicy(np.array([[1.0, 0.0], [0.0, 1.0], [0.6, 0.6]]), [(0,), (1,), ()])
+    B = np.array([[0.9, 0.1], [0.1, 0.9], [0.5, 0.5]])
+    assert pol.batch(B) == [pol.action(b) for b in B] == [(0,), (1,), ()]
+    assert isinstance(pol, Policy) and as_policy(pol) is pol
+
+
+def test_alpha_vector_files_round_trip_json_and_read_pomdp_solve(tmp_path):
+    pol = AlphaVectorPolicy(np.array([[1.5, -2.0], [0.25, 3.0]]), [(0, 2), ()], horizon=3)
+    path = tmp_path / "v.json"
+    save_alpha_vectors(path, pol)
+    back = load_alpha_vectors(path)
+    np.testing.assert_array_equal(back.vectors, pol.vectors)
+    assert back.actions == [(0, 2), ()] and back.horizon == 3
+    ps = tmp_path / "tiger.alpha"
+    ps.write_text("0\n1.0 2.0\n\n2\n-1 0.5\n")
+    a = load_alpha_vectors(ps)
+    assert a.actions == [0, 2] and a.vectors.tolist() == [[1.0, 2.0], [-1.0, 0.5]]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "other", "vectors": [[1]], "actions": [0]}))
+    with pytest.raises(ValueError, match="format"):
+        load_alpha_vectors(bad)
+
+
+def test_load_policy_reads_files_and_entry_points(tmp_path, monkeypatch):
+    mod = tmp_path / "my_user_policies.py"
+    mod.write_text("def always_first(b):\n    return 0\n\nclass Box:\n    inner = staticmethod(lambda b, t: t)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("my_user_policies", None)
+    assert load_policy("my_user_policies:always_first").action([1.0], 2) == 0
+    assert load_policy("my_user_policies:Box.inner").action([1.0], 2) == 2
+    f = tmp_path / "p.json"
+    save_alpha_vectors(f, AlphaVectorPolicy(np.eye(2), [0, 1]))
+    assert load_policy(str(f)).action(np.array([0.2, 0.8])) == 1
+    with pytest.raises(ValueError, match="no attribute"):
+        load_policy("my_user_policies:nothing")
+    with pytest.raises(ValueError, match="cannot import"):
+        load_policy("no_such_module_xyz:f")
+    with pytest.raises(ValueError, match="entry point"):
+        load_policy("neither-a-file-nor-an-entry-point")
