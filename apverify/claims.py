@@ -106,7 +106,7 @@ class CheckResult:
         return 1 if self.verdict == "violated" else 0
 
     def to_json(self) -> dict:
-        from apverify.commands import to_jsonable
+        from apverify.results import to_jsonable
 
         d = asdict(self)
         d["hypotheses"] = [asdict(h) for h in self.hypotheses]
@@ -127,7 +127,7 @@ class CheckResult:
 
 
 def _short(v):
-    from apverify.commands import to_jsonable
+    from apverify.results import to_jsonable
 
     v = to_jsonable(v)
     if isinstance(v, float):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from apverify.errors import FormatError, UsageError
 from apverify.model import ActivePerceptionPOMDP
+import apverify.variants  # noqa: F401,I001  (registers budget, important, robot, mall, multi in problems.GENERATORS)
 
 __all__ = ["load_model", "save_model", "MODEL_SUFFIXES"]
 

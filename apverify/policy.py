@@ -35,7 +35,7 @@ import numpy as np
 __all__ = ["Policy", "FunctionPolicy", "SequencePolicy", "AlphaVectorPolicy", "Decision", "as_policy", "belief_policy",
            "history_policy", "belief_history_policy", "table_policy", "random_history_policy",
            "random_belief_policy", "load_policy", "save_alpha_vectors", "load_alpha_vectors",
-           "ALPHA_FORMAT"]
+           "with_user_policy", "ALPHA_FORMAT"]
 
 #: The ``format`` tag of apverify's alpha-vector files.
 ALPHA_FORMAT = "apverify/alpha@1"
@@ -340,3 +340,17 @@ def load_policy(spec: str) -> Policy:
             raise ValueError(f"policy: {mod_name!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
     return as_policy(obj)
+
+
+def with_user_policy(options: dict, check) -> dict:
+    """A check's options with ``policy=SPEC`` (:func:`load_policy`) turned into its ``policies``
+    option: the families it measures (the given ``policies``, else its default) plus the user's
+    policy, which the check then treats as one more π of its "for all π"."""
+    options = dict(options)
+    spec = options.pop("policy")
+    params = inspect.signature(check).parameters
+    if "policies" not in params or not isinstance(params["policies"].default, str):
+        raise ValueError("policy: this check takes no families of policies to add one to")
+    families = options.get("policies", params["policies"].default)
+    options["policies"] = [families, load_policy(spec)]
+    return options

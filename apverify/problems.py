@@ -229,5 +229,3 @@ def from_spec(text: str):
     name, kwargs = parse_spec(text)
     return GENERATORS[name](**kwargs)
 
-
-import apverify.variants  # noqa: E402,F401  (registers budget, important, robot, mall, multi)

@@ -17,7 +17,7 @@ from typing import Any
 
 from apverify.errors import UsageError
 
-__all__ = ["GROUPS", "available", "get", "register", "load_all"]
+__all__ = ["GROUPS", "available", "get", "register", "load_all", "load_claim"]
 
 GROUPS = {"solver": "apverify.solvers", "check": "apverify.checks", "policy": "apverify.policies", "simulator": "apverify.simulators", "experiment": "apverify.experiments"}
 
@@ -55,3 +55,9 @@ def get(kind: str, name: str) -> Any:
 def load_all(kind: str) -> dict[str, Any]:
     """Every registered object of ``kind``, by name."""
     return {name: get(kind, name) for name in available(kind)}
+
+
+def load_claim(claim_id: str):
+    """The claim object registered as ``claim_id`` (a class is instantiated)."""
+    obj = get("check", claim_id)
+    return obj() if isinstance(obj, type) else obj

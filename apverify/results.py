@@ -14,7 +14,9 @@ work (``STYLE.md``); :func:`compare_values` compares two results at the same bel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any, Sequence
 
 import numpy as np
@@ -24,7 +26,7 @@ from apverify.policy import AlphaVectorPolicy
 from apverify.setfun import mask_to_set, set_to_mask
 
 __all__ = ["AlphaVectorPolicy", "ValueTable", "QTable", "SolveResult", "compare_values",
-           "mask_of", "subset_of"]
+           "mask_of", "subset_of", "to_jsonable"]
 
 
 mask_of = set_to_mask      # bitmask of a set of element indices
@@ -137,3 +139,23 @@ def compare_values(a: SolveResult, b: SolveResult, beliefs, t: int | None = None
     return {"max_abs_diff": float(diff[i]), "at": i, "belief": B[i].tolist(),
             "values": (float(va[i]), float(vb[i])), "agree": bool(diff[i] <= atol),
             "solvers": (a.solver, b.solver), "atol": atol}
+
+
+def to_jsonable(obj):
+    """Convert numpy scalars/arrays, Fractions, tuples and non-finite floats for ``json.dumps``."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, Fraction):
+        return str(obj)
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else str(f)
+    return obj

@@ -105,7 +105,7 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
     check_seed : int
         The ``seed`` passed to each check.
     """
-    from apverify.commands.check import load_claim
+    from apverify.registry import load_claim
     from apverify.io import load_model, save_model
 
     claim = load_claim(claim_id)

@@ -94,7 +94,7 @@ def default_tasks(models: Iterable[str] | None = None, claims: Iterable[str] | N
 
 def run_task(task: Task) -> dict:
     """Run one task; an exception becomes a record with ``verdict: "error"`` and the traceback."""
-    from apverify.commands.check import load_claim
+    from apverify.registry import load_claim
     from apverify.io import load_model
 
     start = time.perf_counter()

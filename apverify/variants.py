@@ -1,7 +1,8 @@
 """Generators for the experiment variants of the paper's Section 7.
 
 Each generator is registered in :data:`apverify.problems.GENERATORS` when this module is
-imported (``apverify.problems`` imports it), so that specs such as ``robot:cells=5`` work:
+imported (``apverify.io``, which resolves specs and which ``import apverify`` loads, imports it;
+the dependency runs variants → problems only), so that specs such as ``robot:cells=5`` work:
 
 =============  =============================================================================
 ``budget``     :func:`budget_tracking` — ring tracking where the cameras may be used ``uses``

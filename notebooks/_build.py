@@ -172,7 +172,8 @@ prediction actions apart from the max over sensor sets — same values, fewer op
 from apverify import load_model
 from apverify.frameworks import RhoPOMDP, POMDPIR, tangent_set_from_spec
 from apverify.reductions import reduce_rho_to_ir, reduce_ir_to_rho, reduce_policy_rho_to_ir
-from apverify.evaluation import optimal_values, policy_values, random_belief_policy
+from apverify.policy import random_belief_policy
+from solvers.tree import optimal_values, policy_values
 
 model = load_model("ring:cells=3,k=1,p=0.7")
 rho_pomdp = RhoPOMDP(model, tangent_set_from_spec("per-state:2", model.n_states))

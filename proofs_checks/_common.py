@@ -144,7 +144,8 @@ def family_option(policies) -> tuple[str, ...]:
         return PROOF_FAMILIES
     if isinstance(policies, str):
         return tuple(p.strip() for p in policies.split("+"))
-    return tuple(policies)
+    # a list may mix family names and policies (a user's, given with ``-o policy=``)
+    return tuple(x for p in policies for x in (family_option(p) if isinstance(p, str) else (p,)))
 
 
 def policy_set(model, horizon: int, seed=0, *, families: Iterable[str] = FAMILIES, n_open_loop: int = 2,
@@ -154,7 +155,8 @@ def policy_set(model, horizon: int, seed=0, *, families: Iterable[str] = FAMILIE
     Open-loop policies draw one feasible action per step to go; adaptive ones are the myopic
     policy and ``n_adaptive - 1`` random linear classifiers of the belief. Seeded by ``seed``.
     """
-    families = tuple(families)
+    user = [f for f in families if not isinstance(f, str)]
+    families = tuple(f for f in families if isinstance(f, str))
     bad = [f for f in families if f not in FAMILIES]
     if bad:
         raise UsageError(f"option policies: unknown family {bad[0]!r}; known: {', '.join(FAMILIES)}")
@@ -180,6 +182,8 @@ def policy_set(model, horizon: int, seed=0, *, families: Iterable[str] = FAMILIE
             out.append(PolicySpec(f"adaptive-{j}", "policy", "adaptive",
                                   f"adaptive: argmax_j (W_k b)_j over the actions, W_k ~ N(0,1) with seed {s}",
                                   LinearBeliefPolicy(acts, W)))
+    for j, pol in enumerate(user):
+        out.append(PolicySpec(f"user-{j}", "policy", "user", f"user policy: {getattr(pol, 'description', pol)}", pol))
     return out
 
 

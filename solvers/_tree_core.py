@@ -26,8 +26,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from apverify.beliefs import update
-from apverify.conventions import TIE_RTOL, first_max, resolve_terminal, tie_tolerance
+from apverify.conventions import TIE_RTOL, first_max, resolve_terminal
 from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge
 from apverify.frameworks import POMDPIR, RhoPOMDP
@@ -176,10 +175,10 @@ class ModelView:
         self._kernels: dict = {}
         self._transitions: dict = {}
         if self.exact and not self.model.exact and isinstance(self.model, POMDP):
-            for field, arr in (("T", self.model.T), ("O", self.model.O)):
+            for name, arr in (("T", self.model.T), ("O", self.model.O)):
                 sums = self.array(arr).sum(axis=-1)
                 if any(v != 1 for v in sums.reshape(-1)):
-                    raise ValueError(f"{field}: a row does not sum to 1 exactly after reading floats as decimals")
+                    raise ValueError(f"{name}: a row does not sum to 1 exactly after reading floats as decimals")
 
     # arithmetic ----------------------------------------------------------------------------
     def array(self, a) -> np.ndarray:

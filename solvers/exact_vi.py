@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 
+from apverify.conventions import resolve_terminal
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
@@ -139,9 +140,7 @@ class ExactVISolver:
         if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
             raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
         rho = _rho_vectors(model)
-        terminal = self.terminal or ("rho" if model.belief_reward is not None else "zero")
-        if terminal not in ("rho", "zero"):
-            raise ValueError(f"terminal: expected 'rho' or 'zero', found {terminal!r}")
+        terminal = resolve_terminal(self.terminal, model.belief_reward is not None)
         return rho, terminal
 
     def iterate(self, model, horizon: int | None = None):

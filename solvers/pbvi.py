@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from apverify.conventions import TERMINALS, resolve_terminal
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
 from solvers.backup import MAXIMIZERS, BackupModel, pbvi_backup
 from solvers.belief_sets import EXPANSIONS, belief_set
@@ -41,7 +42,6 @@ from solvers.belief_sets import EXPANSIONS, belief_set
 __all__ = ["PBVISolver", "TERMINALS", "factored_action", "factored_value", "q_values",
            "prune_vectors"]
 
-TERMINALS = ("rho", "zero")
 
 
 class PBVISolver:
@@ -141,8 +141,7 @@ class PBVISolver:
             if V.shape[1] != bm.S:
                 raise ValueError(f"terminal: expected vectors of shape (m, {bm.S}), found {V.shape}")
             return V, "vectors"
-        if term is None:
-            term = "rho" if bm.rho is not None else "zero"
+        term = resolve_terminal(term, bm.rho is not None)
         if term == "rho":
             if bm.rho is None:
                 raise ValueError("terminal='rho' needs a belief reward (Γρ); this model has none")

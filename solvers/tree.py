@@ -307,6 +307,13 @@ class TreeSolver:
                        terminal=self.terminal, exact=self.exact, tie_tol=self.tie_tol,
                        max_nodes=self.max_nodes, decimals=self.decimals)
 
+    def evaluate(self, model, policy, beliefs=None, t: int | None = None) -> np.ndarray:
+        """V^π_t of ``policy`` (anything :func:`apverify.policy.as_policy` accepts) at ``beliefs``
+        (the initial belief by default), t = this solver's horizon by default."""
+        t = self.horizon if t is None else t
+        return values(model, beliefs, t, "policy", policy, terminal=self.terminal, exact=self.exact,
+                      max_nodes=self.max_nodes, decimals=self.decimals)
+
     def __repr__(self) -> str:
         return (f"TreeSolver(horizon={self.horizon}, terminal={self.terminal!r}, "
                 f"maximizer={self.maximizer!r})")

@@ -44,9 +44,8 @@ the dynamics and are not part of it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -57,7 +56,7 @@ from apverify.policy import Decision, as_policy
 
 __all__ = ["evaluate_policy", "optimal_value", "policy_values", "optimal_values", "TERMINALS"]
 
-TERMINALS = ("rho", "zero")
+from apverify.conventions import TERMINALS  # noqa: E402  (the one definition)
 
 
 def _too_large(depth: int, nodes: int, max_nodes: int) -> TreeTooLarge:
@@ -109,17 +108,6 @@ def _terminal(prob, terminal) -> Callable:
     if terminal == "rho":
         return prob.prediction_value if isinstance(prob, POMDPIR) else prob.terminal_value
     raise ValueError(f"terminal: expected one of {TERMINALS} or a callable, found {terminal!r}")
-
-
-@dataclass
-class Decision:
-    """One decision node visited by :func:`policy_values` (for hypothesis tests)."""
-
-    root: int
-    depth: int
-    belief: np.ndarray
-    history: tuple
-    action: Any
 
 
 def _children(prob, B, dyn_action, predicted=None):

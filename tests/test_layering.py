@@ -1,4 +1,6 @@
-"""The layers point one way: proofs_checks -> solvers -> apverify (DESIGN.md §1)."""
+"""The layers point one way: proofs_checks -> solvers -> apverify (DESIGN.md §1), and no module
+imports itself through others: the import graph of the three packages has no cycle (an import
+deferred into a function counts: it only hides the cycle from the interpreter)."""
 
 import ast
 from pathlib import Path
@@ -6,7 +8,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("apverify", "solvers", "proofs_checks")
 FORBIDDEN = {"apverify": {"solvers", "proofs_checks"}, "solvers": {"proofs_checks"}}
+#: Cycles being removed elsewhere (issue 13 item 4: the backup kernel's maximizers as objects, on
+#: the issue-16 branch). Empty this when that lands; the test then holds the whole tree to it.
+PENDING = {frozenset({"solvers.backup", "solvers.greedy_backup"})}
 
 
 def imported_packages(path: Path):
@@ -31,3 +37,98 @@ def test_negative_control_detects_an_upward_import(tmp_path):
     f = tmp_path / "m.py"
     f.write_text("def f():\n    from solvers.tree import TreeSolver\n")
     assert ("solvers", 2) in list(imported_packages(f))
+
+
+# -- import cycles ------------------------------------------------------------------------------------
+
+def module_files(root: Path, packages=PACKAGES) -> dict[str, Path]:
+    out = {}
+    for pkg in packages:
+        for p in (root / pkg).rglob("*.py"):
+            parts = list(p.relative_to(root).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = p
+    return out
+
+
+def import_graph(root: Path, packages=PACKAGES) -> dict[str, set[str]]:
+    """Module → the modules of ``packages`` it imports anywhere in its body (``from pkg import mod``
+    is an edge to ``pkg.mod`` when that is a module, else to ``pkg``)."""
+    mods = module_files(root, packages)
+
+    def resolve(name):
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph = {}
+    for m, p in mods.items():
+        package = m if p.name == "__init__.py" else m.rpartition(".")[0]
+        deps = set()
+        for node in ast.walk(ast.parse(p.read_text(), filename=str(p))):
+            if isinstance(node, ast.Import):
+                deps.update(r for a in node.names if (r := resolve(a.name)))
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    head = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(head + ([base] if base else []))
+                for a in node.names:
+                    full = f"{base}.{a.name}"
+                    r = full if full in mods else resolve(base)
+                    if r:
+                        deps.add(r)
+        deps.discard(m)
+        graph[m] = deps
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan), each sorted."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+def test_no_import_cycles():
+    found = [c for c in cycles(import_graph(ROOT)) if frozenset(c) not in PENDING]
+    assert not found, "import cycles: " + "; ".join(" <-> ".join(c) for c in found)
+
+
+def test_negative_control_a_deferred_import_cycle_is_found(tmp_path):
+    pkg = tmp_path / "apverify"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from apverify.b import g\n\ndef f():\n    return g()\n")
+    (pkg / "b.py").write_text("def g():\n    from apverify import a   # deferred, still a cycle\n    return a\n")
+    (pkg / "c.py").write_text("from . import a\n")
+    graph = import_graph(tmp_path, ("apverify",))
+    assert graph["apverify.c"] == {"apverify.a"}
+    assert cycles(graph) == [["apverify.a", "apverify.b"]]
+    (pkg / "b.py").write_text("def g():\n    return 1\n")
+    assert cycles(import_graph(tmp_path, ("apverify",))) == []

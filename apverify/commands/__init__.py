@@ -12,11 +12,12 @@ violated, 2 on bad input (raise :class:`apverify.errors.UsageError` and the like
 from __future__ import annotations
 
 import json
-import math
 import sys
 from fractions import Fraction
 
 import numpy as np
+
+from apverify.results import to_jsonable  # noqa: F401  (re-exported: the commands' JSON)
 
 __all__ = ["add_json_flag", "add_model_argument", "add_output_argument", "output_path", "emit", "to_jsonable",
            "parse_belief", "progress"]
@@ -47,26 +48,6 @@ def output_path(args):
     if out.exists() and not args.force:
         raise UsageError(f"{out} exists; pass --force to overwrite")
     return out
-
-
-def to_jsonable(obj):
-    """Convert numpy scalars/arrays, Fractions, tuples and non-finite floats for ``json.dumps``."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, Fraction):
-        return str(obj)
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return f if math.isfinite(f) else str(f)
-    return obj
 
 
 def emit(args, data: dict, text: str) -> None:

@@ -9,6 +9,8 @@ import sys
 from apverify.commands import add_json_flag, add_model_argument, emit
 from apverify.errors import UsageError
 from apverify.io import load_model
+from apverify.policy import with_user_policy
+from apverify.registry import load_claim  # noqa: F401  (kept importable from here)
 
 NAME = "check"
 HELP = "check one claim of the paper on a model (exit 0 holds/vacuous/inconclusive, 1 violated)"
@@ -57,12 +59,6 @@ def parse_options(items: list[str]) -> dict:
     return out
 
 
-def load_claim(claim_id: str):
-    """The claim object registered as ``claim_id`` (a class is instantiated)."""
-    from apverify import registry
-
-    obj = registry.get("check", claim_id)
-    return obj() if isinstance(obj, type) else obj
 
 
 def run(args) -> int:
@@ -71,6 +67,11 @@ def run(args) -> int:
     claim = load_claim(args.claim)
     model = load_model(args.model)
     options = parse_options(args.option)
+    if "policy" in options:
+        try:
+            options = with_user_policy(options, claim.check)
+        except ValueError as exc:
+            raise UsageError(f"{args.claim}: {exc}") from None
     try:
         result = claim.check(model, horizon=args.horizon, seed=args.seed, **options)
     except TypeError as exc:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from apverify.commands import add_json_flag, add_model_argument, emit, parse_belief
+from apverify.conventions import resolve_terminal
 from apverify.errors import UsageError
 from apverify.io import load_model
 from apverify.model import ActivePerceptionPOMDP
@@ -64,7 +65,7 @@ def run(args) -> int:
         rows.append({"subset": [names[e] for e in subset_of(m)], "mask": m, "q": v,
                      "feasible": bool(table.feasible[m]), "gains": gains})
     best, best_q = table.best_feasible(0)
-    data = {"horizon": args.horizon, "kind": args.kind, "terminal": args.terminal or ("rho" if model.belief_reward is not None else "zero"),
+    data = {"horizon": args.horizon, "kind": args.kind, "terminal": resolve_terminal(args.terminal, model.belief_reward is not None),
             "belief": [float(x) for x in table.beliefs[0]], "elements": names, "subsets": rows,
             "best_feasible": {"subset": [names[e] for e in best], "q": float(best_q)}, "model": model.name}
     width = max(len("+".join(r["subset"]) or "{}") for r in rows)

@@ -1,4 +1,8 @@
-"""``apverify value MODEL --horizon H [--belief b1,...,bn]``: V_H at one belief."""
+"""``apverify value MODEL --horizon H [--belief b1,...,bn] [--policy SPEC]``: V_H at one belief.
+
+Without ``--policy``: V*_H (or the named solver's value). With ``--policy SPEC``: V^π_H of the
+user's policy on the exact tree (:mod:`apverify.policy`: an alpha-vector file, or a Python entry
+point ``module:attr``)."""
 
 from __future__ import annotations
 
@@ -6,8 +10,10 @@ from fractions import Fraction
 
 from apverify.commands import add_json_flag, add_model_argument, emit, parse_belief
 from apverify.commands.solve import add_solver_options, build_solver
+from apverify.conventions import resolve_terminal
 from apverify.errors import UsageError
 from apverify.io import load_model
+from apverify.policy import load_policy
 
 __all__ = ["NAME", "HELP", "configure", "run"]
 
@@ -19,6 +25,9 @@ def configure(parser) -> None:
     add_model_argument(parser)
     add_solver_options(parser, default_solver="tree")
     parser.add_argument("--belief", metavar="b1,...,bn", help="the belief (default: the model's initial belief)")
+    parser.add_argument("--policy", metavar="FILE|module:attr", default=None,
+                        help="evaluate this policy (an alpha-vector file or a Python entry point) "
+                             "instead of optimising, on the exact tree")
     add_json_flag(parser)
 
 
@@ -27,15 +36,42 @@ def run(args) -> int:
     b = parse_belief(args.belief, model.n_states)
     if b is None:
         b = model.initial_belief
+    if getattr(args, "policy", None):
+        return _run_policy(args, model, b)
     solver = build_solver(args)
     try:
         result = solver.solve(model)
         raw = result.value_fn(b, args.horizon) if result.value_fn is not None else result.value(b, args.horizon)
     except ValueError as exc:
         raise UsageError(f"{args.solver}: {exc}") from None
-    value = float(raw)
-    data = {"value": value, "horizon": args.horizon, "solver": result.solver,
+    data = {"horizon": args.horizon, "solver": result.solver,
             "terminal": result.params.get("terminal"), "belief": [float(x) for x in b], "model": model.name}
+    return _emit_value(args, data, raw)
+
+
+def _run_policy(args, model, b) -> int:
+    from apverify import registry
+
+    if args.horizon is None or args.horizon < 0:
+        raise UsageError(f"--horizon: expected an integer >= 0, found {args.horizon}")
+    try:
+        policy = load_policy(args.policy)
+    except (ValueError, OSError) as exc:
+        raise UsageError(f"--policy: {exc}") from None
+    tree = registry.get("solver", "tree")(horizon=args.horizon, terminal=args.terminal)
+    try:
+        raw = tree.evaluate(model, policy, b, args.horizon)[0]
+    except ValueError as exc:
+        raise UsageError(f"--policy: {exc}") from None
+    data = {"horizon": args.horizon, "solver": "tree", "policy": args.policy,
+            "terminal": resolve_terminal(args.terminal, model.belief_reward is not None),
+            "belief": [float(x) for x in b], "model": model.name}
+    return _emit_value(args, data, raw)
+
+
+def _emit_value(args, data: dict, raw) -> int:
+    value = float(raw)
+    data = {"value": value, **data}
     if isinstance(raw, Fraction):
         data["exact_value"] = str(raw)
     text = f"value {value:.12g}" + (f"  (exactly {raw})" if isinstance(raw, Fraction) else "")

@@ -105,3 +105,86 @@ def test_load_policy_reads_files_and_entry_points(tmp_path, monkeypatch):
         load_policy("no_such_module_xyz:f")
     with pytest.raises(ValueError, match="entry point"):
         load_policy("neither-a-file-nor-an-entry-point")
+
+
+# -- users' policies on the command line (value and check) ------------------------------------------
+
+USER_MODULE = '''
+import numpy as np
+
+def watch_likeliest(b):
+    """Camera on the likeliest cell (ties to the lowest)."""
+    return (int(np.argmax(b)),)
+
+def infeasible(b):
+    return (0, 1)
+'''
+
+
+@pytest.fixture
+def user_module(tmp_path, monkeypatch):
+    (tmp_path / "i13_user_policies.py").write_text(USER_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("i13_user_policies", None)
+    return "i13_user_policies"
+
+
+def _cli_json(capsys, argv):
+    from apverify.cli import main
+
+    code = main(argv)
+    return code, json.loads(capsys.readouterr().out)
+
+
+def _oracle_value(spec, policy, h):
+    from apverify.frameworks import RhoPOMDP
+    from apverify.io import load_model
+    from tests import naive_tree
+
+    return naive_tree.policy_values(RhoPOMDP(load_model(spec)), policy, [h])[h][0]
+
+
+def test_value_evaluates_an_entry_point_and_an_alpha_file(user_module, tmp_path, capsys):
+    import importlib
+
+    spec, h = "ring:cells=4,k=1", 2
+    code, data = _cli_json(capsys, ["value", spec, "--horizon", str(h), "--policy",
+                                    f"{user_module}:watch_likeliest", "--json"])
+    fn = importlib.import_module(user_module).watch_likeliest
+    assert code == 0 and data["policy"].endswith("watch_likeliest")
+    assert data["value"] == pytest.approx(_oracle_value(spec, as_policy(fn), h), abs=1e-12)
+    # the same policy as alpha vectors: e_i with action (i,) picks the camera on the likeliest cell
+    path = tmp_path / "watch.json"
+    save_alpha_vectors(path, AlphaVectorPolicy(np.eye(4), [(i,) for i in range(4)]))
+    code, via_file = _cli_json(capsys, ["value", spec, "--horizon", str(h), "--policy", str(path), "--json"])
+    assert code == 0 and via_file["value"] == pytest.approx(data["value"], abs=1e-12)
+    # and it is not V*: the command evaluated the policy, not the optimum
+    _, opt = _cli_json(capsys, ["value", spec, "--horizon", str(h), "--json"])
+    assert opt["value"] >= data["value"]
+
+
+def test_value_refuses_an_infeasible_policy_and_a_missing_one(user_module, capsys):
+    from apverify.cli import main
+
+    assert main(["value", "ring:cells=4,k=1", "--horizon", "1", "--policy", f"{user_module}:infeasible"]) == 2
+    assert main(["value", "ring:cells=4,k=1", "--horizon", "1", "--policy", f"{user_module}:nothing"]) == 2
+
+
+def test_check_measures_a_user_policy_among_its_policies(user_module, tmp_path, capsys):
+    argv = ["check", "thm5-submodular", "ring:cells=4,k=1", "--horizon", "2", "-o", "policies=proof"]
+    _, base = _cli_json(capsys, argv + ["--json"])
+    _, user = _cli_json(capsys, argv + ["-o", f"policy={user_module}:watch_likeliest", "--json"])
+    assert base["figures"]["policies"] == ["optimal", "greedy"]
+    assert user["figures"]["policies"] == ["optimal", "greedy", "user-0"]
+    assert "user" in user["figures"]["max_violation_by_family"]
+    path = tmp_path / "watch.json"
+    save_alpha_vectors(path, AlphaVectorPolicy(np.eye(4), [(i,) for i in range(4)]))
+    _, by_file = _cli_json(capsys, argv + ["-o", f"policy={path}", "--json"])
+    assert by_file["figures"]["max_violation_by_family"]["user"] == user["figures"]["max_violation_by_family"]["user"]
+
+
+def test_check_without_policies_refuses_a_user_policy(user_module, capsys):
+    from apverify.cli import main
+
+    assert main(["check", "thm1-rho-to-ir", "ring:cells=3,k=1", "--horizon", "1",
+                 "-o", f"policy={user_module}:watch_likeliest"]) == 2

@@ -1,0 +1,89 @@
+"""apverify/conventions.py: the terminal resolver, budget sizes, horizon counting and the tie rule,
+and the tie rule as every maximizer applies it (symmetric rings at the uniform belief)."""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from apverify.cli import main
+from apverify.conventions import (TIE_RTOL, as_horizons, check_horizon, feasible_sizes, first_max,
+                                  resolve_terminal, tie_tolerance)
+from apverify.maximize import exhaustive_argmax, greedy_argmax, lazy_greedy_argmax
+from apverify.problems import ring_tracking
+from apverify.setfun import SetFunction
+from solvers._tree_core import GreedyMaximizer, ModelView, exhaustive_max
+from solvers.tree import q_table
+
+
+def test_terminal_resolver():
+    assert resolve_terminal(None, True) == "rho" and resolve_terminal(None, False) == "zero"
+    assert resolve_terminal("zero", True) == "zero" and resolve_terminal("rho", False) == "rho"
+    with pytest.raises(ValueError, match="terminal"):
+        resolve_terminal("one", True)
+
+
+def test_budget_sizes_and_horizons():
+    assert list(feasible_sizes(2, "at_most")) == [0, 1, 2] and list(feasible_sizes(2, "exactly")) == [2]
+    with pytest.raises(ValueError, match="budget_mode"):
+        feasible_sizes(2, "some")
+    assert check_horizon(np.int64(3)) == 3 and as_horizons([3, 1, 3]) == [1, 3] and as_horizons(2) == [2]
+    for bad in (-1, True, 1.5):
+        with pytest.raises(ValueError, match="horizon"):
+            check_horizon(bad)
+
+
+def test_first_max_ties_nan_and_exact():
+    top = 10.0
+    q = np.array([top - 0.5 * TIE_RTOL * top, top, np.nan])
+    assert int(first_max(q)) == 0                          # within the tolerance: the lower index
+    assert int(first_max(np.array([top - 2 * TIE_RTOL * top, top]))) == 1   # beyond it: the max
+    assert int(first_max(np.array([np.nan, -np.inf, -5.0]))) == 2           # NaN never wins
+    assert int(first_max(np.array([F(1, 3) - F(1, 10**30), F(1, 3)], dtype=object))) == 1   # exact
+    assert first_max(np.array([[1.0, 1.0 + 1e-15], [0.0, 2.0]]), axis=1).tolist() == [0, 1]
+    assert tie_tolerance(np.array([-np.inf]))[0] == TIE_RTOL
+    # gains compared on the scale of the values: 1e-8 apart is a tie at scale 100, not at scale 1
+    g = np.array([0.3, 0.3 + 1e-8])
+    assert int(first_max(g, scale=100.0)) == 0 and int(first_max(g)) == 1
+
+
+@pytest.mark.parametrize("cells,k", [(4, 1), (5, 2), (6, 2)])
+def test_symmetric_ring_at_uniform_belief_every_maximizer_names_the_lowest_index(cells, k):
+    m = ring_tracking(cells=cells, k=k)
+    b = np.full(cells, 1 / cells)
+    q = q_table(m, b, 2)
+    row = q.values[0]
+    f = SetFunction(row)
+    want = tuple(range(k))
+    assert greedy_argmax(f, k).selected == want
+    assert lazy_greedy_argmax(f, k).selected == want
+    singles = [1 << i for i in range(cells)]
+    assert exhaustive_argmax(f, 1, mode="exactly").selected == (0,)
+    best, _ = q.best_feasible(0)
+    if k == 1:
+        assert best == (0,)
+    view = ModelView(m)
+    g = GreedyMaximizer(view)
+    _, col = g(row[g.masks][None, :])
+    assert g.actions[int(col[0])] == want
+    _, arg = exhaustive_max(row[singles][None, :])
+    assert int(arg[0]) == 0
+
+
+def test_the_ring_needs_the_tolerance():
+    """Negative control: the symmetric cameras' Q values differ by rounding noise, so a strict
+    argmax would not name cam0 on this instance (the test above could fail)."""
+    m = ring_tracking(cells=4, k=1)
+    row = q_table(m, np.full(4, 0.25), 3).values[0]
+    singles = row[[1, 2, 4, 8]]
+    assert np.ptp(singles) > 0 and int(np.argmax(singles)) != 0
+    assert int(first_max(singles, rtol=0.0)) != 0 and int(first_max(singles)) == 0
+
+
+def test_qtable_command_names_cam0(capsys):
+    assert main(["qtable", "ring:cells=4,k=1", "--horizon", "3", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["best_feasible"]["subset"] == ["cam0"]
