@@ -18,12 +18,30 @@ The tree uses the terminal convention the solver reports in ``result.params["ter
 
 A failure raises :class:`AssertionError` whose message names the check, the model, the horizon
 and the numbers; success returns a report dict.
+
+Named checks, one pytest test each (scikit-learn's ``parametrize_with_checks``):
+:func:`solver_checks` and :func:`model_checks` yield :class:`Check` objects named
+``"<check>[<model>]"``, and :func:`parametrize_with_checks` turns a list of solvers and models into
+one parametrized test::
+
+    from apverify.testing import parametrize_with_checks
+
+    @parametrize_with_checks([MySolver(horizon=3), my_model()])
+    def test_conformance(check):
+        check()
+
+:func:`check_solver` and :func:`check_model` run every check at once. :func:`check_model` checks
+the model protocol (``n_states``, ``action_list()``, ``transition(a)`` and ``observation(a)``
+stochastic matrices of the right shapes, ``discount`` in (0, 1], ``initial_belief`` a distribution,
+``belief_reward`` None or a reward of the right shape) and that the exact tree values it.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -31,7 +49,8 @@ from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
 from apverify.rewards import PWLCReward
 
-__all__ = ["check_solver", "default_models", "tiger", "tangent_reward", "mobile_line"]
+__all__ = ["check_solver", "check_model", "solver_checks", "model_checks", "parametrize_with_checks", "Check",
+           "default_models", "tiger", "tangent_reward", "mobile_line"]
 
 
 def tiger(discount: float = 0.95) -> POMDP:
@@ -124,6 +143,73 @@ def _solve(solver, model, h):
     return s, s.solve(model)
 
 
+@dataclass(frozen=True)
+class Check:
+    """One named conformance check; calling it runs it (AssertionError on failure)."""
+
+    name: str
+    fn: Callable[[], None]
+    group: int = 0          # which model of the run (checks of one model share its solve)
+
+    def __call__(self) -> None:
+        self.fn()
+
+    def __repr__(self) -> str:
+        return self.name
+
+
+def _label(model) -> str:
+    return getattr(model, "name", None) or type(model).__name__
+
+
+class _Run:
+    """The solver's results on one model, solved once and shared by that model's checks."""
+
+    def __init__(self, solver, tree_cls, model, horizons, seed):
+        self.solver, self.tree_cls, self.model = solver, tree_cls, model
+        self.horizons, self.seed = tuple(horizons), seed
+        self._results = self._ref = self._again = None
+
+    def results(self) -> dict:
+        if self._results is None:
+            hmax = max(self.horizons)
+            per_h = not hasattr(self.solver, "solve")
+            out = {}
+            for h in (self.horizons if per_h else (hmax,)):
+                _, res = _solve(_seeded(self.solver, self.seed), self.model, h)
+                if not isinstance(res, SolveResult):
+                    _fail("result-type", self.model, f"solve returned {type(res).__name__}, expected SolveResult")
+                if res.horizon < h:
+                    _fail("horizon", self.model, f"the solver planned for horizon {res.horizon}, the check needs {h}")
+                _check_policies(res, self.model, res.horizon)
+                out[h] = res
+            self._results = out if per_h else {t: out[hmax] for t in self.horizons}
+        return self._results
+
+    def reference(self):
+        if self._ref is None:
+            first = self.results()[max(self.horizons)]
+            terminal = first.params.get("terminal") or getattr(self.solver, "terminal", None)
+            self._ref = self.tree_cls(horizon=max(self.horizons), terminal=terminal, q_tables=False).solve(self.model)
+        return self._ref
+
+
+def solver_checks(solver, models=None, horizons=(1, 2, 3), atol: float = 1e-9, *, exact: bool = True,
+                  seed: int = 0, report: dict | None = None) -> Iterator[Check]:
+    """The conformance checks of ``solver`` (see :func:`check_solver`), one :class:`Check` per
+    (check, model): ``result[m]`` (type, horizon, policies), ``value[m]`` (finite, against the
+    tree) and ``determinism[m]``. ``report`` (optional) receives the compared values."""
+    from apverify.registry import get
+
+    tree_cls = get("solver", "tree")
+    for i, model in enumerate(default_models() if models is None else list(models)):
+        run = _Run(solver, tree_cls, model, horizons, seed)
+        label = _label(model)
+        yield Check(f"result[{label}]", run.results, i)
+        yield Check(f"value[{label}]", lambda run=run: _check_values(run, atol, exact, report), i)
+        yield Check(f"determinism[{label}]", lambda run=run: _check_determinism(run), i)
+
+
 def check_solver(solver, models=None, horizons=(1, 2, 3), atol: float = 1e-9, *, exact: bool = True,
                  seed: int = 0, raise_on_failure: bool = True) -> dict:
     """Run the conformance checks (module docstring) on ``solver``.
@@ -152,19 +238,19 @@ def check_solver(solver, models=None, horizons=(1, 2, 3), atol: float = 1e-9, *,
         ``{"passed": bool, "failures": [...], "models": [{"model", "t", "value", "reference",
         "diff"}, ...]}``.
     """
-    from apverify.registry import get
-
-    tree_cls = get("solver", "tree")
-    models = default_models() if models is None else list(models)
     report = {"passed": True, "failures": [], "models": []}
-    for model in models:
+    failed: set = set()
+    for check in solver_checks(solver, models, horizons, atol, exact=exact, seed=seed, report=report):
+        if check.group in failed:           # a model that failed one check is reported once
+            continue
         try:
-            _check_one(solver, tree_cls, model, tuple(horizons), atol, exact, seed, report)
+            check()
         except AssertionError as exc:
             if raise_on_failure:
                 raise
             report["passed"] = False
             report["failures"].append(str(exc))
+            failed.add(check.group)
     return report
 
 
@@ -176,42 +262,35 @@ def _seeded(solver, seed):
     return solver
 
 
-def _check_one(solver, tree_cls, model, horizons, atol, exact, seed, report):
-    hmax = max(horizons)
-    per_h = not hasattr(solver, "solve")
-    results = {}
-    for h in (horizons if per_h else (hmax,)):
-        s, res = _solve(_seeded(solver, seed), model, h)
-        if not isinstance(res, SolveResult):
-            _fail("result-type", model, f"solve returned {type(res).__name__}, expected SolveResult")
-        if res.horizon < h:
-            _fail("horizon", model, f"the solver planned for horizon {res.horizon}, the check needs {h}")
-        _check_policies(res, model, res.horizon)
-        results[h] = res
-    first = results[hmax]
-    terminal = first.params.get("terminal") or getattr(solver, "terminal", None)
-    ref = tree_cls(horizon=hmax, terminal=terminal, q_tables=False).solve(model)
-    b0 = model.initial_belief
-    for t in horizons:
-        res = results[t] if per_h else first
+def _check_values(run: _Run, atol, exact, report) -> None:
+    model, b0 = run.model, run.model.initial_belief
+    results, ref = run.results(), run.reference()
+    for t in run.horizons:
         try:
-            v = _num(res.value(b0, t))
+            v = _num(results[t].value(b0, t))
         except Exception as exc:  # noqa: BLE001 - reported as a conformance failure
             _fail("value", model, f"result.value(b0, {t}) raised {type(exc).__name__}: {exc}")
         if not math.isfinite(v):
             _fail("finite", model, f"V_{t}(b0) = {v}")
         r = _num(ref.value(b0, t))
         diff = v - r
-        report["models"].append({"model": model.name, "t": t, "value": v, "reference": r, "diff": diff})
+        if report is not None:
+            report["models"].append({"model": model.name, "t": t, "value": v, "reference": r, "diff": diff})
         if exact and abs(diff) > atol:
             _fail("value", model, f"V_{t}(b0) = {v!r} but the tree's V*_{t}(b0) = {r!r} "
                                   f"(difference {diff:.3e} > atol {atol:g})")
         if not exact and diff > atol:
             _fail("upper-bound", model, f"V_{t}(b0) = {v!r} exceeds the tree's V*_{t}(b0) = {r!r} by "
                                         f"{diff:.3e} > atol {atol:g}; an approximate solver must stay below V*")
-    # determinism: a second run with the same seed
-    _, again = _solve(_seeded(solver, seed), model, hmax)
-    for t in horizons:
+
+
+def _check_determinism(run: _Run) -> None:
+    """A second run with the same seed gives the same values and vectors."""
+    model, b0, seed = run.model, run.model.initial_belief, run.seed
+    hmax = max(run.horizons)
+    first = run.results()[hmax]
+    _, again = _solve(_seeded(run.solver, seed), model, hmax)
+    for t in run.horizons:
         if t > again.horizon:
             continue
         v1, v2 = _num(first.value(b0, t)), _num(again.value(b0, t))
@@ -222,3 +301,103 @@ def _check_one(solver, tree_cls, model, horizons, atol, exact, seed, report):
             if np.asarray(p1.vectors).shape != np.asarray(p2.vectors).shape or not np.array_equal(
                     np.asarray(p1.vectors, float), np.asarray(p2.vectors, float)):
                 _fail("determinism", model, f"two runs with seed {seed} give different vectors at t = {t}")
+
+
+# -- models -------------------------------------------------------------------------------------------
+
+def _fail_model(check: str, model, msg: str):
+    raise AssertionError(f"check_model[{check}] on {_label(model)}: {msg}")
+
+
+def _model_protocol(model) -> None:
+    for attr in ("n_states", "discount", "initial_belief"):
+        if not hasattr(model, attr):
+            _fail_model("protocol", model, f"has no {attr!r}")
+    for meth in ("action_list", "transition", "observation"):
+        if not callable(getattr(model, meth, None)):
+            _fail_model("protocol", model, f"has no method {meth}()")
+    acts = model.action_list()
+    if not acts:
+        _fail_model("protocol", model, "action_list() is empty")
+
+
+def _model_stochastic(model, atol) -> None:
+    S = model.n_states
+    for a in model.action_list():
+        for name, M, cols in (("transition", model.transition(a), S), ("observation", model.observation(a), None)):
+            M = np.asarray(M, dtype=float)
+            if M.ndim != 2 or M.shape[0] != S or (cols is not None and M.shape[1] != cols) or M.shape[1] < 1:
+                _fail_model("stochastic", model, f"{name}({a!r}) has shape {M.shape}, expected ({S}, "
+                                                 f"{cols if cols is not None else 'Z >= 1'})")
+            if np.any(M < 0) or np.any(np.abs(M.sum(axis=1) - 1) > atol):
+                _fail_model("stochastic", model, f"{name}({a!r}): rows must be distributions "
+                                                 f"(sums {np.round(M.sum(axis=1), 6).tolist()})")
+    b = np.asarray(model.initial_belief, dtype=float)
+    if b.shape != (S,) or np.any(b < 0) or abs(b.sum() - 1) > atol:
+        _fail_model("stochastic", model, f"initial_belief must be a distribution over {S} states, found {b.tolist()}")
+    g = float(model.discount)
+    if not 0 < g <= 1:
+        _fail_model("discount", model, f"discount must lie in (0, 1], found {g}")
+
+
+def _model_reward(model) -> None:
+    rho = getattr(model, "belief_reward", None)
+    if rho is None or callable(rho) and not hasattr(rho, "value"):
+        return
+    B = np.vstack([np.asarray(model.initial_belief, float), np.full(model.n_states, 1 / model.n_states)])
+    v = np.asarray(rho.value(B), dtype=float)
+    if v.shape != (2,) or not np.all(np.isfinite(v)):
+        _fail_model("belief-reward", model, f"belief_reward.value(B[2, S]) must be 2 finite numbers, found {v!r}")
+    if getattr(rho, "is_pwlc", False):
+        V = np.asarray(rho.vectors, dtype=float)
+        if V.ndim != 2 or V.shape[1] != model.n_states:
+            _fail_model("belief-reward", model, f"PWLC vectors have shape {V.shape}, expected (m, {model.n_states})")
+
+
+def _model_tree(model, horizon) -> None:
+    from apverify.registry import get
+
+    try:
+        res = get("solver", "tree")(horizon=horizon, q_tables=False).solve(model)
+        vals = [float(res.value(model.initial_belief, t)) for t in range(horizon + 1)]
+    except ValueError as exc:
+        _fail_model("tree", model, f"the exact tree cannot value it: {exc}")
+    if not all(math.isfinite(v) for v in vals):
+        _fail_model("tree", model, f"the exact tree gives non-finite values {vals}")
+
+
+def model_checks(model, *, atol: float = 1e-6, horizon: int = 1) -> Iterator[Check]:
+    """The conformance checks of a model (module docstring), one :class:`Check` each:
+    ``protocol``, ``stochastic``, ``belief-reward`` and ``tree`` (the exact tree values it to
+    ``horizon``), named ``"<check>[<model>]"``."""
+    label = _label(model)
+    yield Check(f"protocol[{label}]", lambda: _model_protocol(model))
+    yield Check(f"stochastic[{label}]", lambda: _model_stochastic(model, atol))
+    yield Check(f"belief-reward[{label}]", lambda: _model_reward(model))
+    yield Check(f"tree[{label}]", lambda: _model_tree(model, horizon))
+
+
+def check_model(model, *, atol: float = 1e-6, horizon: int = 1) -> dict:
+    """Run every :func:`model_checks` check; raises the first failure, else returns
+    ``{"passed": True, "checks": [names]}``."""
+    names = []
+    for check in model_checks(model, atol=atol, horizon=horizon):
+        check()
+        names.append(check.name)
+    return {"passed": True, "checks": names}
+
+
+def parametrize_with_checks(objects, **kwargs):
+    """A ``pytest.mark.parametrize("check", ...)`` over the named checks of every solver (an object
+    with ``solve``) and model in ``objects``: one test per check (scikit-learn's idiom).
+    ``kwargs`` go to :func:`solver_checks` (``models``, ``horizons``, ``atol``, ``exact``, ``seed``)."""
+    import pytest
+
+    checks = []
+    for i, obj in enumerate(objects):
+        if hasattr(obj, "solve"):
+            name = getattr(obj, "name", None) or type(obj).__name__
+            checks += [Check(f"{name}:{c.name}", c.fn, c.group) for c in solver_checks(obj, **kwargs)]
+        else:
+            checks += list(model_checks(obj))
+    return pytest.mark.parametrize("check", checks, ids=[c.name for c in checks])

@@ -136,3 +136,59 @@ def test_apverify_does_not_import_solvers_by_name():
     for path in [root / "testing.py", *sorted((root / "commands").glob("*.py"))]:
         text = path.read_text()
         assert not re.search(r"^\s*(from|import)\s+solvers\b", text, re.M), path
+
+
+# -- named checks: one pytest test per check (scikit-learn's parametrize_with_checks) -----------------
+
+from apverify.testing import Check, check_model, model_checks, parametrize_with_checks, solver_checks  # noqa: E402
+
+
+@parametrize_with_checks([TreeSolver(2), tiger(), default_models()[3]], models=[tiger()], horizons=(1, 2))
+def test_named_conformance_checks(check):
+    check()
+
+
+def test_solver_checks_are_named_per_check_and_model():
+    names = [c.name for c in solver_checks(TreeSolver(1), models=[tiger()], horizons=(1,))]
+    assert names == ["result[tiger]", "value[tiger]", "determinism[tiger]"]
+    shifted = {c.name: c for c in solver_checks(_Shifted(TreeSolver(1), delta=1.0), models=[tiger()], horizons=(1,))}
+    shifted["result[tiger]"]()                       # well formed ...
+    with pytest.raises(AssertionError, match=re.escape("check_solver[value] on tiger")):
+        shifted["value[tiger]"]()                    # ... but wrong: only the value check fails
+    shifted["determinism[tiger]"]()
+
+
+def test_model_checks_pass_on_the_built_in_models():
+    for m in default_models():
+        rep = check_model(m)
+        assert rep["passed"] and [n.split("[")[0] for n in rep["checks"]] == ["protocol", "stochastic",
+                                                                             "belief-reward", "tree"]
+
+
+class _Wobbly:
+    """A model-like object with a leaking transition (rows sum to 0.9): negative control."""
+
+    def __init__(self, leak=0.1, discount=0.9, actions=True):
+        self.inner, self.leak, self.discount = tiger(), leak, discount
+        self.n_states, self.initial_belief, self.name = 2, np.array([0.5, 0.5]), "wobbly"
+        self.belief_reward = None
+        if actions:
+            self.action_list = self.inner.action_list
+
+    def transition(self, a):
+        return self.inner.transition(a) * (1 - self.leak)
+
+    def observation(self, a):
+        return self.inner.observation(a)
+
+
+def test_model_checks_flag_what_is_wrong():
+    checks = {c.name: c for c in model_checks(_Wobbly())}
+    checks["protocol[wobbly]"]()
+    with pytest.raises(AssertionError, match=re.escape("check_model[stochastic] on wobbly")):
+        checks["stochastic[wobbly]"]()
+    with pytest.raises(AssertionError, match=re.escape("check_model[protocol]")):
+        check_model(_Wobbly(actions=False))
+    with pytest.raises(AssertionError, match=re.escape("check_model[discount]")):
+        check_model(_Wobbly(leak=0.0, discount=1.5))
+    assert isinstance(checks["tree[wobbly]"], Check)
