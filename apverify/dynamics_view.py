@@ -124,6 +124,11 @@ class DynamicsView:
     def initial_belief(self) -> np.ndarray:
         return self._cast(self.model.initial_belief, "initial_belief")
 
+    def unwrap(self):
+        """The :class:`~apverify.model.POMDP` or :class:`~apverify.model.ActivePerceptionPOMDP`
+        under this view (the :class:`~apverify.model.Model` protocol's one way to unwrap)."""
+        return self.model.unwrap()
+
     def _rational(self) -> bool:
         return self.model.exact and is_exact(np.asarray(self.model.initial_belief))
 

@@ -141,7 +141,12 @@ class RhoPOMDP(DynamicsView):
         view._check_exact_rows()
         return view
 
-    def belief_reward(self, B) -> np.ndarray:
+    @property
+    def belief_reward(self):
+        """ρ (the :class:`~apverify.model.Model` protocol's name for :attr:`rho`), or None."""
+        return self.rho
+
+    def rho_values(self, B) -> np.ndarray:
         """ρ at each belief of ``B[..., S]`` (0 when ρ ≡ 0)."""
         B = np.asarray(B)
         if self.rho is None:
@@ -154,16 +159,16 @@ class RhoPOMDP(DynamicsView):
     def reward(self, B, action) -> np.ndarray:
         """r(b, 𝐚) = ρ(b) + Σ_s b(s) R(s, 𝐚) at each belief of ``B[..., S]``."""
         B = np.asarray(B)
-        return self.belief_reward(B) + B @ self.state_reward[:, self.action_index(action)]
+        return self.rho_values(B) + B @ self.state_reward[:, self.action_index(action)]
 
     def reward_matrix(self, B) -> np.ndarray:
         """r(b, 𝐚) for every action, shape (n, A)."""
         B = np.asarray(B)
-        return self.belief_reward(B)[:, None] + B @ self.state_reward
+        return self.rho_values(B)[:, None] + B @ self.state_reward
 
     def terminal_value(self, B) -> np.ndarray:
         """V_0(b) = ρ(b) (the paper's convention, ``terminal="rho"``)."""
-        return self.belief_reward(B)
+        return self.rho_values(B)
 
     def to_pomdp(self) -> POMDP:
         """A :class:`POMDP` with these dynamics, R = the state reward and ρ as its belief reward."""
@@ -246,6 +251,17 @@ class POMDPIR(DynamicsView):
     def normal_rewards(self) -> np.ndarray:
         """R(s, 𝐚_n), shape (S, |A_n|)."""
         return self._cast(self._normal_rewards, "normal_rewards")
+
+    @property
+    def state_reward(self) -> np.ndarray:
+        """R(s, 𝐚_n) (the :class:`~apverify.model.Model` protocol's name for :attr:`normal_rewards`)."""
+        return self.normal_rewards
+
+    @property
+    def belief_reward(self) -> PWLCReward:
+        """ρ(b) = max_{a_p} Σ_s b(s) R(s, a_p): the PWLC belief reward the predictions amount to
+        (Γρ = {R(·, a_p)}, REDUCE-POMDP-IR-ρ), so that V_0 of ``terminal="rho"`` is the best prediction."""
+        return PWLCReward(self.prediction_rewards.T)
 
     @property
     def exact(self) -> bool:

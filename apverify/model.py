@@ -19,7 +19,7 @@ from __future__ import annotations
 import itertools
 import math
 from fractions import Fraction
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -27,6 +27,7 @@ from apverify.conventions import BUDGET_MODES, feasible_sizes
 from apverify.rewards import BeliefReward, NegativeEntropy
 
 __all__ = [
+    "Model",
     "ModelError",
     "POMDP",
     "ActivePerceptionPOMDP",
@@ -162,6 +163,38 @@ def _check_discount(discount) -> float | Fraction:
     return d
 
 
+@runtime_checkable
+class Model(Protocol):
+    """What a solver, evaluator, check or command may ask of a model or a view of one.
+
+    :class:`POMDP`, :class:`ActivePerceptionPOMDP` and the views of :mod:`apverify.frameworks`
+    (:class:`~apverify.frameworks.RhoPOMDP`, :class:`~apverify.frameworks.POMDPIR`) satisfy it:
+
+    * ``n_states``, ``discount``, ``initial_belief``, ``exact`` (every number a ``Fraction``);
+    * ``action_list()`` — the actions (indices, sensor tuples); ``transition(a)`` (S, S) and
+      ``observation(a)`` (S, Z_a), rows distributions;
+    * ``belief_reward`` — ρ as a :class:`~apverify.rewards.BeliefReward`, or ``None``;
+      ``state_reward`` — R(s, a) as an (S, |A|) array, or ``None``;
+    * ``unwrap()`` — the :class:`POMDP` or :class:`ActivePerceptionPOMDP` that holds the dynamics
+      (the model itself, or the model under a view): the one way to unwrap.
+
+    ``apverify.testing.check_model`` checks a user's model against it.
+    """
+
+    n_states: int
+    discount: Any
+    initial_belief: Any
+    belief_reward: Any
+
+    def action_list(self) -> list: ...
+
+    def transition(self, action) -> np.ndarray: ...
+
+    def observation(self, action) -> np.ndarray: ...
+
+    def unwrap(self): ...
+
+
 class POMDP:
     """A validated tabular POMDP.
 
@@ -241,8 +274,18 @@ class POMDP:
         return self.T[a]
 
     def action_list(self) -> list[int]:
-        """The actions, as indices (``ActivePerceptionPOMDP.action_list`` gives sensor sets)."""
+        """The actions, as indices (``ActivePerceptionPOMDP.action_list`` gives sensor sets;
+        ``actions`` holds their names)."""
         return list(range(self.n_actions))
+
+    @property
+    def state_reward(self) -> np.ndarray:
+        """R(s, a), shape (S, A) (the :class:`Model` protocol's name for ``R``)."""
+        return self.R
+
+    def unwrap(self) -> "POMDP":
+        """The model itself (:class:`Model` protocol)."""
+        return self
 
     def observation(self, a: int) -> np.ndarray:
         """``O[a]``, shape (S, Z)."""
@@ -452,6 +495,13 @@ class ActivePerceptionPOMDP:
     def action_list(self) -> list[tuple[int, ...]]:
         """Same as :meth:`actions` (the common name with :class:`POMDP`)."""
         return self.actions()
+
+    #: No state reward (the :class:`Model` protocol): the reward is ``belief_reward`` alone.
+    state_reward = None
+
+    def unwrap(self) -> "ActivePerceptionPOMDP":
+        """The model itself (:class:`Model` protocol)."""
+        return self
 
     def action_name(self, action: Sequence[int]) -> str:
         sensors, move = self.split(action)

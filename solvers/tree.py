@@ -251,6 +251,7 @@ class TreeSolver:
         self.max_nodes = max_nodes
         self.tie_tol = tie_tol
         self.decimals = decimals
+        self._validate()
 
     def _validate(self):
         check_horizon(self.horizon)

@@ -59,7 +59,9 @@ def configure(parser) -> None:
 
 
 def build_solver(args):
-    """The solver named by ``args.solver``, built by its ``from_cli`` (or its constructor)."""
+    """The solver named by ``args.solver``, built by its ``from_cli`` or else from the constructor's
+    plain keyword parameters that were given (the command line translates; a solver need not know
+    argparse)."""
     from apverify import registry
 
     if args.horizon is None or args.horizon < 0:
@@ -70,7 +72,14 @@ def build_solver(args):
     params = inspect.signature(cls).parameters
     kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed", "tangents")
           if k in params and getattr(args, k, None) is not None}
-    return cls(**kw)
+    if "q_tables" in params:
+        kw["q_tables"] = False          # the command reports values; Q tables are `apverify qtable`'s
+    try:
+        return cls(**kw)
+    except ValueError as exc:           # "name: ..." from a solver's keyword parameter -> "--name: ..."
+        name = str(exc).split(":", 1)[0]
+        raise UsageError(f"--{name.replace('_', '-')}:{str(exc).split(':', 1)[1]}" if name in kw
+                         else f"{args.solver}: {exc}") from None
 
 
 def _values_at_b0(result, model) -> list:

@@ -30,7 +30,7 @@ from tests.apverify._framework_cases import (evaluate_policy, exact_ring, fr, op
 def brute_force_optimal(rp: RhoPOMDP, b, t):
     """V*_t(b) by plain recursion (no merging of beliefs), for a RhoPOMDP."""
     if t == 0:
-        return rp.belief_reward(b[None])[0]
+        return rp.rho_values(b[None])[0]
     best = None
     for a in rp.action_list():
         q = rp.reward(b[None], a)[0]
