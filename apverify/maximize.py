@@ -33,7 +33,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from apverify.conventions import TIE_RTOL, feasible_sizes, tie_tolerance
+from apverify.conventions import TIE_RTOL, feasible_sizes, first_max, tie_tolerance
 from apverify.setfun import Feasible, SetFunction, _feasible_array, mask_to_set, popcounts
 
 __all__ = [
@@ -80,12 +80,6 @@ def _tie_tol(f: SetFunction, rtol=None):
     return float(tie_tolerance(f.scale(), TIE_RTOL if rtol is None else float(rtol)))
 
 
-def _first_within(g, tol) -> int:
-    """Index of the first entry of ``g`` within ``tol`` of its maximum (exact when tol is 0)."""
-    top = g.max()
-    return int(np.argmax(g >= top - tol)) if tol else int(np.argmax(g == top))
-
-
 def _is_feasible(feasible, mask: int) -> bool:
     if feasible is None:
         return True
@@ -104,7 +98,7 @@ def greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None) -> Greed
     ``f``, :math:`f(Y) \ge (1 - e^{-1}) \max_{|A| \le K} f(A)` (Nemhauser et al. 1978, Theorem 3).
     """
     t = f.table
-    tol = _tie_tol(f)
+    scale = None if f.exact else f.scale()
     Y, order, gains, cands, evals = 0, [], [], [], 1
     for _ in range(K):
         es = [e for e in range(f.n) if not (Y >> e) & 1 and _is_feasible(feasible, Y | (1 << e))]
@@ -114,7 +108,7 @@ def greedy_argmax(f: SetFunction, K: int, *, feasible: Feasible = None) -> Greed
         g = t[Y | (1 << es)] - t[Y]
         evals += es.size
         cands.append(dict(zip(es.tolist(), g)))
-        i = _first_within(g, tol)
+        i = int(first_max(g, scale=scale))
         order.append(int(es[i]))
         gains.append(g[i])
         Y |= 1 << int(es[i])
@@ -218,7 +212,7 @@ def exhaustive_argmax(f: SetFunction, K: int, *, mode: str = "at_most",
     cand = np.flatnonzero(ok)
     if cand.size == 0:
         raise ValueError(f"K: no feasible set of size {'<=' if mode == 'at_most' else '=='} {K}")
-    i = int(cand[_first_within(f.table[cand], _tie_tol(f))])
+    i = int(cand[int(first_max(f.table[cand], scale=None if f.exact else f.scale()))])
     return ExhaustiveResult(mask_to_set(i), f.table[i], int(cand.size))
 
 

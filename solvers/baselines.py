@@ -34,12 +34,6 @@ __all__ = ["coverage_matrix", "coverage_pomdp", "LookaheadPolicy", "MyopicExhaus
            "MyopicGreedy", "RotatePolicy", "CoveragePolicy", "RandomPolicy", "policy_from_result",
            "TIE_RTOL"]
 
-def _first_max(scores: np.ndarray) -> np.ndarray:
-    """Index of the first score tied with the row maximum, per row of (n, A) (the tie rule of
-    :mod:`apverify.conventions`)."""
-    return first_max(scores, axis=-1)
-
-
 def _as_batch(B) -> tuple[np.ndarray, int]:
     """(n, S) or (n, P, S) → (n·P, S) rows and P."""
     B = np.asarray(B, dtype=float)
@@ -122,7 +116,7 @@ class _Policy(ABC):
     def batch(self, B) -> list:
         X, P = _as_batch(B)
         scores = self.scores(X).reshape(-1, P, len(self.actions)).sum(axis=1)
-        return [self.actions[i] for i in _first_max(scores)]
+        return [self.actions[i] for i in first_max(scores)]
 
     @abstractmethod
     def scores(self, X) -> np.ndarray:
@@ -210,7 +204,7 @@ class LookaheadPolicy(_Policy):
                 Xg = X[idx]
                 gains = np.stack([self._set_value(Xg, tuple(sorted(g + (e,))), V)
                                   .reshape(-1, P).sum(axis=1) for e in cands], axis=-1)
-                best = _first_max(gains)
+                best = first_max(gains)
                 for r, b in zip(rows, best):
                     chosen[r] = tuple(sorted(g + (cands[b],)))
         if m.has_movements:  # a set without a movement uses the default one
