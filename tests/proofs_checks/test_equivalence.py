@@ -69,8 +69,10 @@ def test_theorem1_entropy_is_vacuous_and_tangents_stay_within_the_bound():
 
 
 def test_theorem1_too_large_is_inconclusive():
+    # 3 actions x 2 observations: level 1 holds 6 nodes, level 2 36 > 20. The engine stores levels
+    # 0..t-1 and values level t on the fly, so t = 2 fits and t = 3 does not.
     res = Theorem1().check(RhoPOMDP(tiger_like(), unit_vectors(2)), horizon=4, max_nodes=20)
-    assert res.verdict == "inconclusive" and res.figures["measured_to_horizon"] == 1
+    assert res.verdict == "inconclusive" and res.figures["measured_to_horizon"] == 2
 
 
 @pytest.mark.parametrize("model", [exact_ring(3, 1), exact_ring(4, 2), tiger_like(True)],
