@@ -26,6 +26,7 @@ import numpy as np
 
 from apverify.beliefs import as_rng, update
 from apverify.conventions import TIE_RTOL, first_max
+from apverify.policy import Policy
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP, POMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
@@ -101,8 +102,10 @@ def coverage_pomdp(model, weights=None) -> POMDP:
                  name=f"coverage/{model.name}")
 
 
-class _Policy(ABC):
-    """Shared plumbing: the action list and single decisions through :meth:`batch`."""
+class _Policy(Policy, ABC):
+    """Shared plumbing: the action list and single decisions through :meth:`batch`; an
+    :class:`apverify.policy.Policy` of the belief alone, so every evaluator (the exact tree
+    included) accepts it."""
 
     label = ""
 
@@ -110,10 +113,17 @@ class _Policy(ABC):
         self.model = model
         self.actions = model.action_list()
 
-    def __call__(self, b):
+    @property
+    def description(self) -> str:
+        return f"{type(self).__name__}({self.model.name!r})"
+
+    def action(self, belief, t=None, history=()):
+        return _decide_one(self, belief)
+
+    def __call__(self, b, history=()):
         return _decide_one(self, b)
 
-    def batch(self, B) -> list:
+    def batch(self, B, t=None, histories=None) -> list:
         X, P = _as_batch(B)
         scores = self.scores(X).reshape(-1, P, len(self.actions)).sum(axis=1)
         return [self.actions[i] for i in first_max(scores)]
@@ -179,7 +189,7 @@ class LookaheadPolicy(_Policy):
         V = self._value_fn()
         return np.stack([self._set_value(X, a, V) for a in self.actions], axis=-1)
 
-    def batch(self, B) -> list:
+    def batch(self, B, t=None, histories=None) -> list:
         if self.maximizer == "exhaustive" or not isinstance(self.model, ActivePerceptionPOMDP):
             return super().batch(B)
         X, P = _as_batch(B)

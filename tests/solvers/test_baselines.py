@@ -203,3 +203,21 @@ def test_ties_break_toward_lowest_index():
     assert MyopicGreedy(m)(b) == (0,)
     assert CoveragePolicy(m)(b) == (0,)
     assert RotatePolicy(m)(b) == (0,)
+
+
+def test_baselines_are_policies_the_exact_tree_evaluates():
+    """A baseline is an apverify.policy.Policy: the engine evaluates it (V^π ≤ V*), and its value
+    equals the naive oracle's on the same policy."""
+    from apverify.frameworks import RhoPOMDP
+    from apverify.policy import Policy
+    from apverify.problems import ring_tracking
+    from solvers.baselines import MyopicExhaustive
+    from solvers.tree import optimal_value, policy_value
+    from tests import naive_tree
+
+    m = ring_tracking(cells=4, k=1)
+    pol = MyopicExhaustive(m)
+    assert isinstance(pol, Policy) and not pol.uses_history
+    v = policy_value(m, pol, t=2)
+    assert v <= optimal_value(m, t=2) + 1e-12
+    assert abs(v - naive_tree.policy_values(RhoPOMDP(m), pol, [2])[2][0]) < 1e-12
