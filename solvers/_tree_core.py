@@ -118,7 +118,7 @@ class ModelView:
         self.is_ir = isinstance(problem, POMDPIR)
         self.joint = None                     # (S, P) prediction rewards maximised jointly (naive IR)
         if isinstance(problem, (RhoPOMDP, POMDPIR)):
-            self.model = problem.model
+            self.model = problem.unwrap()
             if exact is None:
                 exact = problem.exact
             view = problem.as_exact() if exact else problem.as_float()
