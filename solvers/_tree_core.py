@@ -290,10 +290,6 @@ class ModelView:
             return self.model.actions.index(action), pred
         raise ValueError(f"policy returned {action!r}; expected an action index in [0, {self.model.n_actions})")
 
-    def label(self, key):
-        """The action as the model lists it (a history entry)."""
-        return key
-
     def mask_action(self, mask: int):
         """The action key of a subset bitmask, or None when the subset has no kernel."""
         elements = tuple(i for i in range(self.n_elements) if (mask >> i) & 1)
@@ -591,7 +587,7 @@ def _policy_tree(view, roots, depth: int, policy, togo, max_nodes: int, merge: b
                 layout.append((rows, live, probs))
                 if not merge:
                     p_idx, z_idx = np.nonzero(live)
-                    nh.extend(hist[rows[i]] + ((view.label(key), int(z)),) for i, z in zip(p_idx, z_idx))
+                    nh.extend(hist[rows[i]] + ((key, int(z)),) for i, z in zip(p_idx, z_idx))
                     nroot.append(root[rows[p_idx]])
             total = sum(len(p) for p in parts)
             if total > max_nodes:

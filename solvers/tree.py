@@ -53,6 +53,7 @@ import time
 import numpy as np
 
 from apverify.conventions import TIE_RTOL, as_horizons, check_horizon
+from apverify.frameworks import POMDPIR
 from apverify.policy import as_policy
 from apverify.results import QTable, SolveResult, ValueTable
 from solvers._tree_core import (GreedyMaximizer, ModelView, TreeTooLarge, backward, build_levels,
@@ -93,8 +94,8 @@ def _check_kind(kind):
 
 def _view(problem, kind, terminal, exact, decimals, method):
     # a POMDP-IR policy names its prediction: its rewards are the pairs', never max_{a_p}
-    return ModelView(problem, terminal, exact, decimals, "naive" if kind == "policy" and
-                     getattr(problem, "n_predictions", None) else method)
+    naive = kind == "policy" and isinstance(problem, POMDPIR)
+    return ModelView(problem, terminal, exact, decimals, "naive" if naive else method)
 
 
 def values_by_horizon(problem, horizons, kind: str = "optimal", policy=None, *, beliefs=None,
