@@ -73,3 +73,13 @@ def test_ab_backup_against_this_revision_finds_identical_backups(tmp_path):
         if clean:            # HEAD's solvers are this checkout's: the very same backups
             assert r["same_sets"] and r["max_q_difference"] == 0 and r["vectors_differing"] == 0
     assert json.loads((tmp_path / "ab.json").read_text())["rows"] == rows
+
+
+def test_tree_benchmark_compares_the_engine_with_a_revision(tmp_path, capsys):
+    bench = _load("tree")
+    out = tmp_path / "t.json"
+    res = bench.main(bench._args(["--base", "HEAD", "--repeats", "1", "--out", str(out),
+                                  "--cases", "optimal:3:1:2,greedy:3:2:2,policy:3:1:2,exact:3:1:1,rho-ir:3:1:1"]))
+    assert [r["case"] for r in json.loads(out.read_text())["rows"]] == [r["case"] for r in res["rows"]]
+    assert all(r["max_abs_difference"] == 0 for r in res["rows"])   # the same engine on both sides
+    assert "after/before" in capsys.readouterr().out
