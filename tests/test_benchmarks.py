@@ -83,3 +83,16 @@ def test_tree_benchmark_compares_the_engine_with_a_revision(tmp_path, capsys):
     assert [r["case"] for r in json.loads(out.read_text())["rows"]] == [r["case"] for r in res["rows"]]
     assert all(r["max_abs_difference"] == 0 for r in res["rows"])   # the same engine on both sides
     assert "after/before" in capsys.readouterr().out
+
+
+def test_greedy_pbvi_whole_solve_worker_agrees_between_the_command_and_the_api():
+    """The whole-solve rows run `apverify solve` and PBVISolver.solve on the same configuration:
+    the same V(b0), and the API run reports its expansion, backups, peak RSS and flops."""
+    bench = _load("greedy_pbvi")
+    cfg = dict(N=5, K=2, fp=0.05, maximizer="lazy", beliefs=15, horizon=2, seed=0)
+    api = bench.worker(dict(cfg, kind="api", rate=True))
+    cli = bench.worker(dict(cfg, kind="cli"))
+    assert cli["value_b0"] == pytest.approx(api["value_b0"], abs=1e-12)
+    assert 0 < api["time_expansion_s"] + api["time_backups_s"] <= api["time_s"]
+    assert api["peak_rss_mb"] > 10 and api["flops"] > 0 and api["matmul_gflops"] > 0
+    assert api["n_candidates"] == sum(comb(5, k) for k in range(3)) and api["vectors"] <= 15

@@ -10,9 +10,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("apverify", "solvers", "proofs_checks")
 FORBIDDEN = {"apverify": {"solvers", "proofs_checks"}, "solvers": {"proofs_checks"}}
-#: Cycles being removed elsewhere (issue 13 item 4: the backup kernel's maximizers as objects, on
-#: the issue-16 branch). Empty this when that lands; the test then holds the whole tree to it.
-PENDING = {frozenset({"solvers.backup", "solvers.greedy_backup"})}
+#: Cycles tolerated for now (none: the backup kernel's cycle went with issue 13 item 4).
+PENDING: set = set()
 
 
 def imported_packages(path: Path):
