@@ -19,7 +19,7 @@ The reductions of Section 5 between the two, for models and policies, are in
 A POMDP-IR is also a plain POMDP with |A_n|·|A_p| joint actions (:meth:`POMDPIR.naive_pomdp`,
 writable as a ``.pomdp`` file); the decomposed maximisation of Section 6 takes the max over a_p
 apart (:meth:`POMDPIR.decomposed_reward`). Values of both frameworks, with the timing of rewards
-spelled out, are computed in :mod:`apverify.evaluation`.
+spelled out, are computed by the exact engine, :mod:`solvers.tree`.
 
 Tangent sets of ρ = −H (α_c(s) = ln c(s), ``DESIGN.md`` §2), the PWLC Γρ of Section 4.1, for
 ``--tangents per-state:K``: :func:`tangent_set_from_spec`; the approximation error

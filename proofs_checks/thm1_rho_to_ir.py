@@ -6,7 +6,7 @@ REDUCE-POMDP-ρ-IR(M_ρ) and π_IR = REDUCE-POLICY-ρ-IR(π_ρ), i.e.
 
 .. math:: V^{IR}_t(b) = V^{\rho}_t(b).
 
-The check measures both sides exactly on the belief tree (:mod:`apverify.evaluation`), for the
+The check measures both sides exactly on the belief tree (:mod:`solvers.tree`), for the
 optimal values (max over normal actions; the POMDP-IR maximises jointly over A_n × A_p) and for
 random fixed policies (deterministic functions of the history drawn from ``seed``), at t = 1..h,
 from the initial belief and optionally sampled beliefs. ``exact=True`` decides equality with

@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from apverify.commands import to_jsonable  # noqa: F401  (re-exported for the experiments)
+from apverify.results import to_jsonable  # noqa: F401  (re-exported for the experiments)
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
