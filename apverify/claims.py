@@ -173,7 +173,7 @@ class CheckResult:
         return 1 if self.verdict == "violated" else 0
 
     def to_json(self) -> dict:
-        from apverify.commands import to_jsonable
+        from apverify.results import to_jsonable
 
         d = asdict(self)
         d["hypotheses"] = [dict(asdict(h), holds=h.holds) for h in self.hypotheses]
@@ -219,7 +219,7 @@ def verdict_reason(verdict: str, hypotheses, conclusion) -> str:
 
 
 def _short(v):
-    from apverify.commands import to_jsonable
+    from apverify.results import to_jsonable
 
     v = to_jsonable(v)
     if isinstance(v, float):

@@ -25,6 +25,8 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from apverify.beliefs import as_rng, update
+from apverify.conventions import TIE_RTOL, first_max
+from apverify.policy import Policy
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP, POMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
@@ -32,17 +34,6 @@ from apverify.results import AlphaVectorPolicy, SolveResult
 __all__ = ["coverage_matrix", "coverage_pomdp", "LookaheadPolicy", "MyopicExhaustive",
            "MyopicGreedy", "RotatePolicy", "CoveragePolicy", "RandomPolicy", "policy_from_result",
            "TIE_RTOL"]
-
-#: Relative tolerance under which two scores tie (then the lower index wins).
-TIE_RTOL = 1e-12
-
-
-def _first_max(scores: np.ndarray) -> np.ndarray:
-    """Index of the first score within ``TIE_RTOL`` of the row maximum, per row of (n, A)."""
-    top = scores.max(axis=-1, keepdims=True)
-    tol = TIE_RTOL * np.maximum(1.0, np.abs(np.where(np.isfinite(top), top, 0.0)))
-    return np.argmax(scores >= top - tol, axis=-1)
-
 
 def _as_batch(B) -> tuple[np.ndarray, int]:
     """(n, S) or (n, P, S) → (n·P, S) rows and P."""
@@ -111,8 +102,10 @@ def coverage_pomdp(model, weights=None) -> POMDP:
                  name=f"coverage/{model.name}")
 
 
-class _Policy(ABC):
-    """Shared plumbing: the action list and single decisions through :meth:`batch`."""
+class _Policy(Policy, ABC):
+    """Shared plumbing: the action list and single decisions through :meth:`batch`; an
+    :class:`apverify.policy.Policy` of the belief alone, so every evaluator (the exact tree
+    included) accepts it."""
 
     label = ""
 
@@ -120,13 +113,20 @@ class _Policy(ABC):
         self.model = model
         self.actions = model.action_list()
 
-    def __call__(self, b):
+    @property
+    def description(self) -> str:
+        return f"{type(self).__name__}({self.model.name!r})"
+
+    def action(self, belief, t=None, history=()):
+        return _decide_one(self, belief)
+
+    def __call__(self, b, history=()):
         return _decide_one(self, b)
 
-    def batch(self, B) -> list:
+    def batch(self, B, t=None, histories=None) -> list:
         X, P = _as_batch(B)
         scores = self.scores(X).reshape(-1, P, len(self.actions)).sum(axis=1)
-        return [self.actions[i] for i in _first_max(scores)]
+        return [self.actions[i] for i in first_max(scores)]
 
     @abstractmethod
     def scores(self, X) -> np.ndarray:
@@ -189,7 +189,7 @@ class LookaheadPolicy(_Policy):
         V = self._value_fn()
         return np.stack([self._set_value(X, a, V) for a in self.actions], axis=-1)
 
-    def batch(self, B) -> list:
+    def batch(self, B, t=None, histories=None) -> list:
         if self.maximizer == "exhaustive" or not isinstance(self.model, ActivePerceptionPOMDP):
             return super().batch(B)
         X, P = _as_batch(B)
@@ -214,7 +214,7 @@ class LookaheadPolicy(_Policy):
                 Xg = X[idx]
                 gains = np.stack([self._set_value(Xg, tuple(sorted(g + (e,))), V)
                                   .reshape(-1, P).sum(axis=1) for e in cands], axis=-1)
-                best = _first_max(gains)
+                best = first_max(gains)
                 for r, b in zip(rows, best):
                     chosen[r] = tuple(sorted(g + (cands[b],)))
         if m.has_movements:  # a set without a movement uses the default one
