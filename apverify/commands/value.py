@@ -48,7 +48,11 @@ def run(args) -> int:
     except ValueError as exc:
         raise UsageError(f"{args.solver}: {exc}") from None
     data = {"horizon": args.horizon, "solver": result.solver,
-            "terminal": result.params.get("terminal"), "belief": [float(x) for x in b], "model": model.name}
+            "terminal": result.params.get("terminal"), "belief": [float(x) for x in b], "model": model.name,
+            "solve_time_s": solve_time}
+    if "vectors" in (result.stats or {}):          # α-vector solvers (exact-vi): |Γ_t| per epoch and at H
+        data["vectors_per_epoch"] = [int(n) for n in result.stats["vectors"]]
+        data["vectors"] = data["vectors_per_epoch"][args.horizon]
     return _emit_value(args, data, raw)
 
 
@@ -63,12 +67,14 @@ def _run_policy(args, model, b) -> int:
         raise UsageError(f"--policy: {exc}") from None
     tree = registry.get("solver", "tree")(horizon=args.horizon, terminal=args.terminal)
     try:
+        t0 = time.perf_counter()
         raw = tree.evaluate(model, policy, b, args.horizon)[0]
+        solve_time = time.perf_counter() - t0
     except ValueError as exc:
         raise UsageError(f"--policy: {exc}") from None
     data = {"horizon": args.horizon, "solver": "tree", "policy": args.policy,
             "terminal": resolve_terminal(args.terminal, model.belief_reward is not None),
-            "belief": [float(x) for x in b], "model": model.name}
+            "belief": [float(x) for x in b], "model": model.name, "solve_time_s": solve_time}
     return _emit_value(args, data, raw)
 
 
@@ -77,10 +83,6 @@ def _emit_value(args, data: dict, raw) -> int:
     data = {"value": value, **data}
     if isinstance(raw, Fraction):
         data["exact_value"] = str(raw)
-    data["solve_time_s"] = solve_time
-    if "vectors" in (result.stats or {}):          # α-vector solvers (exact-vi): |Γ_t| per epoch and at H
-        data["vectors_per_epoch"] = [int(n) for n in result.stats["vectors"]]
-        data["vectors"] = data["vectors_per_epoch"][args.horizon]
     text = f"value {value:.12g}" + (f"  (exactly {raw})" if isinstance(raw, Fraction) else "")
     emit(args, data, text)
     return 0
