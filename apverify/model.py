@@ -19,14 +19,16 @@ from __future__ import annotations
 import itertools
 import math
 from fractions import Fraction
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from apverify.conventions import BUDGET_MODES, feasible_sizes
 from apverify.rewards import BeliefReward, NegativeEntropy
 from apverify.sensor_sets import SensorSets
 
 __all__ = [
+    "Model",
     "ModelError",
     "POMDP",
     "ActivePerceptionPOMDP",
@@ -37,8 +39,6 @@ __all__ = [
 #: Default tolerance on row sums of stochastic matrices. Model files carry 6 decimals
 #: (Cassandra's files print ``%f``), so a row may be off by ~1e-6 times its length.
 DEFAULT_ATOL = 1e-5
-
-BUDGET_MODES = ("at_most", "exactly")
 
 
 class ModelError(ValueError):
@@ -164,6 +164,38 @@ def _check_discount(discount) -> float | Fraction:
     return d
 
 
+@runtime_checkable
+class Model(Protocol):
+    """What a solver, evaluator, check or command may ask of a model or a view of one.
+
+    :class:`POMDP`, :class:`ActivePerceptionPOMDP` and the views of :mod:`apverify.frameworks`
+    (:class:`~apverify.frameworks.RhoPOMDP`, :class:`~apverify.frameworks.POMDPIR`) satisfy it:
+
+    * ``n_states``, ``discount``, ``initial_belief``, ``exact`` (every number a ``Fraction``);
+    * ``action_list()`` — the actions (indices, sensor tuples); ``transition(a)`` (S, S) and
+      ``observation(a)`` (S, Z_a), rows distributions;
+    * ``belief_reward`` — ρ as a :class:`~apverify.rewards.BeliefReward`, or ``None``;
+      ``state_reward`` — R(s, a) as an (S, |A|) array, or ``None``;
+    * ``unwrap()`` — the :class:`POMDP` or :class:`ActivePerceptionPOMDP` that holds the dynamics
+      (the model itself, or the model under a view): the one way to unwrap.
+
+    ``apverify.testing.check_model`` checks a user's model against it.
+    """
+
+    n_states: int
+    discount: Any
+    initial_belief: Any
+    belief_reward: Any
+
+    def action_list(self) -> list: ...
+
+    def transition(self, action) -> np.ndarray: ...
+
+    def observation(self, action) -> np.ndarray: ...
+
+    def unwrap(self): ...
+
+
 class POMDP:
     """A validated tabular POMDP.
 
@@ -243,8 +275,18 @@ class POMDP:
         return self.T[a]
 
     def action_list(self) -> list[int]:
-        """The actions, as indices (``ActivePerceptionPOMDP.action_list`` gives sensor sets)."""
+        """The actions, as indices (``ActivePerceptionPOMDP.action_list`` gives sensor sets;
+        ``actions`` holds their names)."""
         return list(range(self.n_actions))
+
+    @property
+    def state_reward(self) -> np.ndarray:
+        """R(s, a), shape (S, A) (the :class:`Model` protocol's name for ``R``)."""
+        return self.R
+
+    def unwrap(self) -> "POMDP":
+        """The model itself (:class:`Model` protocol)."""
+        return self
 
     def observation(self, a: int) -> np.ndarray:
         """``O[a]``, shape (S, Z)."""
@@ -427,9 +469,7 @@ class ActivePerceptionPOMDP:
         elements = set(elements)
         sensors = [e for e in elements if e < self.n_sensors]
         moves = [e for e in elements if e >= self.n_sensors]
-        if self.budget_mode == "exactly" and len(sensors) != self.budget:
-            return False
-        if len(sensors) > self.budget:
+        if len(sensors) not in feasible_sizes(self.budget, self.budget_mode):
             return False
         return len(moves) == 1 if self.has_movements else not moves
 
@@ -445,8 +485,7 @@ class ActivePerceptionPOMDP:
         key = (self.n_sensors, K, self.budget_mode)
         hit = self.__dict__.get("_sensor_set_space")
         if hit is None or hit[0] != key:
-            hit = self._sensor_set_space = (key, SensorSets(self.n_sensors, [K] if self.budget_mode == "exactly"
-                                                            else range(K + 1)))
+            hit = self._sensor_set_space = (key, SensorSets(self.n_sensors, feasible_sizes(K, self.budget_mode)))
         return hit[1]
 
     def action_at(self, index: int) -> tuple[int, ...]:
@@ -475,6 +514,13 @@ class ActivePerceptionPOMDP:
     def action_list(self) -> list[tuple[int, ...]]:
         """Same as :meth:`actions` (the common name with :class:`POMDP`)."""
         return self.actions()
+
+    #: No state reward (the :class:`Model` protocol): the reward is ``belief_reward`` alone.
+    state_reward = None
+
+    def unwrap(self) -> "ActivePerceptionPOMDP":
+        """The model itself (:class:`Model` protocol)."""
+        return self
 
     def action_name(self, action: Sequence[int]) -> str:
         sensors, move = self.split(action)

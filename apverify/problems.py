@@ -277,5 +277,3 @@ def from_spec(text: str):
         resources.check_shape(shape, text)
     return GENERATORS[name](**kwargs)
 
-
-import apverify.variants  # noqa: E402,F401  (registers budget, important, robot, mall, multi)

@@ -6,7 +6,7 @@ REDUCE-POMDP-ρ-IR(M_ρ) and π_IR = REDUCE-POLICY-ρ-IR(π_ρ), i.e.
 
 .. math:: V^{IR}_t(b) = V^{\rho}_t(b).
 
-The check measures both sides exactly on the belief tree (:mod:`apverify.evaluation`), for the
+The check measures both sides exactly on the belief tree (:mod:`solvers.tree`), for the
 optimal values (max over normal actions; the POMDP-IR maximises jointly over A_n × A_p) and for
 random fixed policies (deterministic functions of the history drawn from ``seed``), at t = 1..h,
 from the initial belief and optionally sampled beliefs. ``exact=True`` decides equality with
@@ -29,10 +29,11 @@ from fractions import Fraction
 import numpy as np
 
 from apverify.claims import Claim, Hypothesis
-from apverify.errors import UsageError
-from apverify.evaluation import (TreeTooLarge, optimal_values, policy_values, random_history_policy)
+from apverify.errors import TreeTooLarge, UsageError
+from apverify.policy import random_history_policy
 from apverify.frameworks import RhoPOMDP, approximation_error, tangent_set_from_spec
 from apverify.reductions import reduce_policy_rho_to_ir, reduce_rho_to_ir
+from solvers.tree import optimal_values, policy_values
 
 __all__ = ["Theorem1", "root_beliefs", "random_policies", "values_up_to", "compare", "summarize",
            "attains_max"]

@@ -75,6 +75,16 @@ def test_ab_backup_against_this_revision_finds_identical_backups(tmp_path):
     assert json.loads((tmp_path / "ab.json").read_text())["rows"] == rows
 
 
+def test_tree_benchmark_compares_the_engine_with_a_revision(tmp_path, capsys):
+    bench = _load("tree")
+    out = tmp_path / "t.json"
+    res = bench.main(bench._args(["--base", "HEAD", "--repeats", "1", "--out", str(out),
+                                  "--cases", "optimal:3:1:2,greedy:3:2:2,policy:3:1:2,exact:3:1:1,rho-ir:3:1:1"]))
+    assert [r["case"] for r in json.loads(out.read_text())["rows"]] == [r["case"] for r in res["rows"]]
+    assert all(r["max_abs_difference"] == 0 for r in res["rows"])   # the same engine on both sides
+    assert "after/before" in capsys.readouterr().out
+
+
 def test_greedy_pbvi_whole_solve_worker_agrees_between_the_command_and_the_api():
     """The whole-solve rows run `apverify solve` and PBVISolver.solve on the same configuration:
     the same V(b0), and the API run reports its expansion, backups, peak RSS and flops."""
