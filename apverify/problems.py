@@ -262,6 +262,13 @@ def parse_spec(text: str) -> tuple[str, dict]:
     return name, kwargs
 
 
+def with_defaults(name: str, kwargs: dict) -> dict:
+    """``kwargs`` of generator ``name`` completed with the defaults of its signature."""
+    params = inspect.signature(GENERATORS[name]).parameters
+    full = {k: p.default for k, p in params.items() if p.default is not inspect.Parameter.empty}
+    return dict(full, **kwargs)
+
+
 #: Integer parameters that may be negative (none of the built-in generators has one).
 _SIGNED_INTS: frozenset = frozenset()
 
@@ -272,7 +279,7 @@ def from_spec(text: str):
     from apverify import resources
 
     name, kwargs = parse_spec(text)
-    shape = resources.spec_shape(name, kwargs)
+    shape = resources.spec_shape(name, with_defaults(name, kwargs))
     if shape is not None:
         resources.check_shape(shape, text)
     return GENERATORS[name](**kwargs)

@@ -203,23 +203,12 @@ def pomdp_file_bytes(states: int, actions: int, observations: int) -> int:
     return model_bytes(states, actions=actions, observations=observations, flat=True)
 
 
-def _gen_defaults(name: str) -> dict:
-    import inspect
-
-    from apverify.problems import GENERATORS
-
-    fn = GENERATORS.get(name)
-    if fn is None:
-        return {}
-    return {k: p.default for k, p in inspect.signature(fn).parameters.items()
-            if p.default is not inspect.Parameter.empty}
-
-
 def spec_shape(name: str, kwargs: dict) -> dict | None:
-    """The declared sizes of generator ``name`` with ``kwargs`` (None for a generator it does not
-    know): states, sensors, readings, budget, mode, movements, joint, people, and for the flat
+    """The declared sizes of generator ``name`` with ``kwargs`` — every parameter, defaults
+    included (:func:`apverify.problems.with_defaults`) — or None for a generator it does not
+    know: states, sensors, readings, budget, mode, movements, joint, people, and for the flat
     POMDP of ``budget`` its actions and observations."""
-    kw = dict(_gen_defaults(name), **kwargs)
+    kw = dict(kwargs)
     ints = {k: v for k, v in kw.items() if isinstance(v, int) and not isinstance(v, bool)}
     k = ints.get("k", 1)
     mode = kw.get("mode", "at_most")

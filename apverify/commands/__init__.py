@@ -78,7 +78,7 @@ def load_cli_model(source: str, *, people: bool = False, enumerates: bool = Fals
     text = str(source)
     if enumerates and problems.is_spec(text) and not Path(text).is_file():
         name, kwargs = problems.parse_spec(text)
-        shape = resources.spec_shape(name, kwargs)
+        shape = resources.spec_shape(name, problems.with_defaults(name, kwargs))
         if shape is not None and "flat_actions" not in shape:
             sets = resources.sensor_set_count(shape["sensors"], shape["budget"], shape["mode"])
             resources.require(f"{text}: enumerating its {sets:,} sensor sets", nodes=sets)
