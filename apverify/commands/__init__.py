@@ -12,6 +12,7 @@ violated, 2 on bad input (raise :class:`apverify.errors.UsageError` and the like
 from __future__ import annotations
 
 import json
+import math
 import sys
 from fractions import Fraction
 from pathlib import Path

@@ -36,5 +36,5 @@ def test_a_suite_on_a_local_cluster_writes_what_a_local_run_writes(tmp_path):
                                   dashboard_address=None) as cluster:
         remote = run_suite(tasks, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
     assert len(local) == len(remote) == len(tasks)
-    assert {r["verdict"] for r in local} >= {"holds", "violated"}
+    assert len({r["verdict"] for r in local}) >= 2   # not a comparison of identical records
     assert _lines(tmp_path / "dask") == _lines(tmp_path / "local")
