@@ -456,14 +456,16 @@ def _expand(view: ModelView, B, actions, max_nodes: int, depth: int = 0):
 
     Raises :class:`TreeTooLarge` with ``depth`` = the levels that fit (horizons up to ``depth``
     need no larger level: the deepest level is valued on the fly)."""
-    parts, layout, cache = [], [], {}
+    parts, layout, cache, total = [], [], {}, 0
     for a in actions:
         T, O, _ = view.kernel(a)
         post, probs = _update(B, T, O, cache)
         live = (probs > 0).astype(bool)
         parts.append(post[live])
         layout.append((live, probs))
-    total = sum(len(p) for p in parts)
+        total += len(parts[-1])
+        if total > max_nodes:   # stop as soon as the level is known to be too large
+            break
     if total > max_nodes:
         raise _too_large("belief tree", depth, total, max_nodes)
     kids, inv = view.unique(np.concatenate(parts) if parts else B[:0])

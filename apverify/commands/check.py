@@ -6,9 +6,8 @@ import argparse
 import json
 import sys
 
-from apverify.commands import add_json_flag, add_model_argument, emit
+from apverify.commands import add_json_flag, add_model_argument, check_finite_options, emit, load_cli_model
 from apverify.errors import UsageError
-from apverify.io import load_model
 from apverify.policy import with_user_policy
 from apverify.registry import load_claim  # noqa: F401  (kept importable from here)
 
@@ -65,8 +64,11 @@ def run(args) -> int:
     if args.horizon < 1:
         raise UsageError(f"--horizon: expected >= 1, found {args.horizon}")
     claim = load_claim(args.claim)
-    model = load_model(args.model)
-    options = parse_options(args.option)
+    from apverify import resources
+
+    model = load_cli_model(args.model, enumerates=True)
+    options = check_finite_options(parse_options(args.option))
+    resources.check_request(model, args.horizon)
     if "policy" in options:
         try:
             options = with_user_policy(options, claim.check)

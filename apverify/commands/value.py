@@ -6,14 +6,15 @@ point ``module:attr``)."""
 
 from __future__ import annotations
 
+import math
 import time
 from fractions import Fraction
 
-from apverify.commands import add_json_flag, add_model_argument, emit, parse_belief
+from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, parse_belief
 from apverify.commands.solve import add_solver_options, build_solver
 from apverify.conventions import resolve_terminal
 from apverify.errors import UsageError
-from apverify.io import load_model
+from apverify.commands.solve import solver_request
 from apverify.policy import load_policy
 
 __all__ = ["NAME", "HELP", "configure", "run"]
@@ -33,13 +34,14 @@ def configure(parser) -> None:
 
 
 def run(args) -> int:
-    model = load_model(args.model)
+    model = load_cli_model(args.model, enumerates=True)   # the tree lists every set
     b = parse_belief(args.belief, model.n_states)
     if b is None:
         b = model.initial_belief
     if getattr(args, "policy", None):
         return _run_policy(args, model, b)
     solver = build_solver(args)
+    solver_request(model, args, solver)
     try:
         t0 = time.perf_counter()
         result = solver.solve(model)
@@ -80,6 +82,9 @@ def _run_policy(args, model, b) -> int:
 
 def _emit_value(args, data: dict, raw) -> int:
     value = float(raw)
+    if not math.isfinite(value):
+        raise UsageError(f"value: V_{args.horizon}(b) = {value} is not finite (overflow: a reward or "
+                         "offset too large in magnitude?)")
     data = {"value": value, **data}
     if isinstance(raw, Fraction):
         data["exact_value"] = str(raw)

@@ -34,6 +34,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from apverify import __version__
+from apverify.commands.experiment import POSITIVE_COUNTS
 from apverify.errors import UsageError
 
 __all__ = ["SCHEMA", "SIZES", "Experiment", "Outcome", "Seeds", "derive_seed", "mean_se", "paired",
@@ -118,7 +119,12 @@ def _check_type(name: str, key: str, default, value):
     if not ok:
         raise UsageError(f"{name}: parameter {key} expects a {kind.__name__} like {json.dumps(default)}, "
                          f"found {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise UsageError(f"{name}: parameter {key} must be finite, found {value!r}")
+    if key in POSITIVE_COUNTS and value < 1:
+        raise UsageError(f"{name}: parameter {key} must be >= 1, found {value!r}")
     return value
+
 
 
 @dataclass
