@@ -151,13 +151,6 @@ class ExactVISolver:
         self.epsilon = epsilon
         self.max_vectors = max_vectors
 
-    @classmethod
-    def from_cli(cls, args) -> "ExactVISolver":
-        """Build from ``apverify solve`` arguments (reads ``horizon`` and ``terminal``)."""
-        if getattr(args, "maximizer", None) not in (None, "exhaustive"):
-            raise UsageError(f"--maximizer: exact value iteration maximises exhaustively, found {args.maximizer!r}")
-        return cls(horizon=args.horizon, terminal=getattr(args, "terminal", None))
-
     def _setup(self, model):
         h = self.horizon
         if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:

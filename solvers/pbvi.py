@@ -30,7 +30,6 @@ Factored multi-person value (Section 7.1.2): V_t(b) = Σ_i V^i_t(b^i), acting wi
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -106,20 +105,6 @@ class PBVISolver:
         self.prune = prune
         self.tie_tol = tie_tol
         self.max_expansion_actions = max_expansion_actions
-
-    @classmethod
-    def from_cli(cls, args) -> "PBVISolver":
-        """Build from ``apverify solve`` arguments: ``horizon``, ``maximizer``, ``beliefs`` (a
-        count or a file of beliefs: ``.npy``, JSON list, or whitespace text), ``seed`` and, when
-        present, ``tangents``, ``terminal``, ``expansion``, ``discount``."""
-        beliefs = getattr(args, "beliefs", None)
-        if isinstance(beliefs, str):
-            beliefs = int(beliefs) if beliefs.strip().isdigit() else _read_beliefs(beliefs)
-        kw = {k: getattr(args, k) for k in ("tangents", "terminal", "expansion", "discount")
-              if getattr(args, k, None) is not None}
-        seed = getattr(args, "seed", None)
-        return cls(horizon=int(args.horizon), maximizer=getattr(args, "maximizer", None) or "exhaustive",
-                   beliefs=beliefs, seed=0 if seed is None else seed, **kw)
 
     def _validate(self):
         h = self.horizon
@@ -210,16 +195,6 @@ class PBVISolver:
     def __repr__(self) -> str:
         return (f"PBVISolver(horizon={self.horizon}, maximizer={self.maximizer!r}, "
                 f"expansion={self.expansion!r}, decomposed={self.decomposed})")
-
-
-def _read_beliefs(path: str) -> np.ndarray:
-    p = Path(path)
-    if p.suffix == ".npy":
-        return np.load(p)
-    if p.suffix == ".json":
-        import json
-        return np.asarray(json.loads(p.read_text()), float)
-    return np.loadtxt(p, ndmin=2)
 
 
 def factored_action(model, solution: SolveResult, person_beliefs, t: int | None = None, *,

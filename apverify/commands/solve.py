@@ -1,10 +1,10 @@
 """``apverify solve MODEL --solver NAME --horizon H``: run a registered solver.
 
 Solvers are found through the registry (entry-point group ``apverify.solvers``), never imported
-by name. A solver class builds itself from the parsed arguments with the classmethod
-``from_cli(args)``, reading the options it understands among the generic ones offered here
-(``--horizon``, ``--terminal``, ``--maximizer``, ``--beliefs``, ``--seed``); a class without
-``from_cli`` is called with those of its constructor's keyword arguments that were given.
+by name. Solvers take plain keyword parameters and never see argparse: :func:`build_solver`
+translates the generic options offered here (``--horizon``, ``--terminal``, ``--maximizer``,
+``--beliefs`` (a count or a file of beliefs), ``--seed``, ``--tangents``) into those of the
+solver's constructor keywords that were given, and refuses ``--maximizer`` for a solver that has none.
 
 ``--out FILE`` writes the whole result as JSON (``"format": "apverify/solve-result@1"``): the
 solver, its parameters, V_t(b0) for t = 0..h, statistics, the seed, and each policy's
@@ -33,7 +33,7 @@ RESULT_FORMAT = "apverify/solve-result@1"
 
 
 def add_solver_options(parser, default_solver: str | None = None) -> None:
-    """The generic solver options; each solver's ``from_cli`` reads the ones it needs."""
+    """The generic solver options; :func:`build_solver` passes each solver the ones its constructor takes."""
     parser.add_argument("--solver", default=default_solver, required=default_solver is None,
                         help="a registered solver, e.g. tree, exact-vi, pbvi"
                         + ("" if default_solver is None else f" (default {default_solver})"))
@@ -59,20 +59,22 @@ def configure(parser) -> None:
 
 
 def build_solver(args):
-    """The solver named by ``args.solver``, built by its ``from_cli`` or else from the constructor's
-    plain keyword parameters that were given (the command line translates; a solver need not know
-    argparse)."""
+    """The solver named by ``args.solver``, built from the constructor's plain keyword parameters
+    that were given (the command line translates; a solver need not know argparse)."""
     from apverify import registry
 
     if args.horizon is None or args.horizon < 0:
         raise UsageError(f"--horizon: expected an integer >= 0, found {args.horizon}")
     _check_beliefs_option(args)
     cls = registry.get("solver", args.solver)
-    if hasattr(cls, "from_cli"):
-        return cls.from_cli(args)
     params = inspect.signature(cls).parameters
     kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed", "tangents")
           if k in params and getattr(args, k, None) is not None}
+    if "maximizer" not in params and getattr(args, "maximizer", None) not in (None, "exhaustive"):
+        raise UsageError(f"--maximizer: the {args.solver} solver maximises exhaustively, found {args.maximizer!r}")
+    if isinstance(kw.get("beliefs"), str):           # a count, or a file of beliefs
+        text = kw["beliefs"].strip()
+        kw["beliefs"] = int(text) if text.isdigit() else _read_beliefs(text)
     if "q_tables" in params:
         kw["q_tables"] = False          # the command reports values; Q tables are `apverify qtable`'s
     try:
@@ -81,6 +83,24 @@ def build_solver(args):
         name = str(exc).split(":", 1)[0]
         raise UsageError(f"--{name.replace('_', '-')}:{str(exc).split(':', 1)[1]}" if name in kw
                          else f"{args.solver}: {exc}") from None
+
+
+def _read_beliefs(path: str) -> np.ndarray:
+    """A belief set from ``.npy``, a JSON list of lists, or whitespace-separated text (one belief a row)."""
+    p = Path(path)
+    try:
+        if p.suffix == ".npy":
+            B = np.load(p, allow_pickle=False)
+        elif p.suffix == ".json":
+            B = np.asarray(json.loads(p.read_text()), float)
+        else:
+            B = np.loadtxt(p, ndmin=2)
+    except (ValueError, OSError) as exc:
+        raise UsageError(f"--beliefs: cannot read {path!r} as a belief set: {exc}") from None
+    B = np.atleast_2d(np.asarray(B, dtype=float))
+    if not np.all(np.isfinite(B)):
+        raise UsageError(f"--beliefs: {path!r} holds a non-finite number")
+    return B
 
 
 def _check_beliefs_option(args) -> None:

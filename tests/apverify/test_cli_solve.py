@@ -103,18 +103,14 @@ def test_qtable_command(capsys):
 
 
 class _PluginSolver:
-    """A user's solver: reads --beliefs and --seed through from_cli."""
+    """A user's solver: plain keyword parameters, translated from --beliefs, --seed, --maximizer."""
 
     name = "plugin"
     seen = {}
 
-    def __init__(self, horizon, beliefs=None, seed=None):
+    def __init__(self, horizon, beliefs=None, seed=None, maximizer="exhaustive"):
         self.horizon, self.beliefs, self.seed = horizon, beliefs, seed
-
-    @classmethod
-    def from_cli(cls, args):
-        cls.seen = {"beliefs": args.beliefs, "seed": args.seed, "maximizer": args.maximizer}
-        return cls(args.horizon, args.beliefs, args.seed)
+        type(self).seen = {"beliefs": beliefs, "seed": seed, "maximizer": maximizer}
 
     def solve(self, model):
         return SolveResult(self.name, {"horizon": self.horizon, "terminal": "zero"},
@@ -122,7 +118,7 @@ class _PluginSolver:
 
 
 class _PlainSolver:
-    """A solver without from_cli: built from the constructor's keyword arguments."""
+    """A solver without a maximizer: built from the constructor's keyword arguments."""
 
     def __init__(self, horizon, seed=0):
         self.horizon, self.seed = horizon, seed
@@ -136,7 +132,7 @@ def test_solvers_plug_in_through_the_registry(capsys):
     registry.register("solver", "plain", _PlainSolver)
     d = _json(capsys, ["solve", TIGER, "--solver", "plugin", "--horizon", "2", "--beliefs", "7", "--seed", "3",
                        "--maximizer", "lazy", "--json"])
-    assert _PluginSolver.seen == {"beliefs": "7", "seed": 3, "maximizer": "lazy"}
+    assert _PluginSolver.seen == {"beliefs": 7, "seed": 3, "maximizer": "lazy"}   # a count, not a string
     assert d["value"] == 44.0 and d["seed"] == 3
     d = _json(capsys, ["value", TIGER, "--solver", "plain", "--horizon", "1", "--seed", "5", "--json"])
     assert d["value"] == 5.0

@@ -474,13 +474,20 @@ def test_terminal_convention_is_explicit():
     assert zero.value(b0) > rho.value(b0)            # ρ̃ < 0: one reward fewer
 
 
-def test_from_cli_reads_the_solve_arguments(tmp_path):
-    s = PBVISolver.from_cli(Namespace(horizon=3, maximizer="lazy", beliefs="25", seed=4))
-    assert (s.horizon, s.maximizer, s.beliefs, s.seed) == (3, "lazy", 25, 4)
+def test_the_command_line_translates_the_solve_arguments_into_keywords(tmp_path):
+    from apverify.commands.solve import build_solver
+
+    def args(**kw):
+        return Namespace(**{**dict(solver="pbvi", terminal=None, tangents=None, maximizer=None, beliefs=None,
+                                   seed=None), **kw})
+
+    s = build_solver(args(horizon=3, maximizer="lazy", beliefs="25", seed=4))
+    assert isinstance(s, PBVISolver) and (s.horizon, s.maximizer, s.beliefs, s.seed) == (3, "lazy", 25, 4)
     f = tmp_path / "b.json"
     f.write_text("[[0.5, 0.5], [1, 0]]")
-    s = PBVISolver.from_cli(Namespace(horizon=1, maximizer=None, beliefs=str(f), seed=None))
-    assert s.maximizer == "exhaustive" and s.beliefs.shape == (2, 2)
+    s = build_solver(args(horizon=1, beliefs=str(f)))
+    assert s.maximizer == "exhaustive" and s.seed == 0 and s.beliefs.shape == (2, 2)
+    assert not hasattr(PBVISolver, "from_cli")                # solvers never read argparse namespaces
 
 
 def test_registered_as_an_entry_point():
