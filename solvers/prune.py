@@ -227,6 +227,122 @@ class _Region2:  # noqa: D101 (documented below)
         return self.B[k].copy(), float(gain[k]), None
 
 
+# --------------------------------------------------------------------------------------------
+# batched dense simplex (many region LPs against one Q at once)
+
+#: LPs of one batch; the simplex below runs them in lock-step (numpy over the batch axis).
+BATCH = 16
+
+
+def _batch_lp(Q, A, mask=None, max_iter=None):
+    r"""The region LPs min w s.t. Q^T λ + w 1 ≥ a, 1^T λ = 1, λ ≥ 0 for every row a of ``A`` at
+    once, by a primal revised simplex with an explicit basis inverse, vectorised over the batch.
+
+    Q (n, S) and A (k, S) are scaled (entries of order 1). ``mask`` (k, n): the columns each LP may
+    use (the others are absent). The start is feasible: λ = e_{k0} for the k0 with the least
+    max_s (a − q_{k0})(s), w that maximum, and the surplus of every state row but the tight one
+    basic. Dantzig pricing; an LP still running after ``max_iter`` pivots is reported not done.
+
+    Returns ``(done, b, w, mu)``: ``b`` the duals of the state rows (the belief), ``w`` the
+    value, ``mu`` = Σ λ_k q_k (the certificate, in conv(Q)). Nothing here is trusted: the caller
+    re-checks every answer in float64 and sends what it cannot certify to HiGHS.
+    """
+    n, S = Q.shape
+    k = len(A)
+    m = S + 1
+    N = n + S
+    if max_iter is None:
+        max_iter = 6 * m + 40
+    kk = np.arange(k)
+    G = (A[:, None, :] - Q[None, :, :]).max(axis=2)
+    if mask is not None:
+        G[~mask] = np.inf
+    k0 = G.argmin(axis=1)
+    sstar = (A - Q[k0]).argmax(axis=1)
+    rest = np.ones((k, S), bool)
+    rest[kk, sstar] = False
+    basis = np.empty((k, m), dtype=np.intp)
+    basis[:, 0] = -1                                   # w, free, always basic at position 0
+    basis[:, 1] = k0
+    basis[:, 2:] = n + np.nonzero(rest)[1].reshape(k, S - 1)
+    rhs = np.concatenate([A, np.ones((k, 1))], axis=1)
+    Qx = np.concatenate([Q, np.ones((n, 1))], axis=1)    # λ columns
+    Sx = np.concatenate([-np.eye(S), np.zeros((S, 1))], axis=1)   # surplus columns
+    Cols = np.concatenate([Qx, Sx])                    # (N, m): column j of the constraint matrix
+    wcol = np.r_[np.ones(S), 0.0]
+
+    def inverse(bas, bad):
+        """B^{-1} for each basis; a (numerically) singular one sets ``bad`` and gets I."""
+        B = Cols[bas[:, 1:]]                           # (k, m-1, m): rows are columns
+        B = np.concatenate([np.broadcast_to(wcol, (len(bas), 1, m)), B], axis=1).transpose(0, 2, 1)
+        try:
+            return np.linalg.inv(B)
+        except np.linalg.LinAlgError:
+            out = np.empty_like(B)
+            for t in range(len(B)):
+                try:
+                    out[t] = np.linalg.inv(B[t])
+                except np.linalg.LinAlgError:
+                    out[t] = np.eye(m)
+                    bad[t] = True
+            return out
+
+    singular = np.zeros(k, bool)
+    Binv = inverse(basis, singular)
+    x = np.einsum("kij,kj->ki", Binv, rhs)
+    blocked = np.zeros((k, N), bool)                   # basic or masked out
+    blocked[kk[:, None], basis[:, 1:]] = True
+    if mask is not None:
+        blocked[:, :n] |= ~mask
+    done = np.zeros(k, bool)
+    act = kk
+    for it in range(max_iter):
+        y = Binv[act, 0, :]                            # duals: row of w in B^{-1}
+        d = -(y @ Cols.T)                              # reduced costs (costs are 0 off w)
+        d[blocked[act]] = np.inf
+        j = d.argmin(axis=1)
+        fin = d[np.arange(len(act)), j] >= -1e-12
+        if fin.any():
+            done[act[fin]] = True
+            act, j = act[~fin], j[~fin]
+            if not len(act):
+                break
+        Bi = Binv[act]
+        u = np.einsum("kij,kj->ki", Bi, Cols[j])
+        xa = x[act]
+        pos = u[:, 1:] > 1e-9
+        ratio = np.full(u[:, 1:].shape, np.inf)
+        np.divide(xa[:, 1:], u[:, 1:], out=ratio, where=pos)
+        r = ratio.argmin(axis=1)
+        ar = np.arange(len(act))
+        th = np.maximum(ratio[ar, r], 0.0)
+        live = np.isfinite(th)                         # unbounded cannot happen (w ≥ min a − max q)
+        if not live.all():
+            act, j, u, xa, Bi, r, th, ar = (act[live], j[live], u[live], xa[live], Bi[live], r[live],
+                                            th[live], np.arange(int(live.sum())))
+        r = r + 1
+        xa -= th[:, None] * u
+        xa[ar, r] = th
+        rowr = Bi[ar, r, :] / u[ar, r][:, None]
+        Bi -= u[:, :, None] * rowr[:, None, :]
+        Bi[ar, r, :] = rowr
+        blocked[act, basis[act, r]] = False
+        if mask is not None:
+            blocked[:, :n] |= ~mask
+        basis[act, r] = j
+        blocked[act, j] = True
+        Binv[act] = Bi
+        x[act] = xa
+    Binv = inverse(basis, singular)                    # a fresh inverse for the answer
+    done &= ~singular
+    x = np.einsum("kij,kj->ki", Binv, rhs)
+    lam = np.where(basis[:, 1:] < n, np.maximum(x[:, 1:], 0.0), 0.0)
+    mu = np.einsum("kr,krs->ks", lam, Q[np.minimum(basis[:, 1:], n - 1)])
+    tot = lam.sum(axis=1, keepdims=True)
+    mu = np.divide(mu, tot, out=np.zeros_like(mu), where=tot > 0)
+    return done, Binv[:, 0, :S], x[:, 0], mu
+
+
 #: Slack (relative to the set's range) allowed when checking a dominance certificate.
 CERT_SLACK = 1e-11
 
@@ -439,8 +555,7 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
     if not alive.any():
         return kept
     shift, scale = _normaliser(V)
-    lp = _Region2(S, shift, scale) if S == 2 else _RegionLP.get(S, shift, scale)
-    lp.add_many(V[list(kept)])
+    lp = None                                # the HiGHS model, made when a candidate needs it
     # candidates pointwise dominated (within ε) by a kept vector need no LP
     K = V[list(kept)]
     cand = np.flatnonzero(alive)
@@ -453,41 +568,95 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
     qidx = list(kept)
     order = list(np.flatnonzero(alive))
     pos = 0
-    while pos < len(order):
-        i = order[pos]
-        pos += 1
-        if not alive[i]:
-            continue
-        lps += 1
+    synced = 0                               # vectors of Q already in the HiGHS model
+
+    def keep(j, b):
+        kept[j] = b
+        alive[j] = False
+        qidx.append(j)
+
+    def skip_by(mu):
+        nonlocal shortcuts
+        pool = np.flatnonzero(alive)
+        if pool.size:
+            dom = (V[pool] <= mu[None] + epsilon).all(axis=1)
+            shortcuts += int(dom.sum())
+            alive[pool[dom]] = False
+
+    def sequential(i):
+        """One candidate by HiGHS against the current Q (fallback and two-state path)."""
+        nonlocal synced, lp
+        if lp is None:
+            lp = _Region2(S, shift, scale) if S == 2 else _RegionLP.get(S, shift, scale)
+        if synced < len(qidx):
+            lp.add_many(V[qidx[synced:]])
+            synced = len(qidx)
         ans = _decide(lp, V[i], V[qidx], epsilon)
         if ans is None:                      # nothing certifies: keep the candidate (safe)
-            kept[i] = None
-            alive[i] = False
-            lp.add(V[i])
-            qidx.append(i)
-            continue
+            keep(i, None)
+            return
         useful, b, _, mu = ans
         if useful:
             pool = np.flatnonzero(alive)
             j = int(pool[_best(V[pool] @ b, V, pool)])
-            kept[j] = b
-            alive[j] = False
-            lp.add(V[j])
-            qidx.append(j)
+            keep(j, b)
             if j != i:
                 order.append(i)              # i is tested again against the larger Q
-            continue
+            return
         alive[i] = False
         if mu is not None:
-            pool = np.flatnonzero(alive)
-            if pool.size:
-                dom = (V[pool] <= mu[None] + epsilon).all(axis=1)
-                shortcuts += int(dom.sum())
-                alive[pool[dom]] = False
+            skip_by(mu)
+
+    batched = S > 2 and BATCH > 1
+    while pos < len(order):
+        if not batched:
+            i = order[pos]
+            pos += 1
+            if alive[i]:
+                lps += 1
+                sequential(i)
+            continue
+        batch = []
+        while pos < len(order) and len(batch) < BATCH:
+            i = order[pos]
+            pos += 1
+            if alive[i]:
+                batch.append(i)
+        if not batch:
+            break
+        lps += len(batch)
+        Qm = V[qidx]
+        done, bs, _, mus = _batch_lp((Qm - shift) / scale, (V[batch] - shift) / scale)
+        n0 = len(qidx)
+        for t, i in enumerate(batch):
+            if not alive[i]:
+                continue
+            b = np.maximum(bs[t], 0.0)
+            tot = b.sum()
+            if not done[t] or not tot > 0 or not np.isfinite(tot):
+                sequential(i)
+                continue
+            b = b / tot
+            if float((V[i] - Qm).dot(b).min()) > epsilon:
+                pool = np.flatnonzero(alive)
+                j = int(pool[_best(V[pool] @ b, V, pool)])
+                if len(qidx) > n0 and not V[j] @ b - (V[qidx[n0:]] @ b).max() > epsilon:
+                    order.append(i)          # a vector kept in this batch covers b: test i again
+                    continue
+                keep(j, b)
+                if j != i:
+                    order.append(i)
+                continue
+            mu = mus[t] * scale + shift
+            if float((V[i] - mu).max()) <= epsilon + CERT_SLACK * scale:
+                alive[i] = False
+                skip_by(mu)
+                continue
+            sequential(i)
     if stats is not None:
         stats["lps"] = stats.get("lps", 0) + lps
         stats["certificate_skips"] = stats.get("certificate_skips", 0) + shortcuts
-        stats["lp_failures"] = stats.get("lp_failures", 0) + lp.failures
+        stats["lp_failures"] = stats.get("lp_failures", 0) + (0 if lp is None else lp.failures)
     return kept
 
 

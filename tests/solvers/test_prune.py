@@ -65,31 +65,41 @@ def test_lp_margin_is_attained_and_not_beaten_by_sampling(S, n, seed):
         assert (B @ V[i] - (B @ others.T).max(axis=1)).max() <= margin + 1e-7
 
 
-def test_certificate_discards_only_dominated_candidates(monkeypatch):
+@pytest.mark.parametrize("batch", [1, pr.BATCH], ids=["highs", "batched"])
+def test_certificate_discards_only_dominated_candidates(monkeypatch, batch):
     """Lark's filter with certificates keeps exactly what it keeps without them (negative
-    control: with a certificate loosened by 0.1 it drops a useful vector). V: tangents of the
-    strictly convex ‖b‖² (all useful) and the same tangents lowered by 0.05 (all dominated)."""
+    control: with a certificate loosened by 0.1 it drops a useful vector), on both LP paths
+    (one HiGHS LP at a time, and the batched simplex). V: tangents of the strictly convex ‖b‖²
+    (all useful) and the same tangents lowered by 0.05 (all dominated)."""
     monkeypatch.setattr(pr, "POINTS_PER_VECTOR", 0)           # every candidate goes to an LP
+    monkeypatch.setattr(pr, "BATCH", batch)
     rng = np.random.default_rng(3)
     C = rng.dirichlet(np.ones(4), size=40)
     T = 2 * C - (C ** 2).sum(axis=1, keepdims=True)
     V = np.vstack([T - 0.05, T])[rng.permutation(80)]
     with_cert = prune(V).tolist()
-    orig = pr._RegionLP._answer
-    try:
-        def no_cert(self, b, lam, w):
-            out = orig(self, b, lam, w)
-            return None if out is None else (out[0], out[1], None)
-        pr._RegionLP._answer = no_cert
-        without = prune(V).tolist()
+    orig, orig_batch = pr._RegionLP._answer, pr._batch_lp
 
-        def loose(self, b, lam, w):
-            out = orig(self, b, lam, w)
-            return None if out is None or out[2] is None else (out[0], out[1], out[2] + 0.1)
-        pr._RegionLP._answer = loose
-        broken = prune(V).tolist()
-    finally:
-        pr._RegionLP._answer = orig
+    def no_cert(self, b, lam, w):
+        out = orig(self, b, lam, w)
+        return None if out is None else (out[0], out[1], None)
+
+    def batch_shifted(d):
+        def run(Q, A, mask=None, max_iter=None):
+            done, b, w, mu = orig_batch(Q, A, mask, max_iter)
+            return done, b, w, mu + d
+        return run
+
+    monkeypatch.setattr(pr._RegionLP, "_answer", no_cert)
+    monkeypatch.setattr(pr, "_batch_lp", batch_shifted(-np.inf))  # no batched certificate holds
+    without = prune(V).tolist()
+
+    def loose(self, b, lam, w):
+        out = orig(self, b, lam, w)
+        return None if out is None or out[2] is None else (out[0], out[1], out[2] + 0.1)
+    monkeypatch.setattr(pr._RegionLP, "_answer", loose)
+    monkeypatch.setattr(pr, "_batch_lp", batch_shifted(0.1))
+    broken = prune(V).tolist()
     assert with_cert == without and len(with_cert) == 40
     assert broken != with_cert
 
