@@ -243,8 +243,9 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     max_s (a − q_{k0})(s), w that maximum, and the surplus of every state row but the tight one
     basic. Dantzig pricing; an LP still running after ``max_iter`` pivots is reported not done.
 
-    Returns ``(done, b, w, mu)``: ``b`` the duals of the state rows (the belief), ``w`` the
-    value, ``mu`` = Σ λ_k q_k (the certificate, in conv(Q)). Nothing here is trusted: the caller
+    Returns ``(done, b, w, mu, support)``: ``b`` the duals of the state rows (the belief), ``w``
+    the value, ``mu`` = Σ λ_k q_k / Σ λ_k (the certificate, in conv(Q)) and ``support`` (k, S)
+    the columns k with λ_k > 0 (−1 pads). Nothing here is trusted: the caller
     re-checks every answer in float64 and sends what it cannot certify to HiGHS.
     """
     n, S = Q.shape
@@ -340,7 +341,8 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     mu = np.einsum("kr,krs->ks", lam, Q[np.minimum(basis[:, 1:], n - 1)])
     tot = lam.sum(axis=1, keepdims=True)
     mu = np.divide(mu, tot, out=np.zeros_like(mu), where=tot > 0)
-    return done, Binv[:, 0, :S], x[:, 0], mu
+    support = np.where(lam > 0, basis[:, 1:], -1)
+    return done, Binv[:, 0, :S], x[:, 0], mu, support
 
 
 #: Slack (relative to the set's range) allowed when checking a dominance certificate.
@@ -488,21 +490,32 @@ def _best(vals: np.ndarray, V: np.ndarray, cand: np.ndarray) -> int:
     return int(top[_lexmax(V[cand[top]])])
 
 
-def _best_at_points(V: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """Index of the best vector (lexicographic ties) at each row of P."""
-    n = len(V)
+def _best_at_points(V: np.ndarray, P: np.ndarray, margins: bool = False):
+    """Index of the best vector at each row of P, ties within TIE_EPSILON to the lexicographic
+    maximum (then the lowest index), as :func:`_best`; with ``margins`` also the gap from the
+    best to the second-best value at each point."""
+    n, S = V.shape
     out = np.empty(len(P), dtype=np.intp)
+    gap = np.empty(len(P))
     chunk = max(1, int(4e6 // max(1, n)))
-    allidx = np.arange(n)
     for lo in range(0, len(P), chunk):
         vals = P[lo:lo + chunk] @ V.T
         mx = vals.max(axis=1, keepdims=True)
         arg = vals.argmax(axis=1)
-        ties = ((vals >= mx - TIE_EPSILON).sum(axis=1) > 1)
-        for r in np.flatnonzero(ties):
-            arg[r] = _best(vals[r], V, allidx)
+        tied = vals >= mx - TIE_EPSILON
+        multi = np.flatnonzero(tied.sum(axis=1) > 1)
+        if multi.size:
+            T = tied[multi]
+            for s in range(S):                   # lexicographic, one component at a time
+                col = np.where(T, V[:, s][None, :], -np.inf)
+                T &= col >= col.max(axis=1, keepdims=True) - TIE_EPSILON
+                if not (T.sum(axis=1) > 1).any():
+                    break
+            arg[multi] = T.argmax(axis=1)
         out[lo:lo + chunk] = arg
-    return out
+        if margins:
+            gap[lo:lo + chunk] = (mx[:, 0] - np.partition(vals, -2, axis=1)[:, -2]) if n > 1 else np.inf
+    return (out, gap) if margins else out
 
 
 #: Random beliefs tried per candidate vector before any LP (a belief costs S flops per vector,
@@ -547,9 +560,11 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
     if S == 1:
         return {int(np.argmax(V[:, 0])): np.ones(1)}
     P = _seed_points(S, n, points, seed)
-    kept: dict = {}
-    for p, i in zip(P, _best_at_points(V, P)):
-        kept.setdefault(int(i), p)
+    # each vector best at some point is kept, with the point where its lead is largest
+    arg, gap = _best_at_points(V, P, margins=True)
+    o = np.argsort(-gap, kind="stable")
+    first = np.unique(arg[o], return_index=True)[1]
+    kept: dict = {int(arg[o[f]]): P[o[f]] for f in np.sort(first)}
     alive = np.ones(n, dtype=bool)
     alive[list(kept)] = False
     if not alive.any():
@@ -626,7 +641,7 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
             break
         lps += len(batch)
         Qm = V[qidx]
-        done, bs, _, mus = _batch_lp((Qm - shift) / scale, (V[batch] - shift) / scale)
+        done, bs, _, mus, _ = _batch_lp((Qm - shift) / scale, (V[batch] - shift) / scale)
         n0 = len(qidx)
         for t, i in enumerate(batch):
             if not alive[i]:
@@ -732,30 +747,63 @@ def prune(V, epsilon: float = DEFAULT_EPSILON, final_check: bool = False,
 
 
 def _final_check(V, order, found, epsilon, stats) -> list:
+    """Drop, in order, the kept vectors with δ ≤ ε against the other kept ones (see
+    :func:`prune`). Only suspects are tested: vectors without a witness, or whose lead at their
+    witness is ≤ ε. All suspects go to one batch of LPs against all the others; the first that
+    fails leaves and the failed ones after it are tested again without it, until none fails —
+    the verdicts of a one-at-a-time pass in order (a vector useful against a set is useful
+    against any subset)."""
     K = V[order]
     n = len(order)
-    suspects = []
-    for k, j in enumerate(order):
-        b = found[j]
-        if b is None:
-            suspects.append(k)
-            continue
-        vals = K @ b
-        own = vals[k]
-        vals[k] = -np.inf
-        if own - vals.max() <= epsilon:
-            suspects.append(k)
-    keep = set(range(n))
-    for k in suspects:                        # in order; a failing vector leaves at once
-        others = sorted(keep - {k})
-        if not others:
-            continue
-        (b, _), = find_witnesses([(K[k], K[others])], epsilon, stats)
-        if b is None:
-            keep.discard(k)
-        else:
-            found[order[k]] = b
-    return [order[k] for k in sorted(keep)]
+    has = np.array([found[j] is not None for j in order])
+    suspect = ~has
+    if has.any():
+        W = np.array([found[j] for j, h in zip(order, has) if h])
+        vals = W @ K.T
+        rows = np.flatnonzero(has)
+        own = vals[np.arange(len(rows)), rows]
+        vals[np.arange(len(rows)), rows] = -np.inf
+        suspect[rows[own - vals.max(axis=1) <= epsilon]] = True
+    pending = np.flatnonzero(suspect)
+    keep = np.ones(n, bool)
+    shift, scale = _normaliser(K)
+    Ks = (K - shift) / scale
+    lps = 0
+    while pending.size and keep.sum() > 1:
+        mask = keep[None, :] & (np.arange(n)[None, :] != pending[:, None])
+        lps += len(pending)
+        done, bs, _, mus, sup = _batch_lp(Ks, Ks[pending], mask) if K.shape[1] > 2 else (
+            np.zeros(len(pending), bool), None, None, None, None)
+        failed, gone = [], []
+        for t, k in enumerate(pending):
+            verdict = support = None
+            if done[t]:
+                b = np.maximum(bs[t], 0.0)
+                tot = b.sum()
+                if tot > 0 and np.isfinite(tot):
+                    b = b / tot
+                    if float((K[k] - K[mask[t]]).dot(b).min()) > epsilon:
+                        verdict, found[order[k]] = True, b
+                    elif float((K[k] - (mus[t] * scale + shift)).max()) <= epsilon + CERT_SLACK * scale:
+                        verdict, support = False, sup[t][sup[t] >= 0]
+            if verdict is None:
+                (b, _), = find_witnesses([(K[k], K[mask[t]])], epsilon, stats)
+                verdict = b is not None
+                if verdict:
+                    found[order[k]] = b
+            if verdict:
+                continue
+            # dominated against all the others; still so after the removals before it in this
+            # pass when its certificate uses none of them (else it is tested again)
+            if not gone or (support is not None and not np.isin(support, gone).any()):
+                gone.append(k)
+            else:
+                failed.append(k)
+        keep[gone] = False
+        pending = np.array(failed, dtype=np.intp)
+    if stats is not None:
+        stats["lps"] = stats.get("lps", 0) + lps
+    return [order[k] for k in np.flatnonzero(keep)]
 
 
 def dominated_by_lp(V, epsilon: float = 0.0, batched: bool = True) -> list[tuple[int, float]]:

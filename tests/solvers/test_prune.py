@@ -86,8 +86,8 @@ def test_certificate_discards_only_dominated_candidates(monkeypatch, batch):
 
     def batch_shifted(d):
         def run(Q, A, mask=None, max_iter=None):
-            done, b, w, mu = orig_batch(Q, A, mask, max_iter)
-            return done, b, w, mu + d
+            done, b, w, mu, support = orig_batch(Q, A, mask, max_iter)
+            return done, b, w, mu + d, support
         return run
 
     monkeypatch.setattr(pr._RegionLP, "_answer", no_cert)
