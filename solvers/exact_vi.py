@@ -41,7 +41,7 @@ from apverify.conventions import resolve_terminal
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
-from solvers.prune import DEFAULT_EPSILON, prune
+from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune
 
 __all__ = ["ExactVISolver", "backup", "project", "cross_sum"]
 
@@ -89,8 +89,14 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
     functions change little between epochs, so most useful vectors are found without an LP).
     """
     A, S, _ = T.shape
-    out_vecs, out_acts, found = [], [], []
     base0 = np.zeros((1, S)) if rho_vectors is None else rho_vectors
+    if S == 2:
+        two = _backup2(Gamma, T, O, R, discount, base0, epsilon, stats)
+        if two is not None:
+            V, acts = two
+            keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses)
+            return V[keep], acts[keep]
+    out_vecs, out_acts, found = [], [], []
     pool = None if points is None or len(points) == 0 else np.asarray(points, float)
     for a in range(A):
         w_acc: list = []
@@ -119,6 +125,58 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
     seeds = [np.asarray(found).reshape(-1, S)] + ([] if pool is None else [pool])
     keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses, points=np.vstack(seeds))
     return V[keep], acts[keep]
+
+
+def _envelope2(V):
+    """Two states: the vectors of V's upper envelope on x = b(s_1) ∈ [0, 1] (every line that is
+    maximal somewhere there, touching ones included) in the order of x, and the breakpoints
+    between consecutive ones; None if rounding leaves them out of order."""
+    c, m = V[:, 0], V[:, 1] - V[:, 0]
+    h = np.asarray(_upper_hull(c, m), dtype=np.intp)
+    x = (c[h[:-1]] - c[h[1:]]) / (m[h[1:]] - m[h[:-1]])
+    on = np.ones(len(h), bool)                  # pieces that meet (0, 1)
+    on[:-1] &= x > 0
+    on[1:] &= x < 1
+    if not on.any():
+        on[np.searchsorted(x, 0.5)] = True
+    h = h[on]
+    x = (c[h[:-1]] - c[h[1:]]) / (m[h[1:]] - m[h[:-1]])
+    if len(x) and not (np.diff(x) >= 0).all():
+        return None
+    return V[h], x
+
+
+def _cross2(A, xa, B, xb):
+    """Two states: the pieces of the envelope of A ⊕ B from those of A and B (the envelope of a
+    sum of two convex piecewise-linear functions on [0, 1] changes piece only at a breakpoint of
+    one of them): one vector per interval between the merged breakpoints."""
+    x = np.union1d(xa, xb)
+    x = x[(x > 0) & (x < 1)]
+    edges = np.r_[0.0, x, 1.0]
+    mid = (edges[:-1] + edges[1:]) / 2
+    return A[np.searchsorted(xa, mid)] + B[np.searchsorted(xb, mid)], x
+
+
+def _backup2(Gamma, T, O, R, discount, base0, epsilon, stats):
+    """Γ^a for every action of a two-state model, by merging envelopes instead of pruning each
+    cross-sum (a superset of the useful vectors: the union is pruned by the caller); None if an
+    envelope's breakpoints come out of order (the general path is used)."""
+    A = T.shape[0]
+    out_vecs, out_acts = [], []
+    for a in range(A):
+        env = _envelope2(base0 + R[:, a][None])
+        if env is None:
+            return None
+        acc, xacc = env
+        live = np.flatnonzero(O[a].any(axis=0))
+        for P in project(Gamma, T[a], O[a][:, live], discount):
+            env = _envelope2(P)
+            if env is None:
+                return None
+            acc, xacc = _cross2(acc, xacc, *env)
+        out_vecs.append(acc)
+        out_acts.append(np.full(len(acc), a))
+    return np.concatenate(out_vecs), np.concatenate(out_acts)
 
 
 class ExactVISolver:

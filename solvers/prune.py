@@ -731,8 +731,10 @@ def prune(V, epsilon: float = DEFAULT_EPSILON, final_check: bool = False,
             witnesses.append(np.full(V.shape[1], 1.0 / V.shape[1]))
         return np.arange(len(V))
     # exact duplicates: keep the first (Lark's filter would discard the rest by LP)
-    _, first = np.unique(V, axis=0, return_index=True)
-    idx = np.sort(first)
+    o = np.lexsort(V.T[::-1])
+    new = np.ones(len(V), bool)
+    new[1:] = (V[o[1:]] != V[o[:-1]]).any(axis=1)
+    idx = np.sort(o[new])
     if V.shape[1] == 2:
         found = _prune2(V[idx], epsilon, stats)
         final_check = False                      # _prune2's set is already exact
