@@ -249,11 +249,12 @@ class ExactVISolver:
     def solve(self, model) -> SolveResult:
         _, terminal = self._setup(model)
         start = time.perf_counter()
-        policies, stats = [], {"vectors": [], "lps": [], "lp_failures": [], "time_s": []}
+        policies, stats = [], {"vectors": [], "lps": [], "lp_fallbacks": [], "lp_failures": [], "time_s": []}
         for t, pol, st in self.iterate(model):
             policies.append(pol)
             stats["vectors"].append(len(pol))
             stats["lps"].append(st["lps"])
+            stats["lp_fallbacks"].append(st.get("lp_fallbacks", 0))
             stats["lp_failures"].append(st.get("lp_failures", 0))
             stats["time_s"].append(st["time_s"])
         stats["total_time_s"] = time.perf_counter() - start

@@ -270,26 +270,18 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     Qx = np.concatenate([Q, np.ones((n, 1))], axis=1)    # λ columns
     Sx = np.concatenate([-np.eye(S), np.zeros((S, 1))], axis=1)   # surplus columns
     Cols = np.concatenate([Qx, Sx])                    # (N, m): column j of the constraint matrix
-    wcol = np.r_[np.ones(S), 0.0]
-
-    def inverse(bas, bad):
-        """B^{-1} for each basis; a (numerically) singular one sets ``bad`` and gets I."""
-        B = Cols[bas[:, 1:]]                           # (k, m-1, m): rows are columns
-        B = np.concatenate([np.broadcast_to(wcol, (len(bas), 1, m)), B], axis=1).transpose(0, 2, 1)
-        try:
-            return np.linalg.inv(B)
-        except np.linalg.LinAlgError:
-            out = np.empty_like(B)
-            for t in range(len(B)):
-                try:
-                    out[t] = np.linalg.inv(B[t])
-                except np.linalg.LinAlgError:
-                    out[t] = np.eye(m)
-                    bad[t] = True
-            return out
-
-    singular = np.zeros(k, bool)
-    Binv = inverse(basis, singular)
+    # the start's inverse in closed form: w = r(s*) − ρ q(s*), λ = ρ and
+    # σ_s = r(s*) − r(s) + ρ (q(s) − q(s*)) for the rhs (r, ρ)
+    q0 = Q[k0]
+    qs = q0[kk, sstar]
+    Binv = np.zeros((k, m, m))
+    Binv[kk, 0, sstar] = 1.0
+    Binv[:, 0, S] = -qs
+    Binv[:, 1, S] = 1.0
+    srest = basis[:, 2:] - n
+    Binv[kk[:, None], 2 + np.arange(S - 1)[None, :], sstar[:, None]] = 1.0
+    Binv[kk[:, None], 2 + np.arange(S - 1)[None, :], srest] = -1.0
+    Binv[:, 2:, S] = q0[kk[:, None], srest] - qs[:, None]
     x = np.einsum("kij,kj->ki", Binv, rhs)
     blocked = np.zeros((k, N), bool)                   # basic or masked out
     blocked[kk[:, None], basis[:, 1:]] = True
@@ -334,9 +326,7 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
         blocked[act, j] = True
         Binv[act] = Bi
         x[act] = xa
-    Binv = inverse(basis, singular)                    # a fresh inverse for the answer
-    done &= ~singular
-    x = np.einsum("kij,kj->ki", Binv, rhs)
+    done &= np.isfinite(x).all(axis=1) & np.isfinite(Binv[:, 0, :]).all(axis=1)
     lam = np.where(basis[:, 1:] < n, np.maximum(x[:, 1:], 0.0), 0.0)
     mu = np.einsum("kr,krs->ks", lam, Q[np.minimum(basis[:, 1:], n - 1)])
     tot = lam.sum(axis=1, keepdims=True)
@@ -579,7 +569,7 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
         c = cand[lo:lo + chunk]
         dom = (V[c][:, None, :] <= K[None, :, :] + epsilon).all(axis=2).any(axis=1)
         alive[c[dom]] = False
-    lps = shortcuts = 0
+    lps = shortcuts = fallbacks = 0
     qidx = list(kept)
     order = list(np.flatnonzero(alive))
     pos = 0
@@ -649,6 +639,7 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
             b = np.maximum(bs[t], 0.0)
             tot = b.sum()
             if not done[t] or not tot > 0 or not np.isfinite(tot):
+                fallbacks += 1
                 sequential(i)
                 continue
             b = b / tot
@@ -667,10 +658,12 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
                 alive[i] = False
                 skip_by(mu)
                 continue
+            fallbacks += 1
             sequential(i)
     if stats is not None:
         stats["lps"] = stats.get("lps", 0) + lps
         stats["certificate_skips"] = stats.get("certificate_skips", 0) + shortcuts
+        stats["lp_fallbacks"] = stats.get("lp_fallbacks", 0) + fallbacks
         stats["lp_failures"] = stats.get("lp_failures", 0) + (0 if lp is None else lp.failures)
     return kept
 
@@ -770,7 +763,7 @@ def _final_check(V, order, found, epsilon, stats) -> list:
     keep = np.ones(n, bool)
     shift, scale = _normaliser(K)
     Ks = (K - shift) / scale
-    lps = 0
+    lps = fallbacks = 0
     while pending.size and keep.sum() > 1:
         mask = keep[None, :] & (np.arange(n)[None, :] != pending[:, None])
         lps += len(pending)
@@ -789,6 +782,7 @@ def _final_check(V, order, found, epsilon, stats) -> list:
                     elif float((K[k] - (mus[t] * scale + shift)).max()) <= epsilon + CERT_SLACK * scale:
                         verdict, support = False, sup[t][sup[t] >= 0]
             if verdict is None:
+                fallbacks += 1
                 (b, _), = find_witnesses([(K[k], K[mask[t]])], epsilon, stats)
                 verdict = b is not None
                 if verdict:
@@ -805,6 +799,7 @@ def _final_check(V, order, found, epsilon, stats) -> list:
         pending = np.array(failed, dtype=np.intp)
     if stats is not None:
         stats["lps"] = stats.get("lps", 0) + lps
+        stats["lp_fallbacks"] = stats.get("lp_fallbacks", 0) + fallbacks
     return [order[k] for k in np.flatnonzero(keep)]
 
 
