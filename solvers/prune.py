@@ -283,56 +283,56 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     Binv[kk[:, None], 2 + np.arange(S - 1)[None, :], srest] = -1.0
     Binv[:, 2:, S] = q0[kk[:, None], srest] - qs[:, None]
     x = np.einsum("kij,kj->ki", Binv, rhs)
-    blocked = np.zeros((k, N), bool)                   # basic or masked out
-    blocked[kk[:, None], basis[:, 1:]] = True
+    pen = np.zeros((k, N))                             # +inf on basic and masked-out columns
+    pen[kk[:, None], basis[:, 1:]] = np.inf
     if mask is not None:
-        blocked[:, :n] |= ~mask
+        pen[:, :n][~mask] = np.inf
+    ColsT = np.ascontiguousarray(Cols.T)
     done = np.zeros(k, bool)
-    act = kk
-    for it in range(max_iter):
-        y = Binv[act, 0, :]                            # duals: row of w in B^{-1}
-        d = -(y @ Cols.T)                              # reduced costs (costs are 0 off w)
-        d[blocked[act]] = np.inf
+    y_out, x_out, basis_out = np.zeros((k, m)), x.copy(), basis.copy()
+    idx = kk                                           # the LPs still running (compacted arrays)
+    for _ in range(max_iter):
+        d = pen - Binv[:, 0, :] @ ColsT                # reduced costs; the duals are row 0 of B^{-1}
         j = d.argmin(axis=1)
-        fin = d[np.arange(len(act)), j] >= -1e-12
-        if fin.any():
-            done[act[fin]] = True
-            act, j = act[~fin], j[~fin]
-            if not len(act):
-                break
-        Bi = Binv[act]
-        u = np.einsum("kij,kj->ki", Bi, Cols[j])
-        xa = x[act]
-        pos = u[:, 1:] > 1e-9
-        ratio = np.full(u[:, 1:].shape, np.inf)
-        np.divide(xa[:, 1:], u[:, 1:], out=ratio, where=pos)
+        ar = np.arange(len(idx))
+        u = np.einsum("kij,kj->ki", Binv, Cols[j])
+        ratio = np.full((len(idx), m - 1), np.inf)
+        np.divide(x[:, 1:], u[:, 1:], out=ratio, where=u[:, 1:] > 1e-9)
         r = ratio.argmin(axis=1)
-        ar = np.arange(len(act))
-        th = np.maximum(ratio[ar, r], 0.0)
-        live = np.isfinite(th)                         # unbounded cannot happen (w ≥ min a − max q)
-        if not live.all():
-            act, j, u, xa, Bi, r, th, ar = (act[live], j[live], u[live], xa[live], Bi[live], r[live],
-                                            th[live], np.arange(int(live.sum())))
+        th = ratio[ar, r]
+        fin = d[ar, j] >= -1e-12
+        stop = fin | ~np.isfinite(th)                  # optimal, or unbounded (cannot happen)
+        if stop.any():
+            f = np.flatnonzero(stop)
+            done[idx[f]] = fin[f]
+            y_out[idx[f]], x_out[idx[f]], basis_out[idx[f]] = Binv[f, 0, :], x[f], basis[f]
+            go = ~stop
+            if not go.any():
+                idx = idx[:0]
+                break
+            idx, Binv, x, pen, basis = idx[go], Binv[go], x[go], pen[go], basis[go]
+            j, u, r, th = j[go], u[go], r[go], th[go]
+            ar = np.arange(len(idx))
+        th = np.maximum(th, 0.0)
         r = r + 1
-        xa -= th[:, None] * u
-        xa[ar, r] = th
-        rowr = Bi[ar, r, :] / u[ar, r][:, None]
-        Bi -= u[:, :, None] * rowr[:, None, :]
-        Bi[ar, r, :] = rowr
-        blocked[act, basis[act, r]] = False
-        if mask is not None:
-            blocked[:, :n] |= ~mask
-        basis[act, r] = j
-        blocked[act, j] = True
-        Binv[act] = Bi
-        x[act] = xa
-    done &= np.isfinite(x).all(axis=1) & np.isfinite(Binv[:, 0, :]).all(axis=1)
+        x -= th[:, None] * u
+        x[ar, r] = th
+        rowr = Binv[ar, r, :] / u[ar, r][:, None]
+        Binv -= u[:, :, None] * rowr[:, None, :]
+        Binv[ar, r, :] = rowr
+        pen[ar, basis[ar, r]] = 0.0                     # a leaving column was allowed
+        basis[ar, r] = j
+        pen[ar, j] = np.inf
+    if len(idx):                                       # out of iterations: not done
+        y_out[idx], x_out[idx], basis_out[idx] = Binv[:, 0, :], x, basis
+    x, basis = x_out, basis_out
+    done &= np.isfinite(x).all(axis=1) & np.isfinite(y_out).all(axis=1)
     lam = np.where(basis[:, 1:] < n, np.maximum(x[:, 1:], 0.0), 0.0)
     mu = np.einsum("kr,krs->ks", lam, Q[np.minimum(basis[:, 1:], n - 1)])
     tot = lam.sum(axis=1, keepdims=True)
     mu = np.divide(mu, tot, out=np.zeros_like(mu), where=tot > 0)
     support = np.where(lam > 0, basis[:, 1:], -1)
-    return done, Binv[:, 0, :S], x[:, 0], mu, support
+    return done, y_out[:, :S], x[:, 0], mu, support
 
 
 #: Slack (relative to the set's range) allowed when checking a dominance certificate.
@@ -508,27 +508,31 @@ def _best_at_points(V: np.ndarray, P: np.ndarray, margins: bool = False):
     return (out, gap) if margins else out
 
 
-#: Random beliefs tried per candidate vector before any LP (a belief costs S flops per vector,
-#: an LP about a millisecond): half uniform on the simplex, half near its faces.
-POINTS_PER_VECTOR = 8
+#: Random beliefs tried per candidate vector before any LP: half uniform on the simplex, half
+#: near its faces. 0 by default: with the batched LPs (~0.1 ms a candidate) the beliefs cost more
+#: than the LPs they save (4x3 H=8, shuttle H=8, aloha H=3 at ε = 1e-6, interleaved: 4.2 s in
+#: all at 0, 4.7 s at 1, 6.0 s at 8 per vector); the corners and the beliefs passed in (witnesses
+#: of the sets a cross-sum is made of, and of the previous epoch) remain.
+POINTS_PER_VECTOR = 0
 MAX_POINTS = 4000
 
 
 def _seed_points(S: int, n: int, points, seed: int) -> np.ndarray:
     """Corners, the given beliefs, and min(MAX_POINTS, POINTS_PER_VECTOR·n) random beliefs (a
     fixed sample per (S, seed), drawn once)."""
-    key = (S, seed)
-    pool = _POINT_POOL.get(key)
-    if pool is None:
-        rng = np.random.default_rng(seed)
-        half = MAX_POINTS // 2
-        pool = _POINT_POOL[key] = _interleave(rng.dirichlet(np.ones(S), size=half),
-                                              rng.dirichlet(np.full(S, 0.1), size=half))
-    k = min(MAX_POINTS, POINTS_PER_VECTOR * n)
     parts = [np.eye(S)]
     if points is not None and len(points):
         parts.append(np.asarray(points, float).reshape(-1, S))
-    parts.append(pool[:k])
+    k = min(MAX_POINTS, POINTS_PER_VECTOR * n)
+    if k > 0:
+        key = (S, seed)
+        pool = _POINT_POOL.get(key)
+        if pool is None:
+            rng = np.random.default_rng(seed)
+            half = MAX_POINTS // 2
+            pool = _POINT_POOL[key] = _interleave(rng.dirichlet(np.ones(S), size=half),
+                                                  rng.dirichlet(np.full(S, 0.1), size=half))
+        parts.append(pool[:k])
     return np.vstack(parts)
 
 
