@@ -33,6 +33,7 @@ refused — approximate it with a tangent set (:class:`apverify.rewards.PWLCRewa
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -190,7 +191,8 @@ class ExactVISolver:
         Γ_0 = Γ_ρ or {0}; None: "rho" when the model has a belief reward, else "zero".
     epsilon : float
         Absolute margin δ (reward units) at or below which a vector is pruned (1e-9, as
-        pomdp-solve states it; pomdp-solve's lp_solve tolerances prune up to δ ≈ 1e-6 in practice).
+        pomdp-solve states it; pomdp-solve's lp_solve tolerances prune up to δ ≈ 1e-6 in practice);
+        finite and >= 0 (ValueError otherwise). ``apverify value/solve --epsilon`` sets it.
     max_vectors : int
         Abort (RuntimeError) when an intermediate set grows beyond this.
 
@@ -204,9 +206,12 @@ class ExactVISolver:
 
     def __init__(self, horizon: int, terminal: str | None = None,
                  epsilon: float = DEFAULT_EPSILON, max_vectors: int = 200_000):
+        if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(epsilon) or epsilon < 0:
+            raise ValueError(f"epsilon: expected a finite number >= 0, found {epsilon!r}")
         self.horizon = horizon
         self.terminal = terminal
-        self.epsilon = epsilon
+        self.epsilon = float(epsilon)
         self.max_vectors = max_vectors
 
     def _setup(self, model):

@@ -3,8 +3,9 @@
 Solvers are found through the registry (entry-point group ``apverify.solvers``), never imported
 by name. Solvers take plain keyword parameters and never see argparse: :func:`build_solver`
 translates the generic options offered here (``--horizon``, ``--terminal``, ``--maximizer``,
-``--beliefs`` (a count or a file of beliefs), ``--seed``, ``--tangents``) into those of the
-solver's constructor keywords that were given, and refuses ``--maximizer`` for a solver that has none.
+``--beliefs`` (a count or a file of beliefs), ``--seed``, ``--tangents``, ``--epsilon``) into those
+of the solver's constructor keywords that were given, and refuses ``--maximizer`` and ``--epsilon``
+for a solver that has none.
 
 ``--out FILE`` writes the whole result as JSON (``"format": "apverify/solve-result@1"``): the
 solver, its parameters, V_t(b0) for t = 0..h, statistics, the seed, and each policy's
@@ -46,6 +47,10 @@ def add_solver_options(parser, default_solver: str | None = None) -> None:
     parser.add_argument("--beliefs", default=None, metavar="N|FILE",
                         help="belief set of point-based solvers: a count or a file of beliefs")
     parser.add_argument("--seed", type=int, default=None, help="seed of randomised solvers")
+    parser.add_argument("--epsilon", type=float, default=None, metavar="EPS",
+                        help="pruning margin of exact VI (exact-vi), absolute, in reward units: a "
+                             "vector whose advantage over the others is <= EPS anywhere on the "
+                             "simplex is dropped (finite, >= 0; default 1e-9, pomdp-solve's -epsilon)")
     parser.add_argument("--tangents", default=None, metavar="per-state:K",
                         help="tangent set replacing an entropy reward by a PWLC one, for solvers that "
                              "need PWLC rewards (pbvi, exact-vi), e.g. per-state:3")
@@ -68,10 +73,13 @@ def build_solver(args):
     _check_beliefs_option(args)
     cls = registry.get("solver", args.solver)
     params = inspect.signature(cls).parameters
-    kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed", "tangents")
+    kw = {k: getattr(args, k) for k in ("horizon", "terminal", "maximizer", "beliefs", "seed", "tangents",
+                                         "epsilon")
           if k in params and getattr(args, k, None) is not None}
     if "maximizer" not in params and getattr(args, "maximizer", None) not in (None, "exhaustive"):
         raise UsageError(f"--maximizer: the {args.solver} solver maximises exhaustively, found {args.maximizer!r}")
+    if "epsilon" not in params and getattr(args, "epsilon", None) is not None:
+        raise UsageError(f"--epsilon: the {args.solver} solver prunes no vector sets (exact-vi does)")
     if isinstance(kw.get("beliefs"), str):           # a count, or a file of beliefs
         text = kw["beliefs"].strip()
         kw["beliefs"] = int(text) if text.isdigit() else _read_beliefs(text)

@@ -3,6 +3,7 @@ model (V_0 = 0, pomdp-solve's convention), minimality of the pruned sets, PWLC b
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,35 @@ def test_aloha_with_pomdp_solves_epsilon_has_its_304_vectors():
     assert len(res.policies[3]) == 304
     tree = TreeSolver(3, terminal="zero", q_tables=False).solve(model)
     assert abs(res.value(model.initial_belief, 3) - tree.value(model.initial_belief, 3)) <= 1e-6
+
+
+def test_epsilon_option_reaches_the_solver_and_is_checked(capsys):
+    """``apverify value --solver exact-vi --epsilon`` prunes at that margin: the command's vector
+    counts are those of ExactVISolver(epsilon=...) through the API, fewer than at the default, and
+    its value is below the exact one by at most the pruning error (each of the 2 + 2|Z| prunes of
+    a backup loses at most ε, discounted through the epochs); a bad ε or a solver without one is
+    a usage error."""
+    from apverify.cli import EXIT_USAGE, main
+
+    path = str(PEER / "tiger.95.POMDP")
+    model = load_model(path)
+    eps, H = 0.5, 5
+    assert main(["value", path, "--solver", "exact-vi", "--horizon", str(H), "--epsilon", str(eps), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    coarse = ExactVISolver(H, terminal="zero", epsilon=eps).solve(model)
+    exact = ExactVISolver(H, terminal="zero").solve(model)
+    assert data["epsilon"] == eps and data["vectors_per_epoch"] == coarse.stats["vectors"]
+    assert data["vectors"] < len(exact.policies[H])
+    v = exact.value(model.initial_belief, H)
+    per_epoch = (2 + 2 * model.n_observations) * eps
+    assert v - per_epoch * sum(model.discount ** t for t in range(H)) <= data["value"] <= v + 1e-9
+    for bad in ("nan", "inf", "-0.001"):
+        assert main(["value", path, "--solver", "exact-vi", "--horizon", "2", "--epsilon", bad]) == EXIT_USAGE
+        assert "--epsilon: expected a finite number >= 0" in capsys.readouterr().err
+    assert main(["value", path, "--solver", "tree", "--horizon", "2", "--epsilon", "0.1"]) == EXIT_USAGE
+    assert "--epsilon" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="epsilon"):
+        ExactVISolver(2, epsilon=-1.0)
 
 
 def test_tiger_one_step_from_uniform_is_listen():
