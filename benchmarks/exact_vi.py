@@ -14,18 +14,16 @@ Prints one line per (model, horizon) and writes JSON (default ``benchmarks/resul
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # benchmarks/_common, also when loaded by path
+from _common import write_json  # noqa: E402
 
-from apverify.io import load_model
-from solvers.exact_vi import ExactVISolver
-from solvers.tree import TreeTooLarge, optimal_value
+from apverify.io import load_model  # noqa: E402
+from solvers.exact_vi import ExactVISolver  # noqa: E402
+from solvers.tree import TreeTooLarge, optimal_value  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -87,14 +85,8 @@ def main(argv=None) -> int:
     if args.only:
         files = [f for f in files if f.name in args.only]
     results = [run_model(f, args.horizon, args.budget, args.tree, args.max_nodes) for f in files]
-    out = {"benchmark": "exact_vi", "horizon": args.horizon, "budget_s": args.budget,
-           "terminal": "zero", "machine": {"python": sys.version.split()[0], "numpy": np.__version__,
-                                           "platform": platform.platform(), "cpus": os.cpu_count(),
-                                           "load_avg": os.getloadavg()},
-           "models": results}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
-    print(f"wrote {args.out}", file=sys.stderr)
+    write_json(args.out, {"benchmark": "exact_vi", "horizon": args.horizon, "budget_s": args.budget,
+                          "terminal": "zero", "models": results})
     return 0
 
 

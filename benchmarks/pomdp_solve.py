@@ -35,8 +35,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")      # before numpy is import
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
 import re  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
@@ -47,6 +45,9 @@ import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # benchmarks/_common, also when loaded by path
+from _common import write_json  # noqa: E402
 
 from apverify.io import load_model  # noqa: E402
 from solvers.exact_vi import ExactVISolver  # noqa: E402
@@ -243,15 +244,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for f in files:
             results.append(compare_model(binary, f, args, Path(tmp)))
-    out = {"benchmark": "pomdp_solve", "pomdp_solve": str(binary), "epsilon": args.epsilon, "seed": args.seed,
-           "repeats": args.repeats, "cap_s": args.cap, "beliefs": args.beliefs,
-           "machine": {"python": sys.version.split()[0], "numpy": np.__version__, "platform": platform.platform(),
-                       "cpus": os.cpu_count(), "load_avg": os.getloadavg(),
-                       "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS")},
-           "models": results}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
-    print(f"wrote {args.out}", file=sys.stderr)
+    write_json(args.out, {"benchmark": "pomdp_solve", "pomdp_solve": str(binary), "epsilon": args.epsilon,
+                          "seed": args.seed, "repeats": args.repeats, "cap_s": args.cap, "beliefs": args.beliefs,
+                          "models": results})
     return 0
 
 
