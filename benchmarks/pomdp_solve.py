@@ -171,7 +171,7 @@ def time_cli(binary, path: Path, H: int, args, workdir: Path) -> dict:
     """Whole-process wall times: ``python -m apverify value`` against the pomdp-solve process."""
     exe = Path(sys.executable).with_name("apverify")
     cmd = [str(exe) if exe.exists() else "apverify", "value", str(path), "--horizon", str(H), "--solver", "exact-vi",
-           "--json"]
+           "--epsilon", repr(args.epsilon), "--json"]
     ours, theirs = [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
