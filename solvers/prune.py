@@ -390,74 +390,45 @@ def _upper_hull(c: np.ndarray, m: np.ndarray) -> list[int]:
 
 
 def _prune2(V: np.ndarray, epsilon: float, stats) -> dict:
-    """Two states, without LPs: the lines of the upper envelope on [0, 1] whose margin over all
-    the other vectors exceeds ε. {index: witness belief}.
+    """Two states, without LPs: {index: witness belief} of the lines of the upper envelope on
+    x = b(s_1) ∈ [0, 1] whose margin over the other kept lines exceeds ε.
 
-    The margin of an envelope line k, max_x f_k − max_{j≠k} f_j, is concave in x; evaluated at
-    the meeting point of its envelope neighbours (clipped to its interval, or a corner) it is a
-    lower bound, exact unless a line hidden under k rises above both neighbours there; lines
-    whose bound is ≤ ε get the exact test (:class:`_Region2`) against the rest and are dropped
-    one at a time.
+    Lines off the envelope never rise above it (δ ≤ 0). On the envelope, taken in slope order,
+    the kept lines other than k lie below max(f_{k−1}, f_{k+1}) on k's interval, so
+    δ_k = max_x f_k − max(f_{k−1}, f_{k+1}) (concave: the maximum is where the two neighbours
+    meet, clipped to k's interval within [0, 1]) — exact, in closed form. Lines with δ ≤ ε leave
+    in slope order, as a one-at-a-time pass would drop them: a failed line leaves unless a
+    neighbour left before it in the same pass (then its δ is recomputed in the next pass; the
+    others' neighbours, and so their δ, are unchanged).
     """
     c, m = V[:, 0], V[:, 1] - V[:, 0]
-    hull = _upper_hull(c, m)
-    h = len(hull)
-    xb = [(c[i] - c[j]) / (m[j] - m[i]) for i, j in zip(hull, hull[1:])]
-    lo = [-np.inf] + xb
-    hi = xb + [np.inf]
-    cand, pts = [], []
-    for t, k in enumerate(hull):
-        a, b = max(lo[t], 0.0), min(hi[t], 1.0)
-        if b <= a and not (h == 1):
-            continue
-        xs = []
-        if lo[t] < 0:
-            xs.append(0.0)
-        if hi[t] > 1:
-            xs.append(1.0)
-        if 0 < t < h - 1:
-            i, j = hull[t - 1], hull[t + 1]
-            xs.append(min(max((c[i] - c[j]) / (m[j] - m[i]), a), b))
-        elif not xs:
-            xs.append((a + b) / 2)
-        cand.append(k)
-        pts.append(xs)
-    kept: dict = {}
-    doubtful = []
-    if cand:
-        owner = np.repeat(np.arange(len(cand)), [len(xs) for xs in pts])
-        x = np.concatenate([np.asarray(xs, float) for xs in pts])
-        B = np.stack([1.0 - x, x], axis=1)
-        vals = B @ V.T
-        ks = np.asarray(cand)[owner]
-        rows = np.arange(len(x))
-        own = vals[rows, ks].copy()
-        vals[rows, ks] = -np.inf
-        gain = own - vals.max(axis=1) if len(V) > 1 else np.full(len(x), np.inf)
-        for t, k in enumerate(cand):
-            r = np.flatnonzero(owner == t)
-            best = r[int(np.argmax(gain[r]))]
-            kept[k] = B[best]
-            if not gain[best] > epsilon:
-                doubtful.append(k)
-    while doubtful:
-        failed = []
-        for k in doubtful:
-            others = [j for j in kept if j != k]
-            if not others:
-                continue
-            reg = _Region2(2, 0.0, 1.0)
-            reg.add_many(V[others])
-            b, w, _ = reg.solve(V[k])
-            if w > epsilon:
-                kept[k] = b
-            else:
-                failed.append(k)
-        if not failed:
-            break
-        del kept[failed[0]]
-        doubtful = failed[1:]
-    return kept
+    h = np.asarray(_upper_hull(c, m), dtype=np.intp)
+    while True:
+        ch, mh = c[h], m[h]
+        n = len(h)
+        if n == 1:
+            return {int(h[0]): np.array([0.5, 0.5])}
+        xb = (ch[:-1] - ch[1:]) / (mh[1:] - mh[:-1])        # where line t meets line t+1
+        lo = np.maximum(np.r_[-np.inf, xb], 0.0)
+        hi = np.minimum(np.r_[xb, np.inf], 1.0)
+        x = np.empty(n)
+        x[0], x[-1] = lo[0], hi[-1]                          # one neighbour: the far end is best
+        if n > 2:
+            cl, ml, cr, mr = ch[:-2], mh[:-2], ch[2:], mh[2:]
+            x[1:-1] = (cl - cr) / (mr - ml)
+        x = np.minimum(np.maximum(x, lo), hi)
+        own = ch + mh * x
+        left = np.r_[-np.inf, ch[:-1] + mh[:-1] * x[1:]]
+        right = np.r_[ch[1:] + mh[1:] * x[:-1], -np.inf]
+        delta = np.where(hi >= lo, own - np.maximum(left, right), -np.inf)
+        fail = np.flatnonzero(~(delta > epsilon))
+        if not fail.size:
+            return {int(k): np.array([1.0 - xk, xk]) for k, xk in zip(h, x)}
+        drop = np.zeros(n, bool)
+        for t in fail:                                       # in slope order
+            if not (t > 0 and drop[t - 1]) and not (t < n - 1 and drop[t + 1]):
+                drop[t] = True
+        h = h[~drop]
 
 
 def _lexmax(W: np.ndarray) -> int:
