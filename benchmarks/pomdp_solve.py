@@ -185,30 +185,63 @@ def time_cli(binary, path: Path, H: int, args, workdir: Path) -> dict:
     return row
 
 
+#: The child that runs apverify's epochs for --reach (killed at the budget): one line per epoch,
+#: "t vectors cumulative-solve-seconds".
+_REACH_CHILD = """
+import os, sys, warnings
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+from apverify.io import load_model
+from solvers.exact_vi import ExactVISolver
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    model = load_model(sys.argv[1])
+total = 0.0
+for t, pol, st in ExactVISolver(int(sys.argv[3]), terminal="zero", epsilon=float(sys.argv[2])).iterate(model):
+    total += st["time_s"]
+    print(t, len(pol), total, flush=True)
+"""
+
+
+def _partial_stdout(exc) -> str:
+    out = exc.stdout
+    return out.decode() if isinstance(out, bytes) else (out or "")
+
+
 def reach(binary, model, path: Path, args, workdir: Path) -> dict:
-    """Largest H finished within the budget by each solver."""
-    budget = args.reach_budget
-    total, ours_h = 0.0, 0
-    for t, _, st in ExactVISolver(10_000, terminal="zero", epsilon=args.epsilon).iterate(model):
-        if t == 0:
-            continue
-        total += st["time_s"]
-        if total > budget:
-            break
-        ours_h = t
-    theirs_h = 0
+    """Largest H each solver finishes within ``--reach-budget`` seconds of solve time (at most
+    ``--reach-max``). apverify runs in a child process (so that an epoch longer than the budget
+    is cut, not waited for) that reports the cumulative solve time per epoch; pomdp-solve runs with
+    ``-horizon MAX -time_limit BUDGET`` and reports its epochs, and stops by itself when its value
+    has converged (``converged`` in the result)."""
+    budget, top = args.reach_budget, args.reach_max
     try:
-        proc = subprocess.run(["stdbuf", "-oL", str(binary), "-pomdp", str(path), "-horizon", "1000", "-method",
+        proc = subprocess.run([sys.executable, "-c", _REACH_CHILD, str(path), repr(args.epsilon), str(top)],
+                              capture_output=True, text=True, cwd=ROOT, timeout=budget + 30)
+        text = proc.stdout
+    except subprocess.TimeoutExpired as exc:
+        text = _partial_stdout(exc)
+    ours_h, ours_n = 0, None
+    for line in text.splitlines():
+        t, n, total = line.split()
+        if float(total) <= budget:
+            ours_h, ours_n = int(t), int(n)
+    theirs_h, theirs_n, converged = 0, None, False
+    try:
+        proc = subprocess.run(["stdbuf", "-oL", str(binary), "-pomdp", str(path), "-horizon", str(top), "-method",
                                "incprune", "-o", str(workdir / "reach"), "-time_limit", str(int(budget))],
                               capture_output=True, text=True, cwd=workdir, timeout=budget + 60)
         text = proc.stdout
     except subprocess.TimeoutExpired as exc:
-        text = exc.stdout.decode() if isinstance(exc.stdout, bytes) else (exc.stdout or "")
+        text = _partial_stdout(exc)
     for m in EPOCH_RE.finditer(text):
-        if float(m.group(4)) <= budget:
-            theirs_h = max(theirs_h, int(m.group(1)))
-    print(f"{path.name:32s} reach within {budget:.0f} s: apverify H={ours_h}, pomdp-solve H={theirs_h}", flush=True)
-    return {"budget_s": budget, "apverify_H": ours_h, "pomdp_solve_H": theirs_h}
+        if float(m.group(4)) <= budget and int(m.group(1)) > theirs_h:
+            theirs_h, theirs_n = int(m.group(1)), int(m.group(2))
+    converged = "Solution found" in text and theirs_h < top and float(
+        ([m.group(4) for m in EPOCH_RE.finditer(text)] or ["inf"])[-1]) <= budget
+    print(f"{path.name:32s} reach within {budget:.0f} s: apverify H={ours_h} ({ours_n} vectors), "
+          f"pomdp-solve H={theirs_h} ({theirs_n} vectors{', converged' if converged else ''})", flush=True)
+    return {"budget_s": budget, "max_horizon": top, "apverify_H": ours_h, "apverify_vectors": ours_n,
+            "pomdp_solve_H": theirs_h, "pomdp_solve_vectors": theirs_n, "pomdp_solve_converged": converged}
 
 
 def main(argv=None) -> int:
@@ -226,6 +259,7 @@ def main(argv=None) -> int:
     p.add_argument("--cli-max", type=float, default=10.0)
     p.add_argument("--reach", action="store_true", help="largest H within --reach-budget seconds")
     p.add_argument("--reach-budget", type=float, default=60.0)
+    p.add_argument("--reach-max", type=int, default=1000, help="largest horizon tried by --reach")
     p.add_argument("--pomdp-solve", help="a built pomdp-solve binary")
     p.add_argument("--source", help="build pomdp-solve from this source tree (copied into --cache)")
     p.add_argument("--build", action="store_true", help=f"clone {REPO_URL} into --cache and build it")

@@ -17,6 +17,7 @@ from apverify.problems import random_active_perception, ring_tracking
 from apverify.rewards import PWLCReward
 from apverify.strategies import pomdps
 from apverify.testing import mobile_line, tangent_reward, tiger
+import solvers.exact_vi as ev
 from solvers.exact_vi import ExactVISolver, cross_sum, project
 from solvers.prune import dominated_by_lp, find_witness, lark_filter, pointwise_dominated, prune
 from solvers.tree import TreeSolver, TreeTooLarge, optimal_value
@@ -184,6 +185,26 @@ def test_random_pomdps_agree_with_tree(model, t):
 
 # --------------------------------------------------------------------------------------------
 # pruning
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 12), st.integers(1, 12), st.integers(0, 2**31 - 1))
+def test_two_state_cross_sum_by_merged_breakpoints_is_the_pruned_cross_sum(na, nb, seed):
+    """Two states: the envelope of A ⊕ B from the merged breakpoints of A's and B's envelopes
+    (no pruning of the |A||B| sums) has the same upper surface as prune(A ⊕ B) and contains its
+    every vector (negative control: pairing A's pieces with B's pieces by position instead of by
+    the breakpoints fails)."""
+    rng = np.random.default_rng(seed)
+    A, B = np.round(rng.normal(size=(na, 2)), 2), np.round(rng.normal(size=(nb, 2)), 2)
+    (EA, xa), (EB, xb) = ev._envelope2(A), ev._envelope2(B)
+    C, xc = ev._cross2(EA, xa, EB, xb)
+    X = cross_sum(A, B)
+    P = X[prune(X)]
+    grid = np.linspace(0, 1, 2001)
+    G = np.stack([1 - grid, grid], axis=1)
+    assert np.allclose((G @ C.T).max(axis=1), (G @ P.T).max(axis=1), atol=1e-12)
+    assert all(np.isclose(C, p, atol=1e-12).all(axis=1).any() for p in P)
+    assert len(C) <= len(EA) + len(EB) - 1 and (np.diff(xc) > 0).all()
 
 
 def test_projection_and_cross_sum():

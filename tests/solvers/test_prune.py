@@ -33,6 +33,16 @@ def test_epsilon_is_absolute_and_strict():
         assert (3 in prune(V, epsilon=1e-9).tolist()) is kept, d
 
 
+def test_two_state_margin_at_a_corner():
+    """Lines in x = b(s_1): A = −1 − x, B = d, C = x. A and C meet at x = −1/2, outside the
+    simplex, so B's margin is at the corner x = 0, against C: δ_B = d (A is 1 below there). B is
+    kept iff d > ε (a margin taken against A alone would be 1 + d)."""
+    for d, kept in [(5e-10, False), (2e-9, True), (0.1, True)]:
+        V = np.array([[-1.0, -2.0], [d, d], [0.0, 1.0]])
+        assert (1 in prune(V, epsilon=1e-9).tolist()) is kept, d
+        assert (1 in prune(V, epsilon=1e-9, final_check=True).tolist()) is kept, d
+
+
 @settings(max_examples=30, deadline=None)
 @given(st.integers(1, 25), st.integers(0, 2**31 - 1))
 def test_two_state_envelope_agrees_with_brute_force(n, seed):
