@@ -232,6 +232,9 @@ class _Region2:  # noqa: D101 (documented below)
 
 #: LPs of one batch; the simplex below runs them in lock-step (numpy over the batch axis).
 BATCH = 16
+#: λ columns per LP priced at every pivot of the batched simplex when Q is large (the rest only
+#: once an LP is optimal on them).
+WORKING_COLUMNS = 24
 
 
 def _batch_lp(Q, A, mask=None, max_iter=None):
@@ -283,24 +286,59 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     Binv[kk[:, None], 2 + np.arange(S - 1)[None, :], srest] = -1.0
     Binv[:, 2:, S] = q0[kk[:, None], srest] - qs[:, None]
     x = np.einsum("kij,kj->ki", Binv, rhs)
-    pen = np.zeros((k, N))                             # +inf on basic and masked-out columns
-    pen[kk[:, None], basis[:, 1:]] = np.inf
-    if mask is not None:
-        pen[:, :n][~mask] = np.inf
+    # columns priced each pivot: the WORKING_COLUMNS λ's per LP nearest to dominating its a (least
+    # G), and the surpluses; an LP optimal on them is priced on all of Q, and what prices
+    # negative joins (column generation: the answer is that of the whole LP)
+    if n > 2 * k * WORKING_COLUMNS:
+        near = np.argpartition(G, WORKING_COLUMNS - 1, axis=1)[:, :WORKING_COLUMNS]
+        cols = np.r_[np.unique(near), n + np.arange(S)]
+    else:
+        cols = np.arange(N)
+    where = np.full(N, -1, dtype=np.intp)
+    where[cols] = np.arange(len(cols))
     ColsT = np.ascontiguousarray(Cols.T)
+    CT = ColsT[:, cols]
+    pen = np.zeros((k, len(cols)))                     # +inf on basic and masked-out columns
+    pen[kk[:, None], where[basis[:, 1:]]] = np.inf
+    if mask is not None:
+        lamc = cols < n
+        pen[:, lamc] = np.where(mask[:, cols[lamc]], 0.0, np.inf)
     done = np.zeros(k, bool)
     y_out, x_out, basis_out = np.zeros((k, m)), x.copy(), basis.copy()
     idx = kk                                           # the LPs still running (compacted arrays)
     for _ in range(max_iter):
-        d = pen - Binv[:, 0, :] @ ColsT                # reduced costs; the duals are row 0 of B^{-1}
-        j = d.argmin(axis=1)
+        y = Binv[:, 0, :]                              # the duals: row 0 of B^{-1}
+        d = pen - y @ CT                               # reduced costs on the working columns
+        jl = d.argmin(axis=1)
         ar = np.arange(len(idx))
+        fin = d[ar, jl] >= -1e-12
+        if fin.any() and len(cols) < N:                # optimal on the working set: price all of Q
+            f = np.flatnonzero(fin)
+            dq = -(y[f] @ ColsT[:, :n])
+            dq[:, cols[cols < n]] = np.inf             # working columns were priced already
+            if mask is not None:
+                dq[~mask[idx[f]]] = np.inf
+            neg = dq.min(axis=1) < -1e-12
+            if neg.any():
+                add = np.unique(np.argpartition(dq[neg], min(S, n - 1), axis=1)[:, :S + 1])
+                add = add[np.isin(add, cols, invert=True)]
+                if add.size:
+                    cols = np.r_[cols, add]
+                    where[add] = np.arange(len(cols) - add.size, len(cols))
+                    CT = ColsT[:, cols]
+                    extra = np.zeros((len(idx), add.size))
+                    if mask is not None:
+                        extra[~mask[idx][:, add]] = np.inf
+                    pen = np.concatenate([pen, extra], axis=1)
+                    fin[f[neg]] = False
+                    d = pen - y @ CT
+                    jl = d.argmin(axis=1)
+        j = cols[jl]
         u = np.einsum("kij,kj->ki", Binv, Cols[j])
         ratio = np.full((len(idx), m - 1), np.inf)
         np.divide(x[:, 1:], u[:, 1:], out=ratio, where=u[:, 1:] > 1e-9)
         r = ratio.argmin(axis=1)
         th = ratio[ar, r]
-        fin = d[ar, j] >= -1e-12
         stop = fin | ~np.isfinite(th)                  # optimal, or unbounded (cannot happen)
         if stop.any():
             f = np.flatnonzero(stop)
@@ -311,7 +349,7 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
                 idx = idx[:0]
                 break
             idx, Binv, x, pen, basis = idx[go], Binv[go], x[go], pen[go], basis[go]
-            j, u, r, th = j[go], u[go], r[go], th[go]
+            j, jl, u, r, th = j[go], jl[go], u[go], r[go], th[go]
             ar = np.arange(len(idx))
         th = np.maximum(th, 0.0)
         r = r + 1
@@ -320,9 +358,9 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
         rowr = Binv[ar, r, :] / u[ar, r][:, None]
         Binv -= u[:, :, None] * rowr[:, None, :]
         Binv[ar, r, :] = rowr
-        pen[ar, basis[ar, r]] = 0.0                     # a leaving column was allowed
+        pen[ar, where[basis[ar, r]]] = 0.0              # a leaving column was allowed
         basis[ar, r] = j
-        pen[ar, j] = np.inf
+        pen[ar, jl] = np.inf
     if len(idx):                                       # out of iterations: not done
         y_out[idx], x_out[idx], basis_out[idx] = Binv[:, 0, :], x, basis
     x, basis = x_out, basis_out
