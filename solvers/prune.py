@@ -1,4 +1,5 @@
-r"""Pruning of α-vector sets: Lark/White's filter with witness LPs solved by HiGHS directly.
+r"""Pruning of α-vector sets: Lark/White's filter with witness LPs, solved in batches by a
+vectorised dense simplex, checked in float64, with HiGHS (``highspy``) behind it.
 
 A vector α ∈ Γ is *useful* when it beats every other vector somewhere on the belief simplex Δ by
 more than ε:
@@ -14,27 +15,36 @@ when the LP's δ ≥ ε; ``delta ≥ 0`` there).
 
 :func:`prune` is Lark's filter as pomdp-solve's ``normalPrune`` runs it: the vectors best (ties
 to the lexicographic maximum, within ``TIE_EPSILON`` = 1e-9 as its ``alpha_epsilon``) at the
-simplex corners and at the beliefs passed as ``points`` are kept without an LP; every other
-candidate is tested against the kept set Q: no witness → discarded; a witness b → the best
-remaining candidate at b joins Q. Two exact shortcuts cut the LPs:
+simplex corners and at the beliefs passed as ``points`` are kept without an LP (each with the
+point where its lead is largest as its witness); every other candidate is tested against the
+kept set Q: no witness → discarded; a witness b → the best remaining candidate at b joins Q.
 
-* the LP is the dual form above (S + 1 rows, one column per vector of Q), kept in one HiGHS
-  model across a prune: a new candidate changes only the row bounds (a warm dual-simplex
-  restart), a new member of Q adds a column;
-* a dominated candidate's LP returns a certificate μ = λ^T Q ∈ conv(Q) with α ≤ μ + δ; every
-  remaining candidate c with c ≤ μ + ε componentwise is dominated too (c·b ≤ μ·b + ε ≤
-  max_Q β·b + ε) and is discarded without an LP.
+* The LPs (the dual form above: S + 1 rows, one column per vector of Q) are solved
+  ``BATCH`` = 16 candidates at a time against the same Q by :func:`_batch_lp`, a primal revised
+  simplex vectorised over the batch (closed-form start, Dantzig pricing on a working set of
+  columns with column generation). For the tiny LPs of α-vector pruning this costs a fraction
+  of a HiGHS call (~0.1 ms a candidate against ~1 ms: HiGHS's fixed cost per ``run`` dominates).
+  Nothing it returns is trusted: a witness counts only if the margin re-evaluated in float64 at
+  its belief against Q exceeds ε; a dominance only if its certificate μ ∈ conv(Q) satisfies
+  α ≤ μ + ε componentwise. A vector found useful from a batch joins Q only if it also beats the
+  vectors that joined earlier in the same batch; anything else goes to HiGHS, one LP at a time
+  (one model per prune, warm dual-simplex restarts, new members of Q added as columns).
+* A dominated candidate's certificate μ discards every remaining candidate c with c ≤ μ + ε
+  componentwise without an LP (c·b ≤ μ·b + ε ≤ max_Q β·b + ε).
+* Two states need no LP (:func:`_prune2`): the margin of an envelope line against its
+  neighbours is in closed form.
 
-With ``final_check`` every kept vector is re-tested against all the other kept ones (first at
-its own witness, where no LP is needed), in order, and a vector that fails leaves at once (one
-LP per suspect), so every member of the result has δ > ε against the others (removing vectors
-only raises δ); a dropped vector had δ ≤ ε against a superset of the result.
+With ``final_check`` the kept vectors whose lead at their witness is ≤ ε are re-tested against
+all the other kept ones (one batch), and the failures leave in order as a one-at-a-time pass
+would drop them (a failure whose certificate uses an earlier dropped vector is tested again),
+so every member of the result has δ > ε against the others (removing vectors only raises δ);
+a dropped vector had δ ≤ ε against a superset of the result.
 
 LPs are solved on shifted and scaled coefficients ((V − c)/r, δ is invariant to the shift and
-scales with r); the answer is re-evaluated in float64 at the LP's belief. An LP that HiGHS does
-not solve to optimality is re-solved from scratch, then by scipy's interior point; if that
-fails too the candidate is kept (never an exception; the value function stays exact, at the
-cost of one vector) and counted in ``stats["lp_failures"]``.
+scales with r). An LP that HiGHS does not solve to optimality is re-solved from scratch, then by
+scipy's interior point; if that fails too the candidate is kept (never an exception; the value
+function stays exact, at the cost of one vector) and counted in ``stats["lp_failures"]``;
+``stats["lp_fallbacks"]`` counts the batched answers that went to HiGHS.
 """
 
 from __future__ import annotations
