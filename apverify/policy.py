@@ -24,6 +24,7 @@ Python entry point ``module:attr`` or an alpha-vector file (:func:`save_alpha_ve
 from __future__ import annotations
 
 import importlib
+from abc import ABC, abstractmethod
 import inspect
 import json
 from dataclasses import dataclass
@@ -41,8 +42,9 @@ __all__ = ["Policy", "FunctionPolicy", "SequencePolicy", "AlphaVectorPolicy", "D
 ALPHA_FORMAT = "apverify/alpha@1"
 
 
-class Policy:
-    """π(b, t, h) → action (module docstring). Subclasses implement :meth:`action`."""
+class Policy(ABC):
+    """π(b, t, h) → action (module docstring). Subclasses implement :meth:`action` (abstract: a
+    class that does not cannot be instantiated)."""
 
     description = "policy"
     #: The action depends on the history (an evaluator must not merge equal beliefs).
@@ -50,8 +52,9 @@ class Policy:
     #: The action depends on the steps to go (an evaluator builds one tree per horizon).
     uses_t = False
 
+    @abstractmethod
     def action(self, belief, t=None, history=()):
-        raise NotImplementedError
+        """The action at ``belief`` with ``t`` decisions to go after ``history``."""
 
     def batch(self, B, t=None, histories=None) -> list:
         """One action per row of ``B`` (``histories[i]`` the history of row i)."""

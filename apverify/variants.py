@@ -413,6 +413,10 @@ class MultiPersonModel(ActivePerceptionPOMDP):
     joint reward is the sum of the persons' rewards, Σ_i ρ(b^i); the paper's factored value
     function V_t(b) = Σ_i V_t^i(b^i) needs only the single-person model solved once. Writing
     it to a file writes the single-person model.
+
+    It is a :class:`~apverify.model.Model` like any active-perception model: ``unwrap()`` returns
+    the model itself (it holds the dynamics, the single-person ones). ``base`` is not a view's
+    unwrap but the per-person model the factored value function is solved on.
     """
 
     def __init__(self, base: ActivePerceptionPOMDP, people: int):

@@ -16,9 +16,9 @@ from functools import cached_property
 
 import numpy as np
 
-from apverify.frameworks import tangent_set_from_spec
+from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
 import apverify.tangents  # noqa: F401,E402  (tangent_points imports it lazily: here at import time, not in a timed solve)
-from apverify.model import POMDP, ActivePerceptionPOMDP
+from apverify.model import POMDP, ActivePerceptionPOMDP, Model
 
 __all__ = ["BackupModel", "padded_sensors"]
 
@@ -95,21 +95,23 @@ class BackupModel:
     """
 
     def __init__(self, model, tangents=None, sparse: bool = True):
-        base, rho, state_R = model, None, None
-        if hasattr(model, "prediction_rewards") and hasattr(model, "model"):   # POMDPIR view
-            base = model.model
+        if not isinstance(model, Model):
+            raise TypeError(f"model: expected a POMDP, ActivePerceptionPOMDP, RhoPOMDP or POMDPIR "
+                            f"(the apverify.model.Model protocol), found {type(model).__name__}")
+        base, rho, state_R = model.unwrap(), None, None
+        if isinstance(model, POMDPIR):
             rho = np.asarray(model.as_float().prediction_rewards, float).T
             state_R = np.asarray(model.as_float().normal_rewards, float)
-        elif hasattr(model, "gamma_rho") and hasattr(model, "model"):          # RhoPOMDP view
-            base, rho = model.model, model.rho
+        elif isinstance(model, RhoPOMDP):
+            rho = model.rho
             state_R = np.asarray(model.as_float().state_reward, float)
-        else:
-            rho = getattr(model, "belief_reward", None)
+        elif isinstance(model, (POMDP, ActivePerceptionPOMDP)):
+            rho = model.belief_reward
             if isinstance(model, POMDP):
                 state_R = np.asarray(model.R, float)
-        if not isinstance(base, (POMDP, ActivePerceptionPOMDP)):
-            raise TypeError(f"model: expected a POMDP, ActivePerceptionPOMDP, RhoPOMDP or POMDPIR, "
-                            f"found {type(model).__name__}")
+        else:
+            raise TypeError(f"model: a {type(model).__name__} satisfies the Model protocol but PBVI "
+                            "compiles only POMDP, ActivePerceptionPOMDP and their RhoPOMDP/POMDPIR views")
         self.model, self.sparse, self.S = base, bool(sparse), base.n_states
         if tangents is not None:
             self.rho = _as_vectors(tangents, self.S)

@@ -130,7 +130,7 @@ class PBVISolver:
         """The belief set this solver uses on ``model``."""
         fixed = self.beliefs if isinstance(self.beliefs, (np.ndarray, list, tuple)) else None
         n = int(self.beliefs) if isinstance(self.beliefs, (int, np.integer)) else int(self.n_beliefs)
-        dyn = getattr(model, "model", model)
+        dyn = model.unwrap()
         return belief_set(dyn, "fixed" if fixed is not None else self.expansion, n, int(self.horizon),
                           self.seed, fixed, self.max_expansion_actions)
 

@@ -188,3 +188,17 @@ def test_check_without_policies_refuses_a_user_policy(user_module, capsys):
 
     assert main(["check", "thm1-rho-to-ir", "ring:cells=3,k=1", "--horizon", "1",
                  "-o", f"policy={user_module}:watch_likeliest"]) == 2
+
+
+def test_a_policy_class_without_action_cannot_be_instantiated():
+    class NoAction(Policy):
+        description = "forgot action"
+
+    with pytest.raises(TypeError, match="abstract"):
+        NoAction()
+
+    class Constant(Policy):
+        def action(self, belief, t=None, history=()):
+            return (0,)
+
+    assert Constant().batch([[1.0], [1.0]], 1) == [(0,), (0,)]

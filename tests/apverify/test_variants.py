@@ -218,3 +218,13 @@ def test_multi_person_model_is_the_single_person_model_plus_people():
 def test_multi_important_uses_important_reward():
     m = from_spec("multi:people=2,cells=5,important=0+4")
     assert m.important_cells == (0, 4) and isinstance(m.belief_reward, PWLCReward)
+
+
+def test_a_multi_person_model_is_a_model_that_unwraps_to_itself():
+    from apverify.model import Model
+    from apverify.variants import multi_tracking
+
+    m = multi_tracking(people=2, cells=4, k=1)
+    assert isinstance(m, Model) and m.unwrap() is m
+    np.testing.assert_array_equal(m.transition(m.action_list()[0]), m.base.transition(m.base.action_list()[0]))
+    assert m.base.unwrap() is m.base and m.base is not m

@@ -1,5 +1,5 @@
-"""Verdicts that can be trusted: three-valued hypotheses, the verdict rule, sensorless models and
-trees too large give verdicts, not tracebacks."""
+"""Verdicts of the registered claims: sensorless models and trees too large give verdicts, not
+tracebacks. (The verdict rule and the three-valued hypotheses themselves: tests/apverify/test_claims.py.)"""
 
 import json
 from pathlib import Path
@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from apverify.claims import Claim, Hypothesis, decide
 from apverify.errors import TreeTooLarge
 from apverify.io import load_model
 from apverify.problems import from_spec
@@ -16,48 +15,6 @@ from tests.proofs_checks._claim_helpers import run_cli
 TIGER = Path(__file__).parents[1] / "data" / "peer-models" / "tiger.95.POMDP"
 SENSOR_CLAIMS = ["thm3-nemhauser", "thm4-greedy-bound", "thm5-submodular", "lemma-monotone", "thm6-nonnegative",
                  "lemma-eps-submodular", "lemma9-eps-greedy", "thm7-approx-bound", "matroid-greedy", "ci-multistep"]
-
-
-class _SampledOnly(Claim):
-    """A claim whose only hypothesis was checked on a random sample and not refuted."""
-
-    id = "test-sampled"
-    statement = "if H then C"
-    requires_sensors = False
-
-    def check(self, model, *, horizon=2, seed=0, conclusion=True, **options):
-        hyp = Hypothesis("H", True, "no counterexample among 40 random chords", "sampled", {"beliefs": "40 sampled"})
-        return self.result(model, [hyp], conclusion, horizon=horizon, seed=seed)
-
-
-@pytest.mark.parametrize("conclusion", [True, False])
-def test_a_hypothesis_only_sampled_gives_inconclusive_never_holds_or_violated(conclusion):
-    r = _SampledOnly().check(from_spec("ring:cells=3,k=1"), conclusion=conclusion)
-    assert r.hypotheses[0].status == "undecided" and r.hypotheses[0].method == "sampled"
-    assert r.verdict == "inconclusive" and r.exit_code == 0
-    assert "H (sampled)" in r.reason
-    assert r.conclusion is conclusion  # the conclusion is still measured and reported
-
-
-def test_a_sampled_refutation_is_a_decided_failure():
-    h = Hypothesis("convex", False, "a chord above the value", "sampled")
-    assert h.status == "fails"
-    assert decide([h], False) == "vacuous"
-
-
-@pytest.mark.parametrize("statuses, conclusion, verdict", [
-    (["holds", "holds"], True, "holds"), (["holds", "holds"], False, "violated"),
-    (["holds", "undecided"], False, "inconclusive"), (["undecided", "fails"], False, "vacuous"),
-    (["fails", "holds"], True, "vacuous"), (["holds"], None, "inconclusive"), ([], None, "inconclusive")])
-def test_verdict_rule(statuses, conclusion, verdict):
-    assert decide([Hypothesis(f"h{i}", s, "") for i, s in enumerate(statuses)], conclusion) == verdict
-
-
-def test_bad_status_and_method_are_refused():
-    with pytest.raises(ValueError):
-        Hypothesis("h", "maybe", "")
-    with pytest.raises(ValueError):
-        Hypothesis("h", True, "", "guessed")
 
 
 @pytest.mark.parametrize("claim", SENSOR_CLAIMS)
