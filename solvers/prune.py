@@ -603,13 +603,20 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
         alive[j] = False
         qidx.append(j)
 
+    VT = np.ascontiguousarray(V.T)
+
     def skip_by(mu):
+        """Discard the candidates c ≤ μ + ε componentwise (tested one state at a time, on the
+        candidates that passed the states before)."""
         nonlocal shortcuts
         pool = np.flatnonzero(alive)
-        if pool.size:
-            dom = (V[pool] <= mu[None] + epsilon).all(axis=1)
-            shortcuts += int(dom.sum())
-            alive[pool[dom]] = False
+        bound = mu + epsilon
+        for s in np.argsort(bound):                  # the tightest states first
+            if not pool.size:
+                return
+            pool = pool[VT[s, pool] <= bound[s]]
+        shortcuts += int(pool.size)
+        alive[pool] = False
 
     def sequential(i):
         """One candidate by HiGHS against the current Q (fallback and two-state path)."""
