@@ -277,7 +277,11 @@ def main(argv=None) -> int:
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for f in files:
-            results.append(compare_model(binary, f, args, Path(tmp)))
+            try:
+                results.append(compare_model(binary, f, args, Path(tmp)))
+            except RuntimeError as exc:          # pomdp-solve refuses the file (e.g. cannot parse it)
+                print(f"{f.name:32s} skipped: {str(exc).splitlines()[0]}", flush=True)
+                results.append({"model": f.name, "error": str(exc).splitlines()[0]})
     write_json(args.out, {"benchmark": "pomdp_solve", "pomdp_solve": str(binary), "epsilon": args.epsilon,
                           "seed": args.seed, "repeats": args.repeats, "cap_s": args.cap, "beliefs": args.beliefs,
                           "models": results})
