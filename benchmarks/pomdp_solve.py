@@ -18,9 +18,11 @@ than ``--cap`` seconds at the previous H), interleaved, the minimum of ``--repea
 and it records the time ratio, both vector counts, |ΔV(b0)| and the max-norm distance between the
 two value functions on 10,000 beliefs (seeded: corners, then uniform on the simplex). With
 ``--cli`` it also times the whole process ``python -m apverify value FILE --horizon H --solver
-exact-vi --json`` for the largest H of each file solved within ``--cli-max`` seconds. With ``--reach`` it records the largest H each
-solver completes within ``--reach-budget`` seconds (apverify: epochs of one ``iterate`` run;
-pomdp-solve: ``-horizon 1000 -time_limit``).
+exact-vi --epsilon ε --json`` for the largest H of each file solved within ``--cli-max`` seconds. With
+``--reach`` it records the largest H each solver completes within ``--reach-budget`` seconds of solve
+time, up to ``--reach-max`` (apverify: the epochs of one ``iterate`` run in a child process, cut at
+the budget; pomdp-solve: ``-horizon MAX -time_limit BUDGET``, which also stops when its value has
+converged). A file pomdp-solve cannot parse is recorded and skipped.
 
 Prints a table and writes JSON (default ``benchmarks/results/pomdp_solve.json``)::
 
