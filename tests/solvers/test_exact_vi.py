@@ -25,9 +25,10 @@ from solvers.tree import TreeSolver, TreeTooLarge, optimal_value
 PEER = Path(__file__).resolve().parents[1] / "data" / "peer-models"
 
 #: Largest horizon of the default (fast) run, per peer model; the rest run with -m slow.
-#: Measured exact-VI solve times (benchmarks/pomdp_solve.py, 2 shared cores): 4x3 H=8 ~5 s
-#: (436 vectors), shuttle H=8 ~20 s; aloha: with pomdp-solve's reward (rows summing to 1.000001)
-#: Γ_2 has 240 vectors at ε = 1e-9 (δ down to 2e-9) and Γ_3 is beyond minutes.
+#: Measured exact-VI solve times (benchmarks/pomdp_solve.py, 2 shared cores): 4x3 H=8 ~0.7 s
+#: (436 vectors), shuttle H=8 ~1.8 s — the exhaustive tree is what the slow run waits for; aloha:
+#: with pomdp-solve's reward (rows summing to 1.000001) Γ_2 has 241 vectors at ε = 1e-9 (δ down to
+#: 2e-9) and Γ_3 is beyond minutes.
 FAST = {"4x3.95.POMDP": 6, "shuttle.95.POMDP": 6, "aloha-10max.POMDP": 2}
 SLOW = {"4x3.95.POMDP": 8, "shuttle.95.POMDP": 8, "aloha-10max.POMDP": 2}
 #: Why some models stop before horizon 10.
