@@ -331,7 +331,7 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
             neg = dq.min(axis=1) < -1e-12
             if neg.any():
                 add = np.unique(np.argpartition(dq[neg], min(S, n - 1), axis=1)[:, :S + 1])
-                add = add[np.isin(add, cols, invert=True)]
+                add = add[where[add] < 0]                # not yet working columns
                 if add.size:
                     cols = np.r_[cols, add]
                     where[add] = np.arange(len(cols) - add.size, len(cols))
