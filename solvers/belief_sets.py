@@ -68,6 +68,7 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
     sizes = np.array(model.sensor_sizes + [1])
     OS = padded_sensors(model)
     nz = OS.shape[2]
+    OST = np.ascontiguousarray(OS.transpose(0, 2, 1))
     start = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
     B = np.tile(start, (n, 1))
     steps = rng.integers(0, depth + 1, size=n)
@@ -83,13 +84,19 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
         slots, ksize = space.unrank(i)
         P = np.empty((rows.size, S))
         cuts = np.flatnonzero(np.diff(acts)) + 1          # b T per action group, as sample_reachable
-        for a, b in zip(np.r_[0, cuts].tolist(), np.r_[cuts, rows.size].tolist()):
+        starts, ends = np.r_[0, cuts], np.r_[cuts, rows.size]
+        one = starts[ends - starts == 1]                  # groups of one walk: a stack of (1, S)·(S, S)
+        for g in range(len(T)):                           # products, the same call per row as alone
+            r = one if len(T) == 1 else one[move[one] == g]
+            if r.size:
+                P[r] = np.matmul(B[rows[r]][:, None, :], T[g])[:, 0]
+        for a, b in zip(starts[ends - starts > 1].tolist(), ends[ends - starts > 1].tolist()):
             P[a:b] = B[rows[a:b]] @ T[move[a]]
-        O = np.ones((rows.size, S, 1))
+        O = np.ones((rows.size, 1, S))                    # O[b, z, s], joint readings z-major
         for j in range(slots.shape[1]):
-            O = (O[:, :, :, None] * OS[slots[:, j]][:, :, None, :]).reshape(rows.size, S, -1)
-        U = P[:, None, :] * O.transpose(0, 2, 1)
-        probs = U.sum(axis=-1)
+            O = (O[:, :, None, :] * OST[slots[:, j]][:, None, :, :]).reshape(rows.size, -1, S)
+        U = P[:, None, :] * O
+        probs = np.cumsum(U, axis=-1)[..., -1]            # summed in order, as sample_reachable
         empty = np.flatnonzero(ksize == 0)    # one reading: sample_reachable's rows are contiguous,
         probs[empty, 0] = U[empty, 0].sum(axis=-1)       # summed pairwise (others: in order)
         cum = np.cumsum(probs, axis=1)

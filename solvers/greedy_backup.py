@@ -446,15 +446,16 @@ def set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
     n = chosen.shape[1]
     if n < 63:
         codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
-        if cache is not None:
-            out = []
-            for code in codes.tolist():
-                name = cache.get(code)
-                if name is None:
-                    name = cache[code] = tuple(i for i in range(n) if code >> i & 1)
-                out.append(name)
-            return out
         uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
+        if cache is not None:
+            names = [cache.get(c) for c in uniq.tolist()]
+            new = [j for j, name in enumerate(names) if name is None]
+            if new:
+                r, c = np.nonzero(chosen[first[new]])
+                ends, c = np.cumsum(np.bincount(r, minlength=len(new))).tolist(), c.tolist()
+                for j, a, b in zip(new, [0] + ends[:-1], ends):
+                    names[j] = cache[int(uniq[j])] = tuple(c[a:b])
+            return [names[j] for j in inv.reshape(-1).tolist()]
         rows = chosen[first]
     else:
         rows, inv = np.unique(chosen, axis=0, return_inverse=True)

@@ -262,13 +262,14 @@ PRUNES = ("pointwise", "belief", "none")
 
 
 def _first_distinct(V: np.ndarray) -> np.ndarray:
-    """Indices of the first occurrence of each distinct row of V, in order (rows hashed as bytes;
-    +0.0 turns −0.0 into 0.0 so that equal rows hash equal)."""
+    """Indices of the first occurrence of each distinct row of V, in order (rows compared as bytes;
+    +0.0 turns −0.0 into 0.0 so that equal rows compare equal)."""
     W = np.ascontiguousarray(V + 0.0)
-    seen: dict = {}
-    for i, row in enumerate(W):
-        seen.setdefault(row.tobytes(), i)
-    return np.fromiter(seen.values(), dtype=np.intp, count=len(seen))
+    if W.shape[0] < 2:
+        return np.arange(W.shape[0])
+    keys = W.view(np.dtype((np.void, W.dtype.itemsize * W.shape[1]))).reshape(-1)
+    _, first = np.unique(keys, return_index=True)     # the first index of each distinct byte string
+    return np.sort(first)
 
 
 def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
@@ -303,16 +304,22 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
     check = np.arange(n)
     if beliefs is not None and n > 1:
         P = np.atleast_2d(np.asarray(beliefs, float)) @ U.T              # (nB, n)
-        two = np.partition(P, n - 2, axis=1)[:, n - 2:]                   # second and first largest
-        margin = tol + 1e-9 * np.maximum(1.0, np.abs(two[:, 1]))
-        clear = two[:, 1] - two[:, 0] > margin
-        winners = np.unique(P.argmax(axis=1)[clear])
-        check = np.setdiff1d(check, winners)
-    for i0 in range(0, check.size, 64):
-        rows = check[i0:i0 + 64]
-        blk = U[rows]
-        ge = np.all(U[None, :, :] >= blk[:, None, :] - tol, axis=2)     # ge[i, j]: α_j ≥ α_i
-        le = np.all(U[None, :, :] <= blk[:, None, :] + tol, axis=2)
-        order = np.arange(n)[None, :]
+        rows = np.arange(len(P))
+        arg = P.argmax(axis=1)
+        top = P[rows, arg]
+        P[rows, arg] = -np.inf
+        second = P.max(axis=1)                                            # the second largest
+        margin = tol + 1e-9 * np.maximum(1.0, np.abs(top))
+        winner = np.zeros(n, bool)
+        winner[arg[top - second > margin]] = True
+        check = np.flatnonzero(~winner)
+    UT = np.ascontiguousarray(U.T)                  # (S, n): the reductions run across contiguous rows
+    order = np.arange(n)[None, :]
+    step = max(1, (1 << 16) // max(1, n * UT.shape[0]))
+    for i0 in range(0, check.size, step):
+        rows = check[i0:i0 + step]
+        D = UT[:, None, :] - UT[:, rows, None]       # D[s, i, j] = α_j(s) − α_i(s)
+        ge = D.min(axis=0) >= -tol                   # ge[i, j]: α_j ≥ α_i − tol
+        le = D.max(axis=0) <= tol                    # le[i, j]: α_j ≤ α_i + tol
         keep[rows] = ~((ge & ~le) | (ge & le & (order < rows[:, None]))).any(axis=1)
     return first[keep]
