@@ -96,7 +96,7 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
         for j in range(slots.shape[1]):
             O = (O[:, :, None, :] * OST[slots[:, j]][:, None, :, :]).reshape(rows.size, -1, S)
         U = P[:, None, :] * O
-        probs = np.cumsum(U, axis=-1)[..., -1]            # summed in order, as sample_reachable
+        probs = _sum_in_order(U)                          # summed in order, as sample_reachable
         empty = np.flatnonzero(ksize == 0)    # one reading: sample_reachable's rows are contiguous,
         probs[empty, 0] = U[empty, 0].sum(axis=-1)       # summed pairwise (others: in order)
         cum = np.cumsum(probs, axis=1)
@@ -109,6 +109,17 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
         safe = np.where(p > 0, p, 1.0)
         B[rows] = np.where((p > 0)[:, None], U[k, z] / safe[:, None], P)
     return B
+
+
+def _sum_in_order(U: np.ndarray) -> np.ndarray:
+    """Σ over the last axis, added left to right (the order numpy uses along a strided axis, as
+    in ``sample_reachable``): a loop over a short axis, else the last column of ``cumsum``."""
+    if U.shape[-1] > 64:
+        return np.cumsum(U, axis=-1)[..., -1]
+    acc = U[..., 0].copy()
+    for s in range(1, U.shape[-1]):
+        acc += U[..., s]
+    return acc
 
 
 def simulated_beliefs(model, n: int, seed=0, b0=None, max_actions: int = 64) -> np.ndarray:

@@ -81,12 +81,12 @@ class FactoredPosteriors:
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
         self.rows_sparse = bool(bm.sparse and not (bm.sensor_split[4] and
-                                                   np.all(np.count_nonzero(Bp, axis=2) > 1)))
+                                                   ((Bp != 0).sum(axis=2) > 1).all()))
         # Without movements the split (dense posteriors, Σ of the single-state ones) is kept up
         # to date by ``extend`` instead of being recomputed from U at every step.
         self._compact = self.rows_sparse and not bm.M
         if self._compact:
-            d = np.count_nonzero(self.U, axis=2) > 1                        # (nB, 1)
+            d = (self.U != 0).sum(axis=2) > 1                               # (nB, 1)
             self._Ud = self.U * d[:, :, None]
             self._Ws = (self.U * ~d[:, :, None])[:, 0]
 
@@ -148,7 +148,7 @@ class FactoredPosteriors:
             else:
                 if not cols.any():
                     cols[0] = True
-                Ud = U[:, cols] * du[:, cols, None]
+                Ud = U.compress(cols, axis=1) * du.compress(cols, axis=1)[:, :, None]
             w = np.stack([~du, du]).astype(float)                         # single / dense rows
             us, ud = np.einsum("kbz,bzs->kbs", w, U) * M
             self._ud = (us @ osum.T + ud @ osing.T, Ud)
@@ -232,10 +232,18 @@ class FactoredPosteriors:
         self.n_real = self.n_real * bm.n_real[slot]
         if not self.rows_sparse and not bm.M and bm.real[:-1].all():
             return          # every reading of every sensor real, none impossible: nothing to drop
-        self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
-        keep = self.Ob.any(axis=(0, 2)) if self.rows_sparse else self.real.any(axis=0)
+        if self.rows_sparse:         # impossible joint readings: Ob is zero in every state
+            self.real = None
+            keep = self.Ob.any(axis=(0, 2))
+        else:
+            self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
+            keep = self.real.any(axis=0)
         if not keep.all():
-            self.Ob, self.U, self.real = self.Ob[:, keep], self.U[:, keep], self.real[:, keep]
+            # compress, not [:, keep]: boolean indexing of axis 1 returns a (Z, n, S)-ordered array,
+            # which every later product and reshape would copy
+            self.Ob, self.U = self.Ob.compress(keep, axis=1), self.U.compress(keep, axis=1)
+            if self.real is not None:
+                self.real = self.real.compress(keep, axis=1)
         self._ud = None
         if self._compact:
             self._extend_split(slot)
@@ -261,7 +269,7 @@ class FactoredPosteriors:
         cols = dense.any(axis=0)
         if not cols.any():
             cols[0] = True
-        self._Ud, self._Ws = P[:, cols], Ws
+        self._Ud, self._Ws = P.compress(cols, axis=1), Ws
 
     def commit(self, e) -> None:
         """Add element ``e[b]`` (a sensor or a movement) to each belief's set."""
