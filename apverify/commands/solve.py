@@ -6,6 +6,12 @@ translates the generic options offered here (``--horizon``, ``--terminal``, ``--
 ``--beliefs`` (a count or a file of beliefs), ``--seed``, ``--tangents``) into those of the
 solver's constructor keywords that were given, and refuses ``--maximizer`` for a solver that has none.
 
+``time_s`` (in ``--json`` and the text output) is the wall time of ``solver.solve(model)``: for PBVI
+the model's compilation (transitions, sensors, the tangent set Γρ), the belief expansion, the h
+backups with their pruning, and the value tables of the result. It excludes the interpreter's and
+the imports' start-up and the model's construction from its spec, reported apart as
+``time_load_s`` (reading the spec, building the model, the resource checks).
+
 ``--out FILE`` writes the whole result as JSON (``"format": "apverify/solve-result@1"``): the
 solver, its parameters, V_t(b0) for t = 0..h, statistics, the seed, and each policy's
 α-vectors with their actions.
@@ -190,6 +196,7 @@ def with_tangents(model, spec: str):
 
 
 def run(args) -> int:
+    loaded = time.perf_counter()
     greedy = args.solver == "pbvi" and args.maximizer in ("greedy", "lazy")   # ~N*K sets, not all
     model = load_cli_model(args.model, enumerates=not greedy)
     solver = build_solver(args)
@@ -199,6 +206,7 @@ def run(args) -> int:
         model = with_tangents(model, args.tangents)
     progress(f"solving {model.name or args.model} with {args.solver}, horizon {args.horizon}")
     start = time.perf_counter()
+    load_s = start - loaded
     try:
         result = solver.solve(model)
     except ValueError as exc:   # the model is outside what the solver handles (e.g. entropy for exact VI)
@@ -210,7 +218,7 @@ def run(args) -> int:
                          "or offset too large in magnitude?)")
     data = {"solver": result.solver, "model": model.name, "horizon": result.horizon,
             "params": result.params, "value": values[-1], "values": values, "seed": result.seed,
-            "vectors": [len(p) for p in result.policies], "time_s": elapsed}
+            "vectors": [len(p) for p in result.policies], "time_s": elapsed, "time_load_s": load_s}
     if args.out:
         Path(args.out).write_text(json.dumps(result_to_json(result, model)) + "\n")
         progress(f"result written to {args.out}")
