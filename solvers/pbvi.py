@@ -313,13 +313,20 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         winner = np.zeros(n, bool)
         winner[arg[top - second > margin]] = True
         check = np.flatnonzero(~winner)
-    UT = np.ascontiguousarray(U.T)                  # (S, n): the reductions run across contiguous rows
-    order = np.arange(n)[None, :]
-    step = max(1, (1 << 16) // max(1, n * UT.shape[0]))
+    UT = np.ascontiguousarray(U.T)                  # (S, n)
+    step = max(1, (1 << 18) // max(1, n))
     for i0 in range(0, check.size, step):
         rows = check[i0:i0 + step]
-        D = UT[:, None, :] - UT[:, rows, None]       # D[s, i, j] = α_j(s) − α_i(s)
-        ge = D.min(axis=0) >= -tol                   # ge[i, j]: α_j ≥ α_i − tol
-        le = D.max(axis=0) <= tol                    # le[i, j]: α_j ≤ α_i + tol
-        keep[rows] = ~((ge & ~le) | (ge & le & (order < rows[:, None]))).any(axis=1)
+        # pairs (i, j) with α_j ≥ α_i − tol on the first few states, then the survivors in full
+        cand = UT[0][None, :] >= UT[0, rows][:, None] - tol
+        for s in range(1, min(4, UT.shape[0])):
+            cand &= UT[s][None, :] >= UT[s, rows][:, None] - tol
+        ii, jj = np.nonzero(cand)
+        if ii.size == 0:
+            continue
+        Ui, Uj = U[rows[ii]], U[jj]
+        ge = np.all(Uj >= Ui - tol, axis=1)          # α_j ≥ α_i − tol
+        le = np.all(Uj <= Ui + tol, axis=1)          # α_j ≤ α_i + tol
+        drop = (ge & ~le) | (ge & le & (jj < rows[ii]))
+        keep[rows[ii[drop]]] = False
     return first[keep]

@@ -425,6 +425,37 @@ def test_prune_keeps_the_value_function():
     np.testing.assert_array_equal((U @ V[keep].T).max(1), (U @ V.T).max(1))
 
 
+def _pointwise_prune_by_definition(V, tol):
+    """α_i is dropped when some α_j ≥ α_i − tol everywhere and (α_j ≰ α_i + tol somewhere, or
+    j < i): the first of each (near-)equal group is kept. A direct double loop."""
+    keep = []
+    for i in range(len(V)):
+        dropped = False
+        for j in range(len(V)):
+            ge, le = np.all(V[j] >= V[i] - tol), np.all(V[j] <= V[i] + tol)
+            if j != i and ge and (not le or j < i):
+                dropped = True
+                break
+        if not dropped:
+            keep.append(i)
+    return np.array(keep, dtype=np.intp)
+
+
+@given(st.integers(0, 2**31 - 1), st.sampled_from([0.0, 0.3]), st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_pointwise_prune_is_the_definition(seed, tol, with_beliefs):
+    rng = np.random.default_rng(seed)
+    n, S = int(rng.integers(1, 40)), int(rng.integers(1, 7))
+    V = rng.integers(-3, 3, (n, S)).astype(float) if seed % 2 else rng.random((n, S))
+    V[rng.integers(0, n)] *= -0.0 if seed % 3 == 0 else 1.0          # a −0.0 row equals a 0.0 row
+    B = rng.dirichlet(np.ones(S), size=int(rng.integers(1, 30))) if with_beliefs else None
+    W = V + 0.0
+    _, first = np.unique(W, axis=0, return_index=True)                  # the first of each distinct row
+    first = np.sort(first)
+    np.testing.assert_array_equal(prune_vectors(V, tol=tol, beliefs=B),
+                                  first[_pointwise_prune_by_definition(V[first], tol)])
+
+
 # ------------------------------------------------------------------ solver API, errors, stats
 
 def test_result_shape_stats_and_evaluation_counts():
