@@ -234,7 +234,7 @@ class FactoredPosteriors:
             return          # every reading of every sensor real, none impossible: nothing to drop
         if self.rows_sparse:         # impossible joint readings: Ob is zero in every state
             self.real = None
-            keep = self.Ob.any(axis=(0, 2))
+            keep = self.Ob.any(axis=0).any(axis=1)     # (cheaper than any over the axes (0, 2))
         else:
             self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
             keep = self.real.any(axis=0)
