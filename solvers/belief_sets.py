@@ -97,12 +97,12 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
             O = (O[:, :, None, :] * OST[slots[:, j]][:, None, :, :]).reshape(rows.size, -1, S)
         U = P[:, None, :] * O
         probs = _sum_in_order(U)                          # summed in order, as sample_reachable
-        empty = np.flatnonzero(ksize == 0)    # one reading: sample_reachable's rows are contiguous,
-        probs[empty, 0] = U[empty, 0].sum(axis=-1)       # summed pairwise (others: in order)
-        cum = np.cumsum(probs, axis=1)
-        z = ((u[:, None] * cum[:, -1:]) >= cum).sum(axis=1)
         radix = nz ** np.arange(slots.shape[1] - 1, -1, -1)
         last = ((sizes[slots] - 1) * radix).sum(axis=1)     # the last real joint reading
+        one = np.flatnonzero(last == 0)      # one joint reading (no sensor, or one-reading sensors):
+        probs[one, 0] = U[one, 0].sum(axis=-1)   # sample_reachable's rows are contiguous, summed
+        cum = np.cumsum(probs, axis=1)           # pairwise (others: in order)
+        z = ((u[:, None] * cum[:, -1:]) >= cum).sum(axis=1)
         z = np.minimum(z, last)
         k = np.arange(rows.size)
         p = probs[k, z]
@@ -112,8 +112,11 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
 
 
 def _sum_in_order(U: np.ndarray) -> np.ndarray:
-    """Σ over the last axis, added left to right (the order numpy uses along a strided axis, as
-    in ``sample_reachable``): a loop over a short axis, else the last column of ``cumsum``."""
+    """Σ over the last axis of U (n, Z, S) as the former (n, S, Z) layout summed it: left to right
+    (numpy's order along a strided axis, as in ``sample_reachable``) — a loop over a short axis,
+    else the last column of ``cumsum`` —, and pairwise when Z = 1 (then the axis was contiguous)."""
+    if U.shape[1] == 1:
+        return U.sum(axis=-1)
     if U.shape[-1] > 64:
         return np.cumsum(U, axis=-1)[..., -1]
     acc = U[..., 0].copy()

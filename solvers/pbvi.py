@@ -322,11 +322,11 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         for s in range(1, min(4, UT.shape[0])):
             cand &= UT[s][None, :] >= UT[s, rows][:, None] - tol
         ii, jj = np.nonzero(cand)
-        if ii.size == 0:
-            continue
-        Ui, Uj = U[rows[ii]], U[jj]
-        ge = np.all(Uj >= Ui - tol, axis=1)          # α_j ≥ α_i − tol
-        le = np.all(Uj <= Ui + tol, axis=1)          # α_j ≤ α_i + tol
-        drop = (ge & ~le) | (ge & le & (jj < rows[ii]))
-        keep[rows[ii[drop]]] = False
+        per = max(1, (1 << 18) // max(1, UT.shape[0]))   # pairs per chunk: two (pairs, S) arrays of 2 MB
+        for p0 in range(0, ii.size, per):
+            i, j = rows[ii[p0:p0 + per]], jj[p0:p0 + per]
+            Ui, Uj = U[i], U[j]
+            ge = np.all(Uj >= Ui - tol, axis=1)      # α_j ≥ α_i − tol
+            le = np.all(Uj <= Ui + tol, axis=1)      # α_j ≤ α_i + tol
+            keep[i[(ge & ~le) | (ge & le & (j < i))]] = False
     return first[keep]

@@ -22,7 +22,16 @@ def mixed_readings():
     return ActivePerceptionPOMDP(T, sensors, budget=3)
 
 
+def one_reading_sensor():
+    """A sensor with one reading next to a binary one, on 12 states: the set {0} has one joint
+    reading, whose probability sample_reachable sums pairwise (S >= 8 makes that visible)."""
+    rng = np.random.default_rng(3)
+    T = rng.dirichlet(np.ones(12), size=12)
+    return ActivePerceptionPOMDP(T, [rng.dirichlet(np.ones(z), size=12) for z in (1, 2)], budget=2)
+
+
 MODELS = {"ring-fp": lambda: ring_tracking(11, 3, false_positive=0.05), "ring": lambda: ring_tracking(9, 2),
+          "one-reading": one_reading_sensor,
           "robot": lambda: robot_tracking(3, 1), "random": lambda: random_active_perception(5, 4, 2, readings=3),
           "mixed": mixed_readings}
 
