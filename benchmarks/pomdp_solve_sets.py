@@ -422,6 +422,24 @@ def compare_case(binary: Path, model_path: Path, H: int, args, workdir: Path) ->
     return row
 
 
+#: Vectors and LPs listed per case in the JSON (all are counted; the table prints all).
+MAX_LISTED = 20
+
+
+def trimmed(row: dict, n: int = MAX_LISTED) -> dict:
+    """``row`` with each list of vectors or LPs cut to its first ``n`` (counts kept alongside)."""
+    out = dict(row)
+    for side in ("only_apverify_vectors", "only_pomdp_solve_vectors"):
+        out[side + "_count"] = len(row[side])
+        out[side] = row[side][:n]
+    a = dict(row["lp_audit"])
+    for kind in ("dropped_iteration_cap", "dropped_other_failure", "dropped_optimal_below_epsilon"):
+        a[kind + "_count"] = len(a[kind])
+        a[kind] = a[kind][:n]
+    out["lp_audit"] = a
+    return out
+
+
 def print_row(row: dict) -> None:
     name = f"{row['model']} H={row['H']}"
     print(f"{name:26s} vectors: apverify {row['apverify']['epochs'][-1]:5d} | pomdp-solve stock "
@@ -489,7 +507,8 @@ def main(argv=None) -> int:
             row = compare_case(binary, path, int(H), args, work / f"{name}.H{H}")
             print_row(row)
             rows.append(row)
-    out = {"benchmark": "pomdp_solve_sets", "pomdp_solve": str(binary), "epsilon": EPSILON, "cases": rows,
+    out = {"benchmark": "pomdp_solve_sets", "pomdp_solve": str(binary), "epsilon": EPSILON,
+           "max_listed": MAX_LISTED, "cases": [trimmed(r) for r in rows],
            "machine": {"python": sys.version.split()[0], "numpy": np.__version__, "platform": platform.platform(),
                        "cpus": os.cpu_count(), "load_avg": os.getloadavg()}}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
