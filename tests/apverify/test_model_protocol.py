@@ -13,6 +13,7 @@ from apverify.reductions import reduce_rho_to_ir
 from apverify.rewards import PWLCReward
 from apverify.testing import check_model, mobile_line, tiger
 from solvers.tree import optimal_values
+from tests._protocol_objects import ForeignModel, HalfModel
 
 
 def _models():
@@ -55,16 +56,4 @@ def test_the_ir_belief_reward_is_the_reduction_rho():
 
 
 def test_negative_control_an_object_without_unwrap_is_not_a_model():
-    class Half:
-        n_states, discount, initial_belief, belief_reward = 2, 0.9, np.array([0.5, 0.5]), None
-
-        def action_list(self):
-            return [0]
-
-        def transition(self, a):
-            return np.eye(2)
-
-        def observation(self, a):
-            return np.eye(2)
-
-    assert not isinstance(Half(), Model)
+    assert not isinstance(HalfModel(), Model) and isinstance(ForeignModel(), Model)

@@ -15,6 +15,7 @@ from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.rewards import PWLCReward
 from apverify.problems import random_active_perception, ring_tracking
 from apverify.tangents import per_state_points
+from tests._protocol_objects import ForeignModel
 from solvers.backup_model import BackupModel, _low_rank, padded_sensors
 
 
@@ -111,23 +112,8 @@ def test_refuses_what_is_not_a_model_and_a_protocol_model_it_cannot_compile():
     with pytest.raises(TypeError, match="Model protocol"):
         BackupModel(np.eye(3))
 
-    class Foreign:            # satisfies the runtime protocol, but is none of the compiled types
-        n_states, discount, initial_belief, belief_reward = 2, 0.9, np.ones(2) / 2, None
-
-        def action_list(self):
-            return [0]
-
-        def transition(self, a):
-            return np.eye(2)
-
-        def observation(self, a):
-            return np.eye(2)
-
-        def unwrap(self):
-            return self
-
     with pytest.raises(TypeError, match="compiles only"):
-        BackupModel(Foreign())
+        BackupModel(ForeignModel())
 
 
 def test_entropy_without_tangents_is_refused_with_the_remedy():
