@@ -74,9 +74,11 @@ def main(argv=None) -> int:
         if getattr(args, "_run", None) is None:
             raise _UsageExit("a COMMAND is required (see 'apverify --help')")
         from apverify import resources
-        from apverify.commands import limits_from_args
+        from apverify.commands import blas_threads_from_args, limits_from_args
 
-        with resources.using(limits_from_args(args)):
+        limits, threads = limits_from_args(args), blas_threads_from_args(args)
+        explicit = getattr(args, "blas_threads", None) is not None
+        with resources.using(limits), resources.blas_threads(threads, {} if explicit else None):
             return int(args._run(args))
     except SystemExit as exc:  # --help, --version, --list: argparse's own clean exits
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)

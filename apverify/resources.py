@@ -31,7 +31,32 @@ from dataclasses import dataclass
 
 from apverify.errors import ResourceLimitExceeded
 
-__all__ = ["Limits", "DEFAULT_MAX_NODES", "DEFAULT_MEMORY_FRACTION", "COPIES", "default_limits",
+
+#: The environment variables that size numpy's BLAS and OpenMP thread pools.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def blas_threads(n: int | None = 1, environ=None):
+    """Run the block with numpy's BLAS (and OpenMP) pools at ``n`` threads.
+
+    apverify's products are many and small to medium (|B| x S by S x |Γ|); a pool as wide as the
+    machine gains nothing on them and, when the cores are shared, its spinning threads cost
+    5-10x (measured on 2 cores: lazy PBVI at ring (20, 4) 0.06 s with one thread, 0.3-0.8 s
+    with two). The command line therefore runs with one thread unless told otherwise:
+    ``n=None`` leaves the pools as they are, and so does any variable of
+    :data:`BLAS_THREAD_VARIABLES` set in ``environ`` (``os.environ``) — the user's choice wins.
+    """
+    env = os.environ if environ is None else environ
+    if n is None or any(v in env for v in BLAS_THREAD_VARIABLES):
+        yield
+        return
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=int(n)):
+        yield
+
+__all__ = ["BLAS_THREAD_VARIABLES", "blas_threads", "Limits", "DEFAULT_MAX_NODES", "DEFAULT_MEMORY_FRACTION", "COPIES", "default_limits",
            "current", "using", "parse_bytes", "format_bytes", "require", "sensor_set_count",
            "observation_columns", "model_bytes", "pomdp_file_bytes", "spec_shape", "tree_request",
            "pbvi_request", "simulate_request", "check_model", "maximizer_sets"]

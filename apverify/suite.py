@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Iterable
 
 from apverify.errors import UsageError
+from apverify.resources import BLAS_THREAD_VARIABLES  # re-exported
 
 __all__ = ["Task", "default_tasks", "run_task", "run_suite", "read_results", "RESULTS_FILE",
            "DEFAULT_MODELS", "BLAS_THREAD_VARIABLES", "SuiteLocked", "LOCK_FILE", "WATCHDOG_SECONDS",
@@ -62,7 +63,6 @@ WATCHDOG_SECONDS = 0.5
 MAX_ATTEMPTS = 2
 
 #: The variables that size the thread pools of OpenBLAS, OpenMP and MKL (module docstring).
-BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 #: The built-in instances of the default suite (small enough for exact checks).
 DEFAULT_MODELS = ("ring:cells=3,k=1", "ring:cells=4,k=2", "ring:cells=5,k=2",

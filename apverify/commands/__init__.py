@@ -40,6 +40,23 @@ def add_limit_options(parser) -> None:
     parser.add_argument("--max-work", metavar="N", type=float, default=None,
                         help="refuse point-based solves estimated to need more than N multiply-adds "
                              f"(default {float(resources.DEFAULT_MAX_WORK):g})")
+    parser.add_argument("--blas-threads", metavar="N", type=int, default=None,
+                        help="threads of numpy's BLAS pool (default 1: apverify's products are small, "
+                             "and a wide pool on shared cores is 5-10x slower; a BLAS variable such as "
+                             "OPENBLAS_NUM_THREADS set in the environment is obeyed instead)")
+
+
+def blas_threads_from_args(args) -> int | None:
+    """``--blas-threads`` checked: an integer >= 1; the default 1 (``apverify.resources.blas_threads``
+    then yields to a BLAS variable set in the environment)."""
+    from apverify.errors import UsageError
+
+    n = getattr(args, "blas_threads", None)
+    if n is None:
+        return 1
+    if n < 1:
+        raise UsageError(f"--blas-threads: expected an integer >= 1, found {n}")
+    return n
 
 
 def limits_from_args(args):

@@ -82,9 +82,9 @@ def test_a_declared_size_is_refused_before_numpy_allocates(tmp_path, capsys):
 
 
 def test_max_memory_is_an_option_and_raising_it_lets_the_request_through(capsys):
-    assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--max-memory", "100"]) == EXIT_USAGE
+    assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--horizon", "1", "--max-memory", "100"]) == EXIT_USAGE
     assert "--max-memory 100 B" in _err(capsys)
-    assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--max-memory", "1G"]) == 0
+    assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--horizon", "1", "--max-memory", "1G"]) == 0
 
 
 def test_max_nodes_bounds_the_tree_and_greedy_pbvi_is_not_charged_c_n_k(capsys):
@@ -134,7 +134,7 @@ def test_a_multi_person_model_is_refused_where_one_person_would_be_used(capsys):
 def test_nan_offsets_and_beliefs_are_refused_with_the_field_named(capsys):
     assert main(["check", "thm6-nonnegative", "ring:cells=3,k=1", "-o", "offset=NaN"]) == EXIT_USAGE
     assert "--option offset" in _err(capsys)
-    assert main(["value", "ring:cells=3,k=1", "--horizon", "2", "--belief", "nan,0.5,0.5"]) == EXIT_USAGE
+    assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--horizon", "2", "--belief", "nan,0.5,0.5"]) == EXIT_USAGE
     assert "--belief: entry 0" in _err(capsys)
 
 
@@ -186,3 +186,46 @@ def test_a_suite_whose_check_could_not_run_exits_3_not_0(tmp_path, capsys):
 def test_an_unknown_experiment_is_named_before_the_missing_out(capsys):
     assert main(["experiment", "nosuch"]) == EXIT_USAGE
     assert "nosuch" in _err(capsys)
+
+
+# -- BLAS threads --------------------------------------------------------------------------------
+
+def _blas_threads() -> set:
+    from threadpoolctl import threadpool_info
+
+    return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+
+def test_blas_threads_limits_the_pool_inside_and_restores_it_after():
+    before = _blas_threads()
+    with resources.blas_threads(1, environ={}):
+        assert _blas_threads() == {1}
+    assert _blas_threads() == before
+
+
+def test_blas_threads_obeys_a_variable_the_user_set_and_none():
+    import threadpoolctl
+
+    with threadpoolctl.threadpool_limits(limits=2):
+        with resources.blas_threads(1, environ={"OPENBLAS_NUM_THREADS": "2"}):
+            assert _blas_threads() == {2}
+        with resources.blas_threads(None, environ={}):
+            assert _blas_threads() == {2}
+
+
+def test_the_command_line_runs_with_one_blas_thread_by_default_and_as_told(monkeypatch):
+    import threadpoolctl
+    from apverify.commands import value
+
+    seen = []
+    monkeypatch.setattr(value, "run", lambda args: seen.append(_blas_threads()) or 0)
+    for v in resources.BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    with threadpoolctl.threadpool_limits(limits=2):
+        assert main(["value", "ring:cells=3,k=1", "--horizon", "1"]) == 0
+        assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--blas-threads", "2"]) == 0
+        monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+        assert main(["value", "ring:cells=3,k=1", "--horizon", "1"]) == 0              # the environment wins over the default
+        assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--blas-threads", "1"]) == 0   # an explicit option over both
+    assert seen == [{1}, {2}, {2}, {1}]
+    assert main(["value", "ring:cells=3,k=1", "--horizon", "1", "--blas-threads", "0"]) == EXIT_USAGE
