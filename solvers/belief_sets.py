@@ -68,6 +68,7 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
     sizes = np.array(model.sensor_sizes + [1])
     OS = padded_sensors(model)
     nz = OS.shape[2]
+    OST = np.ascontiguousarray(OS.transpose(0, 2, 1))
     start = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
     B = np.tile(start, (n, 1))
     steps = rng.integers(0, depth + 1, size=n)
@@ -83,25 +84,45 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
         slots, ksize = space.unrank(i)
         P = np.empty((rows.size, S))
         cuts = np.flatnonzero(np.diff(acts)) + 1          # b T per action group, as sample_reachable
-        for a, b in zip(np.r_[0, cuts].tolist(), np.r_[cuts, rows.size].tolist()):
+        starts, ends = np.r_[0, cuts], np.r_[cuts, rows.size]
+        one = starts[ends - starts == 1]                  # groups of one walk: a stack of (1, S)·(S, S)
+        for g in range(len(T)):                           # products, the same call per row as alone
+            r = one if len(T) == 1 else one[move[one] == g]
+            if r.size:
+                P[r] = np.matmul(B[rows[r]][:, None, :], T[g])[:, 0]
+        for a, b in zip(starts[ends - starts > 1].tolist(), ends[ends - starts > 1].tolist()):
             P[a:b] = B[rows[a:b]] @ T[move[a]]
-        O = np.ones((rows.size, S, 1))
+        O = np.ones((rows.size, 1, S))                    # O[b, z, s], joint readings z-major
         for j in range(slots.shape[1]):
-            O = (O[:, :, :, None] * OS[slots[:, j]][:, :, None, :]).reshape(rows.size, S, -1)
-        U = P[:, None, :] * O.transpose(0, 2, 1)
-        probs = U.sum(axis=-1)
-        empty = np.flatnonzero(ksize == 0)    # one reading: sample_reachable's rows are contiguous,
-        probs[empty, 0] = U[empty, 0].sum(axis=-1)       # summed pairwise (others: in order)
-        cum = np.cumsum(probs, axis=1)
-        z = ((u[:, None] * cum[:, -1:]) >= cum).sum(axis=1)
+            O = (O[:, :, None, :] * OST[slots[:, j]][:, None, :, :]).reshape(rows.size, -1, S)
+        U = P[:, None, :] * O
+        probs = _sum_in_order(U)                          # summed in order, as sample_reachable
         radix = nz ** np.arange(slots.shape[1] - 1, -1, -1)
         last = ((sizes[slots] - 1) * radix).sum(axis=1)     # the last real joint reading
+        one = np.flatnonzero(last == 0)      # one joint reading (no sensor, or one-reading sensors):
+        probs[one, 0] = U[one, 0].sum(axis=-1)   # sample_reachable's rows are contiguous, summed
+        cum = np.cumsum(probs, axis=1)           # pairwise (others: in order)
+        z = ((u[:, None] * cum[:, -1:]) >= cum).sum(axis=1)
         z = np.minimum(z, last)
         k = np.arange(rows.size)
         p = probs[k, z]
         safe = np.where(p > 0, p, 1.0)
         B[rows] = np.where((p > 0)[:, None], U[k, z] / safe[:, None], P)
     return B
+
+
+def _sum_in_order(U: np.ndarray) -> np.ndarray:
+    """Σ over the last axis of U (n, Z, S) as the former (n, S, Z) layout summed it: left to right
+    (numpy's order along a strided axis, as in ``sample_reachable``) — a loop over a short axis,
+    else the last column of ``cumsum`` —, and pairwise when Z = 1 (then the axis was contiguous)."""
+    if U.shape[1] == 1:
+        return U.sum(axis=-1)
+    if U.shape[-1] > 64:
+        return np.cumsum(U, axis=-1)[..., -1]
+    acc = U[..., 0].copy()
+    for s in range(1, U.shape[-1]):
+        acc += U[..., s]
+    return acc
 
 
 def simulated_beliefs(model, n: int, seed=0, b0=None, max_actions: int = 64) -> np.ndarray:

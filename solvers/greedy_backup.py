@@ -81,12 +81,12 @@ class FactoredPosteriors:
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
         self.rows_sparse = bool(bm.sparse and not (bm.sensor_split[4] and
-                                                   np.all(np.count_nonzero(Bp, axis=2) > 1)))
+                                                   ((Bp != 0).sum(axis=2) > 1).all()))
         # Without movements the split (dense posteriors, Σ of the single-state ones) is kept up
         # to date by ``extend`` instead of being recomputed from U at every step.
         self._compact = self.rows_sparse and not bm.M
         if self._compact:
-            d = np.count_nonzero(self.U, axis=2) > 1                        # (nB, 1)
+            d = (self.U != 0).sum(axis=2) > 1                               # (nB, 1)
             self._Ud = self.U * d[:, :, None]
             self._Ws = (self.U * ~d[:, :, None])[:, 0]
 
@@ -148,7 +148,7 @@ class FactoredPosteriors:
             else:
                 if not cols.any():
                     cols[0] = True
-                Ud = U[:, cols] * du[:, cols, None]
+                Ud = U.compress(cols, axis=1) * du.compress(cols, axis=1)[:, :, None]
             w = np.stack([~du, du]).astype(float)                         # single / dense rows
             us, ud = np.einsum("kbz,bzs->kbs", w, U) * M
             self._ud = (us @ osum.T + ud @ osing.T, Ud)
@@ -232,10 +232,18 @@ class FactoredPosteriors:
         self.n_real = self.n_real * bm.n_real[slot]
         if not self.rows_sparse and not bm.M and bm.real[:-1].all():
             return          # every reading of every sensor real, none impossible: nothing to drop
-        self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
-        keep = self.Ob.any(axis=(0, 2)) if self.rows_sparse else self.real.any(axis=0)
+        if self.rows_sparse:         # impossible joint readings: Ob is zero in every state
+            self.real = None
+            keep = self.Ob.any(axis=0).any(axis=1)     # (cheaper than any over the axes (0, 2))
+        else:
+            self.real = (self.real[:, :, None] & bm.real[slot][:, None, :]).reshape(n, -1)
+            keep = self.real.any(axis=0)
         if not keep.all():
-            self.Ob, self.U, self.real = self.Ob[:, keep], self.U[:, keep], self.real[:, keep]
+            # compress, not [:, keep]: boolean indexing of axis 1 returns a (Z, n, S)-ordered array,
+            # which every later product and reshape would copy
+            self.Ob, self.U = self.Ob.compress(keep, axis=1), self.U.compress(keep, axis=1)
+            if self.real is not None:
+                self.real = self.real.compress(keep, axis=1)
         self._ud = None
         if self._compact:
             self._extend_split(slot)
@@ -261,7 +269,7 @@ class FactoredPosteriors:
         cols = dense.any(axis=0)
         if not cols.any():
             cols[0] = True
-        self._Ud, self._Ws = P[:, cols], Ws
+        self._Ud, self._Ws = P.compress(cols, axis=1), Ws
 
     def commit(self, e) -> None:
         """Add element ``e[b]`` (a sensor or a movement) to each belief's set."""
@@ -446,15 +454,16 @@ def set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
     n = chosen.shape[1]
     if n < 63:
         codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
-        if cache is not None:
-            out = []
-            for code in codes.tolist():
-                name = cache.get(code)
-                if name is None:
-                    name = cache[code] = tuple(i for i in range(n) if code >> i & 1)
-                out.append(name)
-            return out
         uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
+        if cache is not None:
+            names = [cache.get(c) for c in uniq.tolist()]
+            new = [j for j, name in enumerate(names) if name is None]
+            if new:
+                r, c = np.nonzero(chosen[first[new]])
+                ends, c = np.cumsum(np.bincount(r, minlength=len(new))).tolist(), c.tolist()
+                for j, a, b in zip(new, [0] + ends[:-1], ends):
+                    names[j] = cache[int(uniq[j])] = tuple(c[a:b])
+            return [names[j] for j in inv.reshape(-1).tolist()]
         rows = chosen[first]
     else:
         rows, inv = np.unique(chosen, axis=0, return_inverse=True)

@@ -262,13 +262,14 @@ PRUNES = ("pointwise", "belief", "none")
 
 
 def _first_distinct(V: np.ndarray) -> np.ndarray:
-    """Indices of the first occurrence of each distinct row of V, in order (rows hashed as bytes;
-    +0.0 turns −0.0 into 0.0 so that equal rows hash equal)."""
+    """Indices of the first occurrence of each distinct row of V, in order (rows compared as bytes;
+    +0.0 turns −0.0 into 0.0 so that equal rows compare equal)."""
     W = np.ascontiguousarray(V + 0.0)
-    seen: dict = {}
-    for i, row in enumerate(W):
-        seen.setdefault(row.tobytes(), i)
-    return np.fromiter(seen.values(), dtype=np.intp, count=len(seen))
+    if W.shape[0] < 2:
+        return np.arange(W.shape[0])
+    keys = W.view(np.dtype((np.void, W.dtype.itemsize * W.shape[1]))).reshape(-1)
+    _, first = np.unique(keys, return_index=True)     # the first index of each distinct byte string
+    return np.sort(first)
 
 
 def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
@@ -303,16 +304,29 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
     check = np.arange(n)
     if beliefs is not None and n > 1:
         P = np.atleast_2d(np.asarray(beliefs, float)) @ U.T              # (nB, n)
-        two = np.partition(P, n - 2, axis=1)[:, n - 2:]                   # second and first largest
-        margin = tol + 1e-9 * np.maximum(1.0, np.abs(two[:, 1]))
-        clear = two[:, 1] - two[:, 0] > margin
-        winners = np.unique(P.argmax(axis=1)[clear])
-        check = np.setdiff1d(check, winners)
-    for i0 in range(0, check.size, 64):
-        rows = check[i0:i0 + 64]
-        blk = U[rows]
-        ge = np.all(U[None, :, :] >= blk[:, None, :] - tol, axis=2)     # ge[i, j]: α_j ≥ α_i
-        le = np.all(U[None, :, :] <= blk[:, None, :] + tol, axis=2)
-        order = np.arange(n)[None, :]
-        keep[rows] = ~((ge & ~le) | (ge & le & (order < rows[:, None]))).any(axis=1)
+        rows = np.arange(len(P))
+        arg = P.argmax(axis=1)
+        top = P[rows, arg]
+        P[rows, arg] = -np.inf
+        second = P.max(axis=1)                                            # the second largest
+        margin = tol + 1e-9 * np.maximum(1.0, np.abs(top))
+        winner = np.zeros(n, bool)
+        winner[arg[top - second > margin]] = True
+        check = np.flatnonzero(~winner)
+    UT = np.ascontiguousarray(U.T)                  # (S, n)
+    step = max(1, (1 << 18) // max(1, n))
+    for i0 in range(0, check.size, step):
+        rows = check[i0:i0 + step]
+        # pairs (i, j) with α_j ≥ α_i − tol on the first few states, then the survivors in full
+        cand = UT[0][None, :] >= UT[0, rows][:, None] - tol
+        for s in range(1, min(4, UT.shape[0])):
+            cand &= UT[s][None, :] >= UT[s, rows][:, None] - tol
+        ii, jj = np.nonzero(cand)
+        per = max(1, (1 << 18) // max(1, UT.shape[0]))   # pairs per chunk: two (pairs, S) arrays of 2 MB
+        for p0 in range(0, ii.size, per):
+            i, j = rows[ii[p0:p0 + per]], jj[p0:p0 + per]
+            Ui, Uj = U[i], U[j]
+            ge = np.all(Uj >= Ui - tol, axis=1)      # α_j ≥ α_i − tol
+            le = np.all(Uj <= Ui + tol, axis=1)      # α_j ≤ α_i + tol
+            keep[i[(ge & ~le) | (ge & le & (j < i))]] = False
     return first[keep]
