@@ -140,3 +140,34 @@ def test_kept_set_is_minimal_and_complete():
     assert dominated_by_lp(V[keep], 1e-9) == []
     for i in set(range(len(V))) - set(keep.tolist()):
         assert find_witness(V[i], V[keep])[0] is None
+
+
+def test_batched_answers_that_do_not_certify_go_to_highs(monkeypatch):
+    """A batched simplex that reports nothing done (or a witness that does not beat Q) sends each
+    candidate to HiGHS: the pruned set is the same and every batched LP is counted as a
+    fallback (negative control: a batch whose witnesses are taken on trust without the re-check
+    would keep the lowered, dominated copies)."""
+    rng = np.random.default_rng(11)
+    C = rng.dirichlet(np.ones(4), size=30)
+    T = 2 * C - (C ** 2).sum(axis=1, keepdims=True)
+    V = np.vstack([T, T - 0.05])[rng.permutation(60)]
+    monkeypatch.setattr(pr, "POINTS_PER_VECTOR", 0)
+    expected = prune(V).tolist()
+    assert len(expected) == 30
+    orig = pr._batch_lp
+
+    def undone(Q, A, mask=None, max_iter=None):
+        done, b, w, mu, support = orig(Q, A, mask, max_iter)
+        return np.zeros_like(done), b, w, mu, support
+
+    def wrong_witness(Q, A, mask=None, max_iter=None):       # a corner: no margin there
+        done, b, w, mu, support = orig(Q, A, mask, max_iter)
+        b = np.zeros_like(b)
+        b[:, 0] = 1.0
+        return done, b, w, mu - 1.0, support                 # and no certificate either
+
+    for fake in (undone, wrong_witness):
+        monkeypatch.setattr(pr, "_batch_lp", fake)
+        st: dict = {}
+        assert prune(V, stats=st).tolist() == expected
+        assert st["lp_fallbacks"] > 0
