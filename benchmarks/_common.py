@@ -1,4 +1,4 @@
-"""What the exact-VI benchmarks share: the machine's description and the JSON file they write."""
+"""What the benchmarks share: the machine's description and the JSON file they write."""
 
 from __future__ import annotations
 
@@ -8,14 +8,15 @@ import platform
 import sys
 from pathlib import Path
 
-import numpy as np
 
+def machine(**extra) -> dict:
+    """Python, numpy, platform, CPU count, load average and BLAS threads of this run, and ``extra``
+    (numpy is imported here, not at the top: a script may set its BLAS variables after importing us)."""
+    import numpy as np
 
-def machine() -> dict:
-    """Python, numpy, platform, CPU count, load average and BLAS threads of this run."""
     return {"python": sys.version.split()[0], "numpy": np.__version__, "platform": platform.platform(),
             "cpus": os.cpu_count(), "load_avg": os.getloadavg(),
-            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS")}
+            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"), **extra}
 
 
 def write_json(path, data: dict) -> None:

@@ -72,6 +72,9 @@ if ARGS is not None and ARGS.threads > 0:     # must precede the first numpy imp
 
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # benchmarks/_common, also when loaded by path
+from _common import machine, write_json  # noqa: E402
+
 from apverify.problems import ring_tracking  # noqa: E402
 from solvers.backup import BackupModel, pbvi_backup  # noqa: E402
 from solvers.belief_sets import reachable_beliefs  # noqa: E402
@@ -499,18 +502,14 @@ def scaling(args) -> dict:
 
 
 def _meta(args) -> dict:
-    return {"python": platform.python_version(), "numpy": np.__version__, "cpus": os.cpu_count(),
-            "platform": platform.platform(), "square_matmul_gflops": matmul_rate(1000, 1000, 1000, 3),
-            "settings": {k: v for k, v in vars(args).items() if k != "worker"}}
+    return machine(square_matmul_gflops=matmul_rate(1000, 1000, 1000, 3),
+                   settings={k: v for k, v in vars(args).items() if k != "worker"})
 
 
 def main_whole(args) -> dict:
     result = {"benchmark": "greedy_pbvi_whole" if args.whole else "greedy_pbvi_scaling", "machine": _meta(args)}
     result.update(whole(args) if args.whole else scaling(args))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
-    print(f"wrote {out}", file=sys.stderr)
+    write_json(args.out, result)
     return result
 
 

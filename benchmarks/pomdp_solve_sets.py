@@ -46,8 +46,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")      # before numpy is import
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
 import re  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
@@ -63,6 +61,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from _common import machine, write_json  # noqa: E402
 from pomdp_solve import default_cache, read_alpha  # noqa: E402
 
 EPSILON = 1e-9                       # pomdp-solve's -epsilon default and apverify's ε
@@ -508,12 +507,8 @@ def main(argv=None) -> int:
             print_row(row)
             rows.append(row)
     out = {"benchmark": "pomdp_solve_sets", "pomdp_solve": str(binary), "epsilon": EPSILON,
-           "max_listed": MAX_LISTED, "cases": [trimmed(r) for r in rows],
-           "machine": {"python": sys.version.split()[0], "numpy": np.__version__, "platform": platform.platform(),
-                       "cpus": os.cpu_count(), "load_avg": os.getloadavg()}}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
-    print(f"wrote {args.out}", file=sys.stderr)
+           "max_listed": MAX_LISTED, "cases": [trimmed(r) for r in rows], "machine": machine()}
+    write_json(args.out, out)
     return 0
 
 

@@ -25,13 +25,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # benchmarks/_common, also when loaded by path
+from _common import machine, write_json  # noqa: E402
 
 
 def _args(argv=None):
@@ -132,12 +134,8 @@ def main(args) -> dict:
                 else ("killed; " if s["killed"] else "") + " / ".join(s.get("tail", []))[-160:])
         print(f"| SARSOP | {s['timeout_s']:.2f} | {s['wall_s']:.2f} | {lb} | {ub} | {note} |")
     result = {"benchmark": "sarsop_peer", "settings": vars(args), "model": info, "pbvi": pbvi, "sarsop": runs,
-              "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform(),
-                          "load": os.getloadavg()}}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
-    print(f"wrote {out}", file=sys.stderr)
+              "machine": machine()}
+    write_json(args.out, result)
     return result
 
 
