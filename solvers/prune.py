@@ -42,8 +42,11 @@ a dropped vector had δ ≤ ε against a superset of the result.
 
 LPs are solved on shifted and scaled coefficients ((V − c)/r, δ is invariant to the shift and
 scales with r). An LP that HiGHS does not solve to optimality is re-solved from scratch, then by
-scipy's interior point; if that fails too the candidate is kept (never an exception; the value
-function stays exact, at the cost of one vector) and counted in ``stats["lp_failures"]``;
+scipy's interior point at feasibility tolerances 1e-10 (at its default 1e-7 it leaves ε-ties
+open: shuttle.95 H = 18 had 10, now 4, each with δ within [5.9e-10, 1.6e-9] of ε = 1e-9); if that
+does not certify either side the candidate is kept (never an exception; the value function stays
+exact, at the cost of one vector whose δ is at most its certificate's bound) and counted in
+``stats["lp_failures"]``;
 ``stats["lp_fallbacks"]`` counts the batched answers that went to HiGHS.
 """
 
@@ -187,7 +190,8 @@ class _RegionLP:
         S = self.S
         res = linprog(np.r_[-a, 1.0], A_ub=np.hstack([Q, -np.ones((len(Q), 1))]), b_ub=np.zeros(len(Q)),
                       A_eq=np.r_[np.ones(S), 0.0][None], b_eq=[1.0],
-                      bounds=[(0, 1)] * S + [(None, None)], method="highs-ipm")
+                      bounds=[(0, 1)] * S + [(None, None)], method="highs-ipm",
+                      options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
         self.h.clearSolver()
         if res.status != 0:
             self.failures += 1

@@ -171,3 +171,37 @@ def test_batched_answers_that_do_not_certify_go_to_highs(monkeypatch):
         st: dict = {}
         assert prune(V, stats=st).tolist() == expected
         assert st["lp_fallbacks"] > 0
+
+
+# An ε-tie from shuttle.95 at H = 18 (8 of the 2534 vectors it was compared with, nearest at its
+# belief): δ(α, Q) = 8.54e-10 < ε = 1e-9, so α is dominated within ε. HiGHS's warm and cold
+# answers and scipy's interior point at its default tolerances (1e-7) certified neither side.
+_TIE_ALPHA = [16.82772115014462, 14.758756476073351, 17.588951749744115, 21.77860359942656, 16.82772115014462,
+              19.23366808524044, 24.05945297414717, 16.82772115014462]
+_TIE_Q = [
+    [16.82772115014462, 14.758756476073351, 17.5889518170569, 21.77860359942656, 16.82772115014462, 19.23366807847026, 24.05945297414717, 16.82772115014462],
+    [16.82772115014462, 14.75947448869516, 17.58958921962717, 21.77860359942656, 16.82772115014462, 19.23315536503004, 24.05887615286629, 16.82772115014462],
+    [16.82772115014462, 14.758756299391285, 17.588950829184668, 21.77860359942656, 16.82772115014462, 19.233668219474154, 24.059453114137135, 16.82772115014462],
+    [16.82772115014462, 14.75947448869516, 17.58958998313589, 21.77860359942656, 16.82772115014462, 19.233155355231847, 24.05887615286629, 16.82772115014462],
+    [16.82772115014462, 14.758756299391285, 17.58895159269339, 21.77860359942656, 16.82772115014462, 19.23366820967596, 24.059453114137135, 16.82772115014462],
+    [16.82772115014462, 14.758756476073351, 17.80097949034994, 16.854597614333574, 16.82772115014462, 19.23366808524044, 24.05945297414717, 16.82772115014462],
+    [15.2526910677126, 14.758756476073351, 17.588950986235396, 21.77860359942656, 15.2526910677126, 21.333511638081113, 24.05945297414717, 15.2526910677126],
+    [15.2526910677126, 14.758756476073351, 17.588951749744115, 21.77860359942656, 15.2526910677126, 21.333511628282917, 24.05945297414717, 15.2526910677126]]
+
+
+def test_the_last_fallback_certifies_an_epsilon_tie_that_default_tolerances_leave_open():
+    """scipy's interior point at feasibility tolerances 1e-10 returns a certificate μ ∈ conv(Q)
+    with α ≤ μ + δ, δ ≤ ε: the vector is decided (dominated within ε), not kept as a failure."""
+    from solvers.prune import CERT_SLACK, _RegionLP
+
+    alpha, Q, eps = np.array(_TIE_ALPHA), np.array(_TIE_Q), 1e-9
+    shift, scale = 19.209566665215387, 6.958664395154879
+    lp = _RegionLP.get(8, shift, scale)
+    lp.add_many(Q)
+    b, w, mu = lp._fallback((alpha - shift) / scale)
+    assert mu is not None
+    bound = float((alpha - mu).max())
+    margin = float((alpha - Q).dot(b).min())
+    assert bound <= eps + CERT_SLACK * scale            # certified: dominated within ε
+    assert margin <= bound                               # the two sides bracket δ
+    assert 5e-10 < bound < 1e-9 and margin > 5e-10       # δ ≈ 8.5e-10: a tie just under ε
