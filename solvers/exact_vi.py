@@ -42,9 +42,14 @@ from apverify.conventions import resolve_terminal
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
-from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune
+from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune, prune_cross_sum
 
 __all__ = ["ExactVISolver", "backup", "project", "cross_sum"]
+
+#: How each cross-sum acc ⊕ prune(Γ^{a,z}) is pruned: "restricted" (one LP per pair over the
+#: intersection of the two vectors' regions, :func:`solvers.prune.prune_cross_sum`) or "lark"
+#: (Lark's filter on the whole cross-sum, :func:`solvers.prune.prune`).
+CROSS_SUM_PRUNING = "restricted"
 
 
 def project(Gamma, T, O, discount) -> np.ndarray:
@@ -113,7 +118,11 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
             seeds = [np.asarray(w_acc + w_p).reshape(-1, S)]
             if memo is not None and (a, k) in memo:
                 seeds.append(memo[(a, k)])
-            acc = X[prune(X, epsilon, stats=stats, witnesses=w_x, points=np.vstack(seeds))]
+            if CROSS_SUM_PRUNING == "restricted":
+                keep = prune_cross_sum(acc, P, epsilon, stats=stats, witnesses=w_x, points=np.vstack(seeds))
+            else:
+                keep = prune(X, epsilon, stats=stats, witnesses=w_x, points=np.vstack(seeds))
+            acc = X[keep]
             w_acc = w_x
             if memo is not None:
                 memo[(a, k)] = np.asarray(w_x).reshape(-1, S)

@@ -59,7 +59,7 @@ import numpy as np
 import highspy
 
 __all__ = ["pointwise_dominated", "find_witness", "find_witnesses", "lark_filter", "prune", "dominated_by_lp",
-           "DEFAULT_EPSILON", "TIE_EPSILON"]
+           "prune_cross_sum", "DEFAULT_EPSILON", "TIE_EPSILON"]
 
 #: δ below which a vector is pruned: absolute, pomdp-solve's default ``-epsilon`` (1e-9).
 DEFAULT_EPSILON = 1e-9
@@ -569,19 +569,25 @@ def _interleave(A, B):
 _POINT_POOL: dict = {}
 
 
-def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
-    """Lark's filter; {index of a kept vector: a belief where it is best (or None)}."""
+def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0, known: dict | None = None) -> dict:
+    """Lark's filter; {index of a kept vector: a belief where it is best (or None)}.
+
+    ``known``: {index: belief} of vectors already known to be useful (they start the kept set;
+    no seeding at points then)."""
     n, S = V.shape
     if n <= 1:
         return {i: np.full(S, 1.0 / S) for i in range(n)}
     if S == 1:
         return {int(np.argmax(V[:, 0])): np.ones(1)}
-    P = _seed_points(S, n, points, seed)
-    # each vector best at some point is kept, with the point where its lead is largest
-    arg, gap = _best_at_points(V, P, margins=True)
-    o = np.argsort(-gap, kind="stable")
-    first = np.unique(arg[o], return_index=True)[1]
-    kept: dict = {int(arg[o[f]]): P[o[f]] for f in np.sort(first)}
+    if known:
+        kept: dict = dict(known)
+    else:
+        P = _seed_points(S, n, points, seed)
+        # each vector best at some point is kept, with the point where its lead is largest
+        arg, gap = _best_at_points(V, P, margins=True)
+        o = np.argsort(-gap, kind="stable")
+        first = np.unique(arg[o], return_index=True)[1]
+        kept = {int(arg[o[f]]): P[o[f]] for f in np.sort(first)}
     alive = np.ones(n, dtype=bool)
     alive[list(kept)] = False
     if not alive.any():
@@ -844,3 +850,173 @@ def dominated_by_lp(V, epsilon: float = 0.0, batched: bool = True) -> list[tuple
     V = np.asarray(V, float)
     sols = find_witnesses([(V[i], np.delete(V, i, axis=0)) for i in range(len(V))], epsilon)
     return [(i, margin) for i, (b, margin) in enumerate(sols) if b is None]
+
+
+# --------------------------------------------------------------------------------------------
+# restricted-region pruning of a cross-sum (Cassandra, Littman & Zhang 1997; Feng & Zilberstein 2004)
+
+#: LPs per batch of the cross-sum's region LPs (they share one column block, see below).
+RR_BATCH = 64
+
+
+def _gaps(P: np.ndarray, V: np.ndarray):
+    """(argmax, best − second best) of V's values at each row of P (+inf with one vector)."""
+    vals = P @ V.T
+    arg = vals.argmax(axis=1)
+    if len(V) == 1:
+        return arg, np.full(len(P), np.inf)
+    part = np.partition(vals, -2, axis=1)
+    return arg, part[:, -1] - part[:, -2]
+
+
+def _own_gap(b: np.ndarray, V: np.ndarray, i: int) -> float:
+    """b·V_i − max_{k≠i} b·V_k in float64 (+inf with one vector)."""
+    if len(V) == 1:
+        return np.inf
+    v = V @ b
+    own = v[i]
+    v[i] = -np.inf
+    return float(own - v.max())
+
+
+def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None = None,
+                    witnesses: list | None = None, points=None) -> np.ndarray:
+    r"""Indices (ascending, into ``cross_sum(A, B)``: i·|B| + j) of the pairs of A ⊕ B kept at ε,
+    by restricted-region LPs, one per pair, with |A| + |B| − 2 constraints instead of |A ⊕ B|.
+
+    For x = α_i + β_j and any other pair, b·x − b·(α' + β') ≥ min(g_A, g_B, g_A + g_B) with
+    g_A(b) = b·α_i − max_{α'≠α_i} b·α' (and g_B likewise), with equality for the best other
+    pair; so wherever the margin of x against X ∖ {x} is positive it equals min(g_A, g_B), and
+    for ε ≥ 0
+
+    .. math:: δ(x, X ∖ \{x\}) > ε \iff r_{ij} = \max_{b ∈ Δ} \min(g_A(b), g_B(b)) > ε,
+
+    the region LP of a = α_i against Q_{ij} = (A ∖ {α_i}) ∪ {α_i + β' − β_j : β' ≠ β_j}. The pairs
+    sharing the B-vector β_j share the block A, so they are solved ``RR_BATCH`` at a time by
+    :func:`_batch_lp` with a column mask (A is the larger of the two sets; the roles are swapped
+    otherwise). Every answer is re-checked in float64:
+
+    * kept (order-free, no later LP can undo it): the re-evaluated min(g_A, g_B) at the LP's
+      belief — or at a belief passed in ``points`` (the pair best there needs no LP) — exceeds ε;
+    * dropped: the LP's certificate proves r ≤ 0 up to float64 rounding (max(a − μ) ≤ 0,
+      μ ∈ conv(Q_ij)). Every pair with r > 0 is kept or decided below, and the pairs with r > 0
+      cover the upper surface of X (where A's and B's maximisers are unique — a dense set, A and B
+      having no duplicates — the best pair has r > 0), so nothing of value is lost;
+    * everything else — ε-ties (0 < r ≤ ε, where the order-free rule would drop both of two
+      near-equal vectors), LPs the batch did not finish or whose answer does not certify — goes
+      to Lark's rule against the kept set K, in index order, by HiGHS through :func:`_decide`:
+      kept iff δ(x, K) > ε (K grows), so a dropped one is within ε of conv(K_final) as in
+      :func:`prune`; an LP nothing certifies keeps its pair.
+
+    A or B with duplicate rows (or S ≤ 2) are left to :func:`prune` on the cross-sum.
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    nA, S = A.shape
+    nB = len(B)
+    X = None
+    if S <= 2 or nA * nB <= 1 or len(np.unique(A, axis=0)) < nA or len(np.unique(B, axis=0)) < nB:
+        X = (A[:, None, :] + B[None, :, :]).reshape(-1, S)
+        return prune(X, epsilon, stats=stats, witnesses=witnesses, points=points)
+    swap = nB > nA                               # L: the larger set (rows of the batches' block)
+    L, M = (B, A) if swap else (A, B)
+    nL, nM = len(L), len(M)
+    decided = np.zeros((nL, nM), np.int8)        # 1 kept, −1 dropped, 0 open
+    wit: dict = {}
+    # pairs best by more than ε at a given belief need no LP
+    if points is not None and len(points):
+        P = np.asarray(points, float).reshape(-1, S)
+        P = np.vstack([np.eye(S), P])
+    else:
+        P = np.eye(S)
+    il, gl = _gaps(P, L)
+    im, gm = _gaps(P, M)
+    g = np.minimum(gl, gm)
+    good = np.flatnonzero(g > epsilon)
+    for p in good[np.argsort(-g[good], kind="stable")]:
+        key = (int(il[p]), int(im[p]))
+        if key not in wit:
+            wit[key] = P[p]
+            decided[key] = 1
+    seeded = len(wit)
+    lo = min(L.min(), L.min() + M.min() - M.max())
+    hi = max(L.max(), L.max() + M.max() - M.min())
+    shift, scale = (lo + hi) / 2, max((hi - lo) / 2, 1e-300)
+    Ls = (L - shift) / scale
+    lps = fallbacks = 0
+    rest: list = []                              # (ℓ, m) for Lark's rule
+    pending: list = []                           # (ℓ, m, support) of certificates within ε
+    Dall = (M[None, :, :] - M[:, None, :])       # Dall[m, l] = β_l − β_m (model units)
+    keep_l = ~np.eye(nM, dtype=bool)
+    D = Dall[keep_l].reshape(nM, nM - 1, S)      # D[m]: β' − β_m over β' ≠ β_m
+    open_m, open_ls = np.nonzero(decided.T == 0)  # open pairs, column-major (m, then ℓ)
+    w = nM - 1
+    for s0 in range(0, len(open_m), RR_BATCH):
+        ms, ls = open_m[s0:s0 + RR_BATCH], open_ls[s0:s0 + RR_BATCH]
+        k = len(ls)
+        lps += k
+        # columns: L, then each LP's own block L_ℓ + D[m]; its mask keeps L ∖ {ℓ} and its block
+        blocks = (L[ls][:, None, :] + D[ms]).reshape(-1, S)
+        Q = np.vstack([Ls, (blocks - shift) / scale])
+        mask = np.zeros((k, nL + k * w), bool)
+        mask[:, :nL] = True
+        mask[np.arange(k), ls] = False
+        mask[np.repeat(np.arange(k), w), nL + np.arange(k * w)] = True
+        done, bs, _, mus, sup = _batch_lp(Q, Ls[ls], mask)
+        for t, (ell, m) in enumerate(zip(ls.tolist(), ms.tolist())):
+            b = np.maximum(bs[t], 0.0)
+            tot = b.sum()
+            if done[t] and tot > 0 and np.isfinite(tot):
+                b = b / tot
+                r = min(_own_gap(b, L, ell), _own_gap(b, M, m))
+                if r > epsilon:
+                    decided[ell, m] = 1
+                    wit[(int(ell), m)] = b
+                    continue
+                bound = float((L[ell] - (mus[t] * scale + shift)).max())
+                if bound <= 0.0:
+                    decided[ell, m] = -1
+                    continue
+                if bound <= epsilon + CERT_SLACK * scale:
+                    # the pairs of the certificate's support: L_k ↔ (k, m), block row q ↔ (ℓ, l)
+                    c = sup[t][sup[t] >= 0]
+                    q = c[c >= nL] - nL - t * w
+                    q = q + (q >= m)
+                    pending.append((int(ell), m, c[c < nL], q))
+                    continue
+            fallbacks += 1               # not finished, or its answer does not certify
+            rest.append((int(ell), m))
+    # a certificate within ε whose support is kept: x ≤ μ + ε with μ ∈ conv(K), so δ(x, K) ≤ ε
+    for ell, m, ks, qs in pending:
+        if (decided[ks, m] == 1).all() and (decided[ell, qs] == 1).all():
+            decided[ell, m] = -1
+        else:
+            rest.append((ell, m))
+    ties = len(rest)
+    if rest:
+        # Lark's filter on K ∪ rest starting from Q = K (each member of K is useful against all
+        # of A ⊕ B); a dropped pair is within ε of conv(kept)
+        kept = list(wit)
+        V2 = np.array([L[l] + M[m] for l, m in kept + rest]).reshape(-1, S)
+        st2: dict = {}
+        found = _lark(V2, epsilon, st2, None, known={q: wit[key] for q, key in enumerate(kept)})
+        for q, b in found.items():
+            if q >= len(kept):
+                wit[rest[q - len(kept)]] = b
+        lps += st2.get("lps", 0)
+        fallbacks += st2.get("lp_fallbacks", 0)
+        failures = st2.get("lp_failures", 0)
+    else:
+        failures = 0
+    if stats is not None:
+        stats["lps"] = stats.get("lps", 0) + lps
+        stats["rr_seeded"] = stats.get("rr_seeded", 0) + seeded
+        stats["rr_ties"] = stats.get("rr_ties", 0) + ties
+        stats["lp_fallbacks"] = stats.get("lp_fallbacks", 0) + fallbacks
+        stats["lp_failures"] = stats.get("lp_failures", 0) + failures
+    keys = sorted(wit)
+    idx = np.array([(m * nB + l) if swap else (l * nB + m) for l, m in keys], dtype=np.intp)
+    o = np.argsort(idx)
+    if witnesses is not None:
+        witnesses.extend(wit[keys[q]] for q in o if wit[keys[q]] is not None)
+    return idx[o]

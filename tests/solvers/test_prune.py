@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import solvers.prune as pr
+from solvers.exact_vi import cross_sum
 from solvers.prune import dominated_by_lp, find_witness, prune
 
 
@@ -205,3 +206,87 @@ def test_the_last_fallback_certifies_an_epsilon_tie_that_default_tolerances_leav
     assert bound <= eps + CERT_SLACK * scale            # certified: dominated within ε
     assert margin <= bound                               # the two sides bracket δ
     assert 5e-10 < bound < 1e-9 and margin > 5e-10       # δ ≈ 8.5e-10: a tie just under ε
+
+
+# --------------------------------------------------------------------------------------------
+# restricted-region pruning of a cross-sum against the definition
+
+
+def _delta_by_scipy(x, others):
+    """δ(x, others) = max_{b ∈ Δ} min_o b·(x − o), by scipy's HiGHS on the primal (b, t):
+    independent of solvers.prune's LP code."""
+    from scipy.optimize import linprog
+    S = len(x)
+    D = x[None, :] - others                          # t ≤ b·d for every row d
+    res = linprog(np.r_[np.zeros(S), -1.0], A_ub=np.hstack([-D, np.ones((len(D), 1))]),
+                  b_ub=np.zeros(len(D)), A_eq=np.r_[np.ones(S), 0.0][None], b_eq=[1.0],
+                  bounds=[(0, None)] * S + [(None, None)], method="highs")
+    assert res.status == 0
+    return -res.fun
+
+
+def _clean(V, eps):
+    return V[prune(V, eps, final_check=True)]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(3, 5), st.integers(1, 7), st.integers(1, 7), st.integers(0, 2**31 - 1))
+def test_restricted_region_cross_sum_prune_is_the_definition(S, na, nb, seed):
+    """prune_cross_sum(A, B) keeps exactly the pairs x of X = A ⊕ B with δ(x, X ∖ {x}) > ε, δ by
+    an independent LP over all of X; every dropped pair is within ε of the kept set. (Random
+    vectors: no pair's δ is within 1e-7 of ε, or the example is skipped as a tie.)"""
+    from hypothesis import assume
+    rng = np.random.default_rng(seed)
+    eps = 1e-9
+    A = _clean(np.round(rng.normal(size=(na, S)), 3), eps)
+    B = _clean(np.round(rng.normal(size=(nb, S)), 3), eps)
+    X = cross_sum(A, B)
+    st_: dict = {}
+    keep = set(pr.prune_cross_sum(A, B, eps, stats=st_).tolist())
+    K = X[sorted(keep)]
+    for i in range(len(X)):
+        d = np.inf if len(X) == 1 else _delta_by_scipy(X[i], np.delete(X, i, axis=0))
+        assume(not 0 < d < 1e-7)
+        assert (i in keep) == (d > eps), (i, d)
+        if i not in keep:
+            assert _delta_by_scipy(X[i], K) <= eps + 1e-12
+    # the restricted LPs decided every pair (none left to Lark's rule against the kept set)
+    assert st_.get("rr_ties", 0) == 0 and st_.get("lp_fallbacks", 0) == 0
+
+
+def test_restricted_region_cross_sum_on_ties_and_duplicates():
+    """Degenerate inputs: duplicate rows fall back to Lark's filter on the cross-sum; a B whose
+    vectors differ by a constant-free direction (many pairs with equal sums) and ε-ties: the kept
+    set covers X within ε and contains every pair with δ > ε."""
+    eps = 1e-6
+    A = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0.4, 0.4, 0.4]])
+    B = A + 5e-7 * np.array([1.0, -1.0, 0.5])        # sums α_i + β_j ≈ α_j + β_i: near-duplicates
+    for a, b in ((A, B), (A, A), (np.vstack([A, A[:1]]), B)):
+        X = cross_sum(a, b)
+        keep = pr.prune_cross_sum(a, b, eps)
+        K = X[keep]
+        for i in range(len(X)):
+            others = np.delete(X, i, axis=0)
+            if _delta_by_scipy(X[i], others) > eps:
+                assert i in keep.tolist()
+            assert _delta_by_scipy(X[i], K) <= eps + 1e-12 or i in keep.tolist()
+
+
+def test_restricted_region_cross_sum_seeds_and_witnesses():
+    """Pairs best at a given belief need no LP; every returned witness is a belief where its pair
+    beats all other pairs of A ⊕ B by more than ε (for the pairs kept without a tie)."""
+    rng = np.random.default_rng(2)
+    eps = 1e-9
+    A = _clean(rng.normal(size=(12, 4)), eps)
+    B = _clean(rng.normal(size=(6, 4)), eps)
+    X = cross_sum(A, B)
+    pts = rng.dirichlet(np.ones(4), size=200)
+    st0, st1, wit = {}, {}, []
+    k0 = pr.prune_cross_sum(A, B, eps, stats=st0)
+    k1 = pr.prune_cross_sum(A, B, eps, stats=st1, witnesses=wit, points=pts)
+    assert k0.tolist() == k1.tolist()
+    assert st1["rr_seeded"] > st0["rr_seeded"] and st1["lps"] < st0["lps"]
+    assert len(wit) == len(k1)
+    for i, b in zip(k1, wit):
+        assert abs(b.sum() - 1) < 1e-9 and (b >= 0).all()
+        assert float(((X[i] - np.delete(X, i, axis=0)) @ b).min()) > eps
