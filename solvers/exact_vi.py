@@ -50,6 +50,10 @@ __all__ = ["ExactVISolver", "backup", "project", "cross_sum"]
 #: intersection of the two vectors' regions, :func:`solvers.prune.prune_cross_sum`) or "lark"
 #: (Lark's filter on the whole cross-sum, :func:`solvers.prune.prune`).
 CROSS_SUM_PRUNING = "restricted"
+#: Cross-sums with fewer pairs than this go to Lark's filter: its cost per LP is lower there
+#: (aloha H=3 at ε = 1e-6, CPU time, min of 2: all restricted 1.40 s, below 300 pairs Lark 0.91 s,
+#: all Lark 0.87–0.99 s; its largest cross-sum has 396 pairs).
+RR_MIN_PAIRS = 500
 
 
 def project(Gamma, T, O, discount) -> np.ndarray:
@@ -118,7 +122,7 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
             seeds = [np.asarray(w_acc + w_p).reshape(-1, S)]
             if memo is not None and (a, k) in memo:
                 seeds.append(memo[(a, k)])
-            if CROSS_SUM_PRUNING == "restricted":
+            if CROSS_SUM_PRUNING == "restricted" and len(acc) * len(P) >= RR_MIN_PAIRS:
                 keep = prune_cross_sum(acc, P, epsilon, stats=stats, witnesses=w_x, points=np.vstack(seeds))
             else:
                 keep = prune(X, epsilon, stats=stats, witnesses=w_x, points=np.vstack(seeds))

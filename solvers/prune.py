@@ -251,32 +251,36 @@ BATCH = 16
 WORKING_COLUMNS = 24
 
 
-def _batch_lp(Q, A, mask=None, max_iter=None):
+def _batch_lp(Q, A, mask=None, max_iter=None, weights=False):
     r"""The region LPs min w s.t. Q^T λ + w 1 ≥ a, 1^T λ = 1, λ ≥ 0 for every row a of ``A`` at
     once, by a primal revised simplex with an explicit basis inverse, vectorised over the batch.
 
     Q (n, S) and A (k, S) are scaled (entries of order 1). ``mask`` (k, n): the columns each LP may
-    use (the others are absent). The start is feasible: λ = e_{k0} for the k0 with the least
+    use (the others are absent). Q of shape (k, n, S): each LP has its own n columns (all priced
+    at every pivot; no mask). The start is feasible: λ = e_{k0} for the k0 with the least
     max_s (a − q_{k0})(s), w that maximum, and the surplus of every state row but the tight one
     basic. Dantzig pricing; an LP still running after ``max_iter`` pivots is reported not done.
 
     Returns ``(done, b, w, mu, support)``: ``b`` the duals of the state rows (the belief), ``w``
     the value, ``mu`` = Σ λ_k q_k / Σ λ_k (the certificate, in conv(Q)) and ``support`` (k, S)
-    the columns k with λ_k > 0 (−1 pads). Nothing here is trusted: the caller
+    the columns k with λ_k > 0 (−1 pads); with ``weights`` also λ (k, S), aligned with
+    ``support``. Nothing here is trusted: the caller
     re-checks every answer in float64 and sends what it cannot certify to HiGHS.
     """
-    n, S = Q.shape
+    own = Q.ndim == 3
+    n, S = Q.shape[-2:]
     k = len(A)
     m = S + 1
     N = n + S
     if max_iter is None:
         max_iter = 6 * m + 40
     kk = np.arange(k)
-    G = (A[:, None, :] - Q[None, :, :]).max(axis=2)
+    G = (A[:, None, :] - (Q if own else Q[None, :, :])).max(axis=2)
     if mask is not None:
         G[~mask] = np.inf
     k0 = G.argmin(axis=1)
-    sstar = (A - Q[k0]).argmax(axis=1)
+    q0 = Q[kk, k0] if own else Q[k0]
+    sstar = (A - q0).argmax(axis=1)
     rest = np.ones((k, S), bool)
     rest[kk, sstar] = False
     basis = np.empty((k, m), dtype=np.intp)
@@ -284,12 +288,14 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     basis[:, 1] = k0
     basis[:, 2:] = n + np.nonzero(rest)[1].reshape(k, S - 1)
     rhs = np.concatenate([A, np.ones((k, 1))], axis=1)
-    Qx = np.concatenate([Q, np.ones((n, 1))], axis=1)    # λ columns
     Sx = np.concatenate([-np.eye(S), np.zeros((S, 1))], axis=1)   # surplus columns
-    Cols = np.concatenate([Qx, Sx])                    # (N, m): column j of the constraint matrix
+    if own:                                            # (k, N, m): LP t's column j is Cols[t, j]
+        Cols = np.concatenate([np.concatenate([Q, np.ones((k, n, 1))], axis=2),
+                               np.broadcast_to(Sx, (k, S, m))], axis=1)
+    else:                                              # (N, m): column j of the constraint matrix
+        Cols = np.concatenate([np.concatenate([Q, np.ones((n, 1))], axis=1), Sx])
     # the start's inverse in closed form: w = r(s*) − ρ q(s*), λ = ρ and
     # σ_s = r(s*) − r(s) + ρ (q(s) − q(s*)) for the rhs (r, ρ)
-    q0 = Q[k0]
     qs = q0[kk, sstar]
     Binv = np.zeros((k, m, m))
     Binv[kk, 0, sstar] = 1.0
@@ -303,15 +309,18 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     # columns priced each pivot: the WORKING_COLUMNS λ's per LP nearest to dominating its a (least
     # G), and the surpluses; an LP optimal on them is priced on all of Q, and what prices
     # negative joins (column generation: the answer is that of the whole LP)
-    if n > 2 * k * WORKING_COLUMNS:
+    if n > 2 * k * WORKING_COLUMNS and not own:
         near = np.argpartition(G, WORKING_COLUMNS - 1, axis=1)[:, :WORKING_COLUMNS]
         cols = np.r_[np.unique(near), n + np.arange(S)]
     else:
         cols = np.arange(N)
     where = np.full(N, -1, dtype=np.intp)
     where[cols] = np.arange(len(cols))
-    ColsT = np.ascontiguousarray(Cols.T)
-    CT = ColsT[:, cols]
+    if own:
+        CT = np.ascontiguousarray(Cols.transpose(0, 2, 1))   # (k, m, N), compacted with idx
+    else:
+        ColsT = np.ascontiguousarray(Cols.T)
+        CT = ColsT[:, cols]
     pen = np.zeros((k, len(cols)))                     # +inf on basic and masked-out columns
     pen[kk[:, None], where[basis[:, 1:]]] = np.inf
     if mask is not None:
@@ -322,7 +331,7 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     idx = kk                                           # the LPs still running (compacted arrays)
     for _ in range(max_iter):
         y = Binv[:, 0, :]                              # the duals: row 0 of B^{-1}
-        d = pen - y @ CT                               # reduced costs on the working columns
+        d = pen - (np.einsum("km,kmc->kc", y, CT) if own else y @ CT)   # on the working columns
         jl = d.argmin(axis=1)
         ar = np.arange(len(idx))
         fin = d[ar, jl] >= -1e-12
@@ -348,7 +357,7 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
                     d = pen - y @ CT
                     jl = d.argmin(axis=1)
         j = cols[jl]
-        u = np.einsum("kij,kj->ki", Binv, Cols[j])
+        u = np.einsum("kij,kj->ki", Binv, CT[ar, :, j] if own else Cols[j])
         ratio = np.full((len(idx), m - 1), np.inf)
         np.divide(x[:, 1:], u[:, 1:], out=ratio, where=u[:, 1:] > 1e-9)
         r = ratio.argmin(axis=1)
@@ -363,6 +372,8 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
                 idx = idx[:0]
                 break
             idx, Binv, x, pen, basis = idx[go], Binv[go], x[go], pen[go], basis[go]
+            if own:
+                CT = CT[go]
             j, jl, u, r, th = j[go], jl[go], u[go], r[go], th[go]
             ar = np.arange(len(idx))
         th = np.maximum(th, 0.0)
@@ -380,10 +391,13 @@ def _batch_lp(Q, A, mask=None, max_iter=None):
     x, basis = x_out, basis_out
     done &= np.isfinite(x).all(axis=1) & np.isfinite(y_out).all(axis=1)
     lam = np.where(basis[:, 1:] < n, np.maximum(x[:, 1:], 0.0), 0.0)
-    mu = np.einsum("kr,krs->ks", lam, Q[np.minimum(basis[:, 1:], n - 1)])
+    bq = np.minimum(basis[:, 1:], n - 1)
+    mu = np.einsum("kr,krs->ks", lam, Q[kk[:, None], bq] if own else Q[bq])
     tot = lam.sum(axis=1, keepdims=True)
     mu = np.divide(mu, tot, out=np.zeros_like(mu), where=tot > 0)
     support = np.where(lam > 0, basis[:, 1:], -1)
+    if weights:                                        # λ of each support column as well
+        return done, y_out[:, :S], x[:, 0], mu, support, lam
     return done, y_out[:, :S], x[:, 0], mu, support
 
 
@@ -857,6 +871,8 @@ def dominated_by_lp(V, epsilon: float = 0.0, batched: bool = True) -> list[tuple
 
 #: LPs per batch of the cross-sum's region LPs (they share one column block, see below).
 RR_BATCH = 64
+#: Reuse each certificate of r ≤ 0 for the other open pairs of its row and column.
+RR_SKIP = True
 
 
 def _gaps(P: np.ndarray, V: np.ndarray):
@@ -949,20 +965,62 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
     Dall = (M[None, :, :] - M[:, None, :])       # Dall[m, l] = β_l − β_m (model units)
     keep_l = ~np.eye(nM, dtype=bool)
     D = Dall[keep_l].reshape(nM, nM - 1, S)      # D[m]: β' − β_m over β' ≠ β_m
-    open_m, open_ls = np.nonzero(decided.T == 0)  # open pairs, column-major (m, then ℓ)
-    w = nM - 1
-    for s0 in range(0, len(open_m), RR_BATCH):
-        ms, ls = open_m[s0:s0 + RR_BATCH], open_ls[s0:s0 + RR_BATCH]
+    order_m, order_l = np.nonzero(decided.T == 0)  # open pairs, column-major (m, then ℓ)
+    base = np.arange(nL - 1)
+    pos = 0
+    skipped = 0
+
+    def skip(ell, m, c, lam):
+        """A certificate of r ≤ 0 for (ℓ, m) — λ on L ∖ {ℓ} (weight t, Σ λ_k L_k = u) and on the
+        block (Σ λ_l (β_l − β_m) = v) with t L_ℓ − u − v ≤ 0 — is one for every open (ℓ', m)
+        with ℓ' outside its support and t L_ℓ' ≤ u + v, and for every open (ℓ, m') with m' outside
+        its support and (1 − t) β_m' ≤ u + Σ λ_l β_l − t L_ℓ (the same λ, componentwise)."""
+        nonlocal skipped
+        lam = lam / lam.sum()
+        isL = c < nL - 1                          # columns: L ∖ {ℓ}, then the block of β' ≠ β_m
+        cL, lamL = c[isL] + (c[isL] >= ell), lam[isL]
+        ql = c[~isL] - (nL - 1)
+        ql = ql + (ql >= m)
+        lamB = lam[~isL]
+        tw = float(lamL.sum())
+        u = lamL @ L[cL] if len(cL) else np.zeros(S)
+        wB = lamB @ M[ql] if len(ql) else np.zeros(S)
+        v = wB - lamB.sum() * M[m]
+        for pool, lhs, rhs, axis in (
+                (np.flatnonzero(decided[:, m] == 0), lambda idx: tw * L[idx], u + v, cL),
+                (np.flatnonzero(decided[ell, :] == 0), lambda idx: (1.0 - tw) * M[idx], u + wB - tw * L[ell], ql)):
+            pool = pool[~np.isin(pool, axis)]
+            if not pool.size:
+                continue
+            vals = lhs(pool)
+            ok = np.ones(len(pool), bool)
+            for st in np.argsort(rhs):               # the tightest states first
+                ok &= vals[:, st] <= rhs[st]
+                if not ok.any():
+                    break
+            hit = pool[ok]
+            if axis is cL:
+                decided[hit, m] = -1
+            else:
+                decided[ell, hit] = -1
+            skipped += int(hit.size)
+
+    while pos < len(order_m):
+        ms_, ls_ = [], []
+        while pos < len(order_m) and len(ls_) < RR_BATCH:
+            if decided[order_l[pos], order_m[pos]] == 0:
+                ms_.append(order_m[pos])
+                ls_.append(order_l[pos])
+            pos += 1
+        if not ls_:
+            break
+        ms, ls = np.array(ms_), np.array(ls_)
         k = len(ls)
         lps += k
-        # columns: L, then each LP's own block L_ℓ + D[m]; its mask keeps L ∖ {ℓ} and its block
-        blocks = (L[ls][:, None, :] + D[ms]).reshape(-1, S)
-        Q = np.vstack([Ls, (blocks - shift) / scale])
-        mask = np.zeros((k, nL + k * w), bool)
-        mask[:, :nL] = True
-        mask[np.arange(k), ls] = False
-        mask[np.repeat(np.arange(k), w), nL + np.arange(k * w)] = True
-        done, bs, _, mus, sup = _batch_lp(Q, Ls[ls], mask)
+        # each LP's own columns: L ∖ {ℓ}, then L_ℓ + (β' − β_m) for β' ≠ β_m
+        rows = base[None, :] + (base[None, :] >= ls[:, None])
+        Q = np.concatenate([Ls[rows], (L[ls][:, None, :] + D[ms] - shift) / scale], axis=1)
+        done, bs, _, mus, sup, lams = _batch_lp(Q, Ls[ls], weights=True)
         for t, (ell, m) in enumerate(zip(ls.tolist(), ms.tolist())):
             b = np.maximum(bs[t], 0.0)
             tot = b.sum()
@@ -976,13 +1034,16 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
                 bound = float((L[ell] - (mus[t] * scale + shift)).max())
                 if bound <= 0.0:
                     decided[ell, m] = -1
+                    if RR_SKIP:
+                        c = sup[t]
+                        skip(ell, m, c[c >= 0], lams[t][c >= 0])
                     continue
                 if bound <= epsilon + CERT_SLACK * scale:
                     # the pairs of the certificate's support: L_k ↔ (k, m), block row q ↔ (ℓ, l)
                     c = sup[t][sup[t] >= 0]
-                    q = c[c >= nL] - nL - t * w
-                    q = q + (q >= m)
-                    pending.append((int(ell), m, c[c < nL], q))
+                    q = c[c >= nL - 1] - (nL - 1)
+                    cl = c[c < nL - 1]
+                    pending.append((int(ell), m, cl + (cl >= ell), q + (q >= m)))
                     continue
             fallbacks += 1               # not finished, or its answer does not certify
             rest.append((int(ell), m))
@@ -1012,6 +1073,7 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
         stats["lps"] = stats.get("lps", 0) + lps
         stats["rr_seeded"] = stats.get("rr_seeded", 0) + seeded
         stats["rr_ties"] = stats.get("rr_ties", 0) + ties
+        stats["certificate_skips"] = stats.get("certificate_skips", 0) + skipped
         stats["lp_fallbacks"] = stats.get("lp_fallbacks", 0) + fallbacks
         stats["lp_failures"] = stats.get("lp_failures", 0) + failures
     keys = sorted(wit)
