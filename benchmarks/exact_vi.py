@@ -22,24 +22,28 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))   # benchmarks/_common,
 from _common import write_json  # noqa: E402
 
 from apverify.io import load_model  # noqa: E402
+import solvers.exact_vi as exact_vi  # noqa: E402
 from solvers.exact_vi import ExactVISolver  # noqa: E402
+from solvers.prune import DEFAULT_EPSILON  # noqa: E402
 from solvers.tree import TreeTooLarge, optimal_value  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_model(path: Path, horizon: int, budget: float, tree: bool, max_nodes: int) -> dict:
+def run_model(path: Path, horizon: int, budget: float, tree: bool, max_nodes: int,
+              epsilon: float = DEFAULT_EPSILON) -> dict:
     model = load_model(path)
     b0 = model.initial_belief
     rows = []
     total, prev = 0.0, None
     stopped = None
     tree_ok = tree
-    for t, pol, st in ExactVISolver(horizon, terminal="zero").iterate(model):
+    for t, pol, st in ExactVISolver(horizon, terminal="zero", epsilon=epsilon).iterate(model):
         if t == 0:
             continue
         total += st["time_s"]
         row = {"t": t, "time_s": round(st["time_s"], 4), "vectors": len(pol), "lps": st["lps"],
+               "lp_fallbacks": st.get("lp_fallbacks", 0), "lp_failures": st.get("lp_failures", 0),
                "value": pol.value(b0)}
         if tree_ok:
             t0 = time.perf_counter()
@@ -80,13 +84,19 @@ def main(argv=None) -> int:
     p.add_argument("--max-nodes", type=int, default=1_000_000)
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "exact_vi.json"))
     p.add_argument("--only", nargs="*", help="model file names to run")
+    p.add_argument("--epsilon", type=float, default=DEFAULT_EPSILON)
+    p.add_argument("--cross-sums", choices=["restricted", "lark"], default=exact_vi.CROSS_SUM_PRUNING,
+                   help="how the cross-sums are pruned (A/B)")
+    p.add_argument("--rr-min-pairs", type=int, default=exact_vi.RR_MIN_PAIRS)
     args = p.parse_args(argv)
+    exact_vi.CROSS_SUM_PRUNING, exact_vi.RR_MIN_PAIRS = args.cross_sums, args.rr_min_pairs
     files = sorted(f for f in Path(args.models).iterdir() if f.suffix.lower() == ".pomdp")
     if args.only:
         files = [f for f in files if f.name in args.only]
-    results = [run_model(f, args.horizon, args.budget, args.tree, args.max_nodes) for f in files]
+    results = [run_model(f, args.horizon, args.budget, args.tree, args.max_nodes, args.epsilon) for f in files]
     write_json(args.out, {"benchmark": "exact_vi", "horizon": args.horizon, "budget_s": args.budget,
-                          "terminal": "zero", "models": results})
+                          "terminal": "zero", "epsilon": args.epsilon, "cross_sums": args.cross_sums,
+                          "rr_min_pairs": args.rr_min_pairs, "models": results})
     return 0
 
 

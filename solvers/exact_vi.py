@@ -19,9 +19,13 @@ POMDP-IR reduction of Section 4: one prediction action per vector of Γ_ρ). Γ_
 
 Incremental pruning (Cassandra, Littman & Zhang 1997), as pomdp-solve's ``-method incprune``:
 Γ^a is built as prune(… prune(prune(({R_a} ⊕ Γ_ρ) ⊕ Γ^{a,z_1}) ⊕ Γ^{a,z_2}) …), and
-Γ_t = prune(∪_a Γ^a), where :func:`solvers.prune.prune` is Lark's filter with HiGHS witness LPs
-at an absolute ε (default 1e-9, pomdp-solve's ``-epsilon``); the final union is re-checked so
-that every surviving vector has δ > ε against the others. Beliefs seed each filter (a vector
+Γ_t = prune(∪_a Γ^a), at an absolute ε (default 1e-9, pomdp-solve's ``-epsilon``). Each
+cross-sum acc ⊕ prune(Γ^{a,z}) of at least ``RR_MIN_PAIRS`` pairs is pruned by restricted-region
+LPs (:func:`solvers.prune.prune_cross_sum`, pomdp-solve's ``-inc_prune restricted_region``: one
+LP per pair over the intersection of its two vectors' regions, |acc| + |Γ^{a,z}| − 2 constraints,
+an order-free decision), smaller ones and the projections by Lark's filter
+(:func:`solvers.prune.prune`); the final union is Lark's filter re-checked so that every
+surviving vector has δ > ε against the others. Beliefs seed each filter (a vector
 best at a belief is kept without an LP): the witnesses of the two sets of a cross-sum, and
 those the same (action, stage) had in the previous epoch (``memo``), which is where most of the
 next epoch's vectors are best.
@@ -194,7 +198,8 @@ def _backup2(Gamma, T, O, R, discount, base0, epsilon, stats):
 
 
 class ExactVISolver:
-    """Exact finite-horizon value iteration with incremental pruning (LPs by HiGHS, highspy).
+    """Exact finite-horizon value iteration with incremental pruning (restricted-region LPs on the
+    cross-sums; LPs by a batched simplex, certified in float64, HiGHS (highspy) behind it).
 
     Parameters
     ----------
@@ -277,7 +282,8 @@ class ExactVISolver:
             stats["time_s"].append(st["time_s"])
         stats["total_time_s"] = time.perf_counter() - start
         params = {"horizon": int(self.horizon), "terminal": terminal, "epsilon": self.epsilon,
-                  "pruning": "incremental", "lp": "highspy-dual-simplex"}
+                  "pruning": "incremental", "cross_sums": CROSS_SUM_PRUNING, "rr_min_pairs": RR_MIN_PAIRS,
+                  "lp": "batched-simplex+highspy"}
         return SolveResult(solver=self.name, params=params, policies=policies, stats=stats, seed=None)
 
     def __repr__(self) -> str:

@@ -33,6 +33,11 @@ kept set Q: no witness → discarded; a witness b → the best remaining candida
   componentwise without an LP (c·b ≤ μ·b + ε ≤ max_Q β·b + ε).
 * Two states need no LP (:func:`_prune2`): the margin of an envelope line against its
   neighbours is in closed form.
+* A cross-sum A ⊕ B (:func:`prune_cross_sum`) needs no LP against the whole sum: the margin of
+  α + β against the other pairs is min(margin of α in A, margin of β in B) wherever it is
+  positive, so each pair gets one LP with |A| + |B| − 2 columns (restricted region), batched by
+  :func:`_batch_lp` with each LP's own columns; certificates of dominance are reused along the
+  pair's row and column.
 
 With ``final_check`` the kept vectors whose lead at their witness is ≤ ε are re-tested against
 all the other kept ones (one batch), and the failures leave in order as a one-at-a-time pass

@@ -184,6 +184,36 @@ def test_random_pomdps_agree_with_tree(model, t):
     assert dominated_by_lp(res.policies[t].vectors) == []
 
 
+@settings(max_examples=15, deadline=None)
+@given(pomdps(max_states=4, max_actions=3, max_observations=3), st.integers(1, 4))
+def test_restricted_region_cross_sums_agree_with_tree(model, t):
+    """Every cross-sum pruned by restricted-region LPs (no size threshold): V_t equals the tree's
+    and the final set is parsimonious."""
+    old, ev.RR_MIN_PAIRS = ev.RR_MIN_PAIRS, 0
+    try:
+        res = ExactVISolver(t).solve(model)
+    finally:
+        ev.RR_MIN_PAIRS = old
+    assert res.value(model.initial_belief, t) == pytest.approx(optimal_value(model, t=t), abs=1e-9)
+    assert dominated_by_lp(res.policies[t].vectors) == []
+
+
+@pytest.mark.parametrize("name,t", [("4x3.95.POMDP", 6), ("shuttle.95.POMDP", 6)])
+def test_restricted_region_and_lark_cross_sums_give_the_same_sets(monkeypatch, name, t):
+    """The two ways of pruning acc ⊕ Γ^{a,z} (restricted-region LPs on every cross-sum, Lark's
+    filter on every cross-sum) give the same Γ_t vector for vector on these horizons (no ε-ties
+    among the cross-sums' pairs there), and the tree's value."""
+    model = load_model(PEER / name)
+    sets = {}
+    for mode in ("restricted", "lark"):
+        monkeypatch.setattr(ev, "CROSS_SUM_PRUNING", mode)
+        monkeypatch.setattr(ev, "RR_MIN_PAIRS", 0)
+        sets[mode] = ExactVISolver(t, terminal="zero").solve(model).policies[t].vectors
+    R, L = (np.asarray(sets[k]) for k in ("restricted", "lark"))
+    assert len(R) == len(L)
+    assert all(np.abs(L - r).max(axis=1).min() <= 1e-12 for r in R)
+
+
 # --------------------------------------------------------------------------------------------
 # pruning
 
