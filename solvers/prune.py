@@ -935,11 +935,10 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
     B = np.asarray(B, float)
     nA, S = A.shape
     nB = len(B)
-    X = None
     if S <= 2 or nA * nB <= 1 or len(np.unique(A, axis=0)) < nA or len(np.unique(B, axis=0)) < nB:
         X = (A[:, None, :] + B[None, :, :]).reshape(-1, S)
         return prune(X, epsilon, stats=stats, witnesses=witnesses, points=points)
-    swap = nB > nA                               # L: the larger set (rows of the batches' block)
+    swap = nB > nA                               # L: the larger set, M the smaller
     L, M = (B, A) if swap else (A, B)
     nL, nM = len(L), len(M)
     decided = np.zeros((nL, nM), np.int8)        # 1 kept, −1 dropped, 0 open
@@ -967,11 +966,11 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
     lps = fallbacks = 0
     rest: list = []                              # (ℓ, m) for Lark's rule
     pending: list = []                           # (ℓ, m, support) of certificates within ε
-    Dall = (M[None, :, :] - M[:, None, :])       # Dall[m, l] = β_l − β_m (model units)
-    keep_l = ~np.eye(nM, dtype=bool)
-    D = Dall[keep_l].reshape(nM, nM - 1, S)      # D[m]: β' − β_m over β' ≠ β_m
     order_m, order_l = np.nonzero(decided.T == 0)  # open pairs, column-major (m, then ℓ)
     base = np.arange(nL - 1)
+    baseM = np.arange(nM - 1)
+    # LPs per batch: each has its own (nL + nM − 2) × S block; keep a batch's arrays to ~4M floats
+    per_batch = int(max(4, min(RR_BATCH, 4_000_000 // max(1, (nL + nM) * S))))
     pos = 0
     skipped = 0
 
@@ -1012,7 +1011,7 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
 
     while pos < len(order_m):
         ms_, ls_ = [], []
-        while pos < len(order_m) and len(ls_) < RR_BATCH:
+        while pos < len(order_m) and len(ls_) < per_batch:
             if decided[order_l[pos], order_m[pos]] == 0:
                 ms_.append(order_m[pos])
                 ls_.append(order_l[pos])
@@ -1024,7 +1023,9 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
         lps += k
         # each LP's own columns: L ∖ {ℓ}, then L_ℓ + (β' − β_m) for β' ≠ β_m
         rows = base[None, :] + (base[None, :] >= ls[:, None])
-        Q = np.concatenate([Ls[rows], (L[ls][:, None, :] + D[ms] - shift) / scale], axis=1)
+        rows_m = baseM[None, :] + (baseM[None, :] >= ms[:, None])
+        D = M[rows_m] - M[ms][:, None, :]                 # β' − β_m over β' ≠ β_m
+        Q = np.concatenate([Ls[rows], (L[ls][:, None, :] + D - shift) / scale], axis=1)
         done, bs, _, mus, sup, lams = _batch_lp(Q, Ls[ls], weights=True)
         for t, (ell, m) in enumerate(zip(ls.tolist(), ms.tolist())):
             b = np.maximum(bs[t], 0.0)
