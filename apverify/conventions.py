@@ -109,7 +109,10 @@ def first_max(scores, axis: int = -1, rtol: float = TIE_RTOL, scale=None) -> np.
         q = np.where(np.vectorize(lambda v: v != v, otypes=[bool])(q), -np.inf, q) if q.size else q
         top = q.max(axis=axis, keepdims=True)
         return np.argmax(q == top, axis=axis)
-    q = np.where(np.isnan(q), -np.inf, q.astype(float))
+    q = q.astype(float, copy=False)
+    nan = np.isnan(q)
+    if nan.any():
+        q = np.where(nan, -np.inf, q)
     top = q.max(axis=axis, keepdims=True)
     tol = tie_tolerance(top if scale is None else scale, rtol)
     return np.argmax(q >= top - tol, axis=axis)

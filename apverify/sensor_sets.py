@@ -49,6 +49,10 @@ class SensorSets(Sequence):
         else:
             self._table = np.array([[math.comb(m, j) for j in range(kmax + 1)] for m in range(self.n + 1)],
                                    dtype=np.int64).reshape(self.n + 1, kmax + 1)
+        # contiguous columns of the table and the offsets/sizes as arrays (``unrank`` runs per walk step)
+        self._cols = None if self._table is None else [np.ascontiguousarray(c) for c in self._table.T]
+        self._ends = np.asarray(self.offsets[1:], dtype=np.int64)
+        self._sizes = np.asarray(self.sizes, dtype=np.intp)
 
     def __len__(self) -> int:
         return self.offsets[-1]
@@ -81,8 +85,7 @@ class SensorSets(Sequence):
     def size_of(self, index) -> np.ndarray:
         """The size of the set at each position ``index`` (array)."""
         idx = np.asarray(index, dtype=np.int64)
-        group = np.searchsorted(np.asarray(self.offsets[1:], dtype=np.int64), idx, side="right")
-        return np.asarray(self.sizes, dtype=np.intp)[group]
+        return self._sizes[np.searchsorted(self._ends, idx, side="right")]
 
     def unrank(self, index) -> tuple[np.ndarray, np.ndarray]:
         """The sets at positions ``index``: (elements (m, kmax), padded with ``n``; sizes (m,))."""
@@ -103,7 +106,7 @@ class SensorSets(Sequence):
             lo = np.zeros(sel.size, dtype=np.int64)
             for j in range(k):
                 kk = k - j
-                col = self._table[:, kk]
+                col = self._cols[kk]
                 target = col[self.n - lo] - rel
                 m = np.searchsorted(col, target, side="left")        # smallest m with C(m, kk) >= target
                 c = self.n - m

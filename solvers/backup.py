@@ -196,6 +196,9 @@ def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats, sparse: bool):
                                 O_rows=np.asarray(Ob).reshape(-1, S))
         F[idx] = vals.reshape(n, Z).sum(1)
         G = (np.asarray(Ob) * Gamma[best].reshape(n, Z, S)).sum(1)
+        if trans.size and trans.min() == trans.max():      # one transition (always without movements)
+            H[idx] = G @ bm.T[trans[0]].T
+            continue
         for g in np.unique(trans):
             sel = trans == g
             H[idx[sel]] = G[sel] @ bm.T[g].T
@@ -273,13 +276,10 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed
     B = np.atleast_2d(np.asarray(B, float))
     Gamma = np.atleast_2d(np.asarray(Gamma, float))
     nB = B.shape[0]
-    Bp = np.stack([B @ T for T in bm.T])
+    Bp, Rb, r, R_state = bm.belief_terms(B)
     M = Gamma.max(axis=0)
     stats = _new_stats()
-    Rb = B @ bm.rho.T if bm.rho is not None else np.zeros((nB, 1))
-    r = Rb.max(axis=1)
     naive = not decomposed and Rb.shape[1] > 1
-    R_state = B @ bm.R if bm.R is not None else None
     units_ = None if units is None else np.asarray(units, np.intp)
     ctx = BackupContext(bm, B, Bp, Gamma, M, Rb, r, naive, R_state, gamma, units_, float(tie_tol), stats)
     sel = mx.select(ctx)

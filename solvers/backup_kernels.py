@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["row_values", "max_products", "pair_rows"]
+__all__ = ["row_values", "max_products", "pair_rows", "grid_rows", "first_distinct_rows"]
 
 
 def _row_nnz(U: np.ndarray) -> np.ndarray:
@@ -120,3 +120,22 @@ def pair_rows(A, ia, B, ib) -> np.ndarray:
         return (a * b).reshape(-1, S) if A.shape[1] == B.shape[1] == 1 else \
             (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
     return (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)
+
+
+def grid_rows(A, B) -> np.ndarray:
+    """``pair_rows(A, ia, B, ib)`` for every pair (i, j) of rows of A and B, i-major — the pairs
+    ``np.nonzero`` of a full (len(A), len(B)) mask lists: one broadcast multiply, no gathers."""
+    S = A.shape[-1]
+    return (A[:, None, :, None, :] * B[None, :, None, :, :]).reshape(-1, S)
+
+
+def first_distinct_rows(V: np.ndarray) -> np.ndarray:
+    """Indices of the first occurrence of each distinct row of V, in order (rows compared as bytes,
+    sorted as such — faster than ``np.unique(axis=0)``'s field-by-field comparison; +0.0 turns
+    −0.0 into 0.0 so that equal rows compare equal; V holds no NaN)."""
+    W = np.ascontiguousarray(V + 0.0)
+    if W.shape[0] < 2:
+        return np.arange(W.shape[0])
+    keys = W.view(np.dtype((np.void, W.dtype.itemsize * W.shape[1]))).reshape(-1)
+    _, first = np.unique(keys, return_index=True)     # the first index of each distinct byte string
+    return np.sort(first)

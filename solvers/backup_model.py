@@ -158,7 +158,26 @@ class BackupModel:
             self.n_candidates = base.n_actions
         self.n_elements = self.N + self.M
         self._blocks = None
+        self._belief_terms = None      # (B, its terms): the beliefs a solve backs up h times
         self.set_names: dict = {}      # bit code of an element set → its sorted tuple (greedy's action names)
+
+    def belief_terms(self, B: np.ndarray):
+        """(b T_g for every transition g (groups, nB, S), b·α for every reward vector (nB, |Γρ|) —
+        a column of zeros without Γρ —, its row max ρ̃(b), b·R (nB, A) or None) of the beliefs B.
+        They depend only on B and the model: the terms of the last B are kept (a solve backs up
+        the same B at every horizon), read-only, and given back while B is equal to it."""
+        c = self._belief_terms
+        if c is not None and c[0].shape == B.shape and np.array_equal(c[0], B):
+            return c[1:]
+        Bp = np.stack([B @ T for T in self.T])
+        Rb = B @ self.rho.T if self.rho is not None else np.zeros((B.shape[0], 1))
+        r = Rb.max(axis=1)
+        R_state = B @ self.R if self.R is not None else None
+        for a in (Bp, Rb, r, R_state):
+            if a is not None:
+                a.flags.writeable = False
+        self._belief_terms = (B.copy(), Bp, Rb, r, R_state)
+        return Bp, Rb, r, R_state
 
     # candidates ------------------------------------------------------------------------------
     def action(self, index: int):

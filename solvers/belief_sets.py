@@ -16,6 +16,7 @@ import numpy.random  # noqa: F401  (numpy imports it lazily: at import time here
 
 from apverify.beliefs import as_rng, sample_reachable, update
 from apverify.model import ActivePerceptionPOMDP
+from solvers.backup_kernels import first_distinct_rows
 from solvers.backup_model import padded_sensors
 
 __all__ = ["EXPANSIONS", "belief_set", "reachable_beliefs", "simulated_beliefs"]
@@ -25,8 +26,7 @@ EXPANSIONS = ("reachable", "simulate", "fixed")
 
 def _unique_rows(B: np.ndarray, decimals: int = 12) -> np.ndarray:
     """B without repeated rows (equal to ``decimals`` digits), first occurrences in order."""
-    _, first = np.unique(np.round(B, decimals), axis=0, return_index=True)
-    return B[np.sort(first)]
+    return B[first_distinct_rows(np.round(B, decimals))]
 
 
 def reachable_beliefs(model, n: int, depth: int, seed=0, b0=None) -> np.ndarray:

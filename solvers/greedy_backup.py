@@ -48,7 +48,7 @@ import numpy as np
 
 from apverify.conventions import first_max, tie_tolerance
 from solvers.backup_context import BackupContext, Selection
-from solvers.backup_kernels import pair_rows, row_values
+from solvers.backup_kernels import grid_rows, pair_rows, row_values
 from solvers.backup_model import _BLOCK_FLOATS
 
 _LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
@@ -124,6 +124,30 @@ class FactoredPosteriors:
         stats["candidate_evaluations"] += n
         stats["branches"] += int(np.dot(self.n_real[b], bm.n_real[slot]))
         return out
+
+    def future_all(self, Gamma, M, stats) -> np.ndarray:
+        """F(b, 𝔞_b ∪ {e}) for every belief b and element e, shape (nB, elements): the values
+        ``future`` gives for the full grid of pairs (without movements, the same rows, products
+        and sums built by one broadcast multiply instead of gathers)."""
+        bm, S, nB, N = self.bm, self.bm.S, len(self.idx), self.bm.N
+        Z, nz = self.U.shape[1], bm.OST.shape[1]
+        split = self.rows_sparse and self._split(M) is not None
+        low_rank = bm.reading_low_rank if split else bm.all_readings_low_rank
+        if bm.M or low_rank is not None or nB * N > max(1, _BLOCK_FLOATS // (Z * nz * S)):
+            n_el = bm.n_elements
+            b, e = np.repeat(self.idx, n_el), np.tile(np.arange(n_el), nB)
+            return self.future(b, e, Gamma, M, stats).reshape(nB, n_el)
+        if split:
+            G, Ud, Od = self._split(M)
+            rows = grid_rows(Ud, Od[:N])
+            F = G[:, :N] + row_values(rows, Gamma, M, not bm.sensor_split[5],
+                                      stats=stats).reshape(nB, N, -1).sum(2)
+        else:
+            rows = grid_rows(self.U, bm.OST[:N])
+            F = row_values(rows, Gamma, M, self.rows_sparse, stats=stats).reshape(nB, N, -1).sum(2)
+        stats["candidate_evaluations"] += nB * N
+        stats["branches"] += int(self.n_real.sum()) * int(bm.n_real[:N].sum())
+        return F
 
     def _split(self, M):
         """The posteriors and reading columns split into single-state and dense ones (cached
@@ -381,11 +405,12 @@ class _Units:
         return q if pair is None else np.bincount(pair, weights=q, minlength=n_pairs)
 
 
-def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats) -> np.ndarray:
+def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=None) -> np.ndarray:
     """Run Algorithm 1 (``lazy=False``) or lazy greedy on every unit; commits into ``post``.
 
-    ``q_fn(b, e)`` returns Q(b, 𝔞_b ∪ {e}) for belief-level pairs; ``post.chosen`` holds the
-    chosen sets afterwards. Returns Q of each unit's chosen set (a sum over the unit's beliefs).
+    ``q_fn(b, e)`` returns Q(b, 𝔞_b ∪ {e}) for belief-level pairs; ``q_all()``, if given, the same
+    for every belief and element at once (shape (nB, elements), used when every pair is feasible
+    and every belief is its own unit); ``post.chosen`` holds the chosen sets afterwards. Returns Q of each unit's chosen set (a sum over the unit's beliefs).
 
     Lazy steps after the first take two rounds: each unit's top bound, then every candidate
     whose bound reaches the best fresh value minus the tie tolerance. No third round is needed: the best
@@ -420,14 +445,20 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats) -> np.n
         live = feas.any(axis=1)
         if not live.any():
             break
-        Qf = np.full((U.n, n_el), -np.inf)
-        if delta is None:                   # first step (or plain greedy): every feasible pair
+        if delta is None and q_all is not None and U.trivial and feas.all():
+            Qf = q_all()                    # every pair: the same values without the index arrays
+            rounds += 1
+            if lazy:
+                delta = Qf - Qc[:, None]
+        elif delta is None:                 # first step (or plain greedy): every feasible pair
+            Qf = np.full((U.n, n_el), -np.inf)
             uu, ee = np.nonzero(feas)
             q = evaluate(uu, ee)
             if lazy:
                 delta = np.full((U.n, n_el), np.inf)
                 delta[uu, ee] = q - Qc[uu]
         else:
+            Qf = np.full((U.n, n_el), -np.inf)
             key = np.where(feas, Qc[:, None] + delta, -np.inf)
             top = np.argmax(key, axis=1)
             uu = rows[live]
@@ -454,16 +485,16 @@ def set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
     n = chosen.shape[1]
     if n < 63:
         codes = chosen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
-        uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
-        if cache is not None:
-            names = [cache.get(c) for c in uniq.tolist()]
-            new = [j for j, name in enumerate(names) if name is None]
+        if cache is not None:           # a dict look-up per row; only the rows of new codes spelt out
+            keys = codes.tolist()
+            new = {c: i for i, c in enumerate(keys) if c not in cache}
             if new:
-                r, c = np.nonzero(chosen[first[new]])
+                r, c = np.nonzero(chosen[list(new.values())])
                 ends, c = np.cumsum(np.bincount(r, minlength=len(new))).tolist(), c.tolist()
-                for j, a, b in zip(new, [0] + ends[:-1], ends):
-                    names[j] = cache[int(uniq[j])] = tuple(c[a:b])
-            return [names[j] for j in inv.reshape(-1).tolist()]
+                for code, a, b in zip(new, [0] + ends[:-1], ends):
+                    cache[code] = tuple(c[a:b])
+            return [cache[c] for c in keys]
+        uniq, first, inv = np.unique(codes, return_index=True, return_inverse=True)
         rows = chosen[first]
     else:
         rows, inv = np.unique(chosen, axis=0, return_inverse=True)
@@ -494,7 +525,11 @@ class Greedy:
         def q_fn(b, e):
             return ctx.q(b, lambda: post.future(b, e, ctx.Gamma, ctx.M, ctx.stats))
 
-        greedy_select(bm, post, q_fn, ctx.units, self.lazy, ctx.rtol, ctx.stats)
+        def q_all():
+            return ctx.q(slice(None), lambda: post.future_all(ctx.Gamma, ctx.M, ctx.stats))
+
+        greedy_select(bm, post, q_fn, ctx.units, self.lazy, ctx.rtol, ctx.stats,
+                      q_all if hasattr(post, "future_all") else None)
         return Selection(post.groups(), set_names(post.chosen, bm.set_names), None, post.rows_sparse)
 
     def __repr__(self) -> str:

@@ -36,6 +36,7 @@ import numpy as np
 from apverify.conventions import TERMINALS, TIE_RTOL, first_max, resolve_terminal
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
 from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
+from solvers.backup_kernels import first_distinct_rows
 from solvers.belief_sets import EXPANSIONS, belief_set
 
 __all__ = ["PBVISolver", "TERMINALS", "factored_action", "factored_value", "q_values",
@@ -261,17 +262,6 @@ def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> 
 PRUNES = ("pointwise", "belief", "none")
 
 
-def _first_distinct(V: np.ndarray) -> np.ndarray:
-    """Indices of the first occurrence of each distinct row of V, in order (rows compared as bytes;
-    +0.0 turns −0.0 into 0.0 so that equal rows compare equal)."""
-    W = np.ascontiguousarray(V + 0.0)
-    if W.shape[0] < 2:
-        return np.arange(W.shape[0])
-    keys = W.view(np.dtype((np.void, W.dtype.itemsize * W.shape[1]))).reshape(-1)
-    _, first = np.unique(keys, return_index=True)     # the first index of each distinct byte string
-    return np.sort(first)
-
-
 def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
     """Indices of the vectors kept, in order.
 
@@ -292,7 +282,7 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         return np.arange(len(V))
     if mode not in PRUNES:
         raise ValueError(f"prune: expected one of {', '.join(PRUNES)}, found {mode!r}")
-    first = _first_distinct(V)                   # distinct vectors, first occurrences
+    first = first_distinct_rows(V)               # distinct vectors, first occurrences
     U = V[first]
     n = len(U)
     if mode == "belief":
