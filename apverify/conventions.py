@@ -115,4 +115,4 @@ def first_max(scores, axis: int = -1, rtol: float = TIE_RTOL, scale=None) -> np.
         q = np.where(nan, -np.inf, q)
     top = q.max(axis=axis, keepdims=True)
     tol = tie_tolerance(top if scale is None else scale, rtol)
-    return np.argmax(q >= top - tol, axis=axis)
+    return (q >= top - tol).argmax(axis=axis)

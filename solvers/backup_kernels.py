@@ -47,7 +47,7 @@ def _gamma_max(Gamma: np.ndarray, U: np.ndarray, best: bool):
         else:
             P = _scratch[: nG * m].reshape(nG, m)
             np.matmul(Gamma, Ui.T, out=P)
-            np.max(P, axis=0, out=vals[i:i + m])
+            P.max(axis=0, out=vals[i:i + m])
     return vals, arg
 
 
@@ -65,7 +65,7 @@ def row_values(U, Gamma, M=None, sparse: bool = True, best: bool = False, O_rows
         M = Gamma.max(axis=0)
     if sparse:
         nnz = _row_nnz(U)
-        dense = np.flatnonzero(nnz > 1)
+        dense = (nnz > 1).nonzero()[0]
         n_single = int(np.count_nonzero(nnz == 1))
     else:
         dense, n_single = None, 0
@@ -114,8 +114,8 @@ def pair_rows(A, ia, B, ib) -> np.ndarray:
     """Rows A[ia[j], z] ∘ B[ib[j], y] for every pair j and (z, y), z-major: shape (n·Za·Zb, S).
     (``np.take`` then one broadcast multiply; the same products as fancy indexing, faster.)"""
     S = A.shape[-1]
-    a = np.take(A, ia, axis=0)
-    b = np.take(B, ib, axis=0)
+    a = A.take(ia, axis=0)          # methods, not the np.* wrappers: these run per round
+    b = B.take(ib, axis=0)
     if A.shape[1] == 1 or B.shape[1] == 1:
         return (a * b).reshape(-1, S) if A.shape[1] == B.shape[1] == 1 else \
             (a[:, :, None, :] * b[:, None, :, :]).reshape(-1, S)

@@ -452,7 +452,7 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
                 delta = Qf - Qc[:, None]
         elif delta is None:                 # first step (or plain greedy): every feasible pair
             Qf = np.full((U.n, n_el), -np.inf)
-            uu, ee = np.nonzero(feas)
+            uu, ee = feas.nonzero()
             q = evaluate(uu, ee)
             if lazy:
                 delta = np.full((U.n, n_el), np.inf)
@@ -460,14 +460,14 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
         else:
             Qf = np.full((U.n, n_el), -np.inf)
             key = np.where(feas, Qc[:, None] + delta, -np.inf)
-            top = np.argmax(key, axis=1)
+            top = key.argmax(axis=1)
             uu = rows[live]
             ee = top[uu]
             evaluate(uu, ee)
             top = Qf.max(axis=1)[:, None]
             take = feas & (key >= top - tie_tolerance(top, rtol))
             take[uu, ee] = False
-            u2, e2 = np.nonzero(take)
+            u2, e2 = take.nonzero()
             if u2.size:
                 q2 = evaluate(u2, e2)
                 delta[u2, e2] = q2 - Qc[u2]

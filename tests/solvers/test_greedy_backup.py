@@ -1,4 +1,5 @@
-"""solvers.greedy_backup: the low-rank evaluation of camera readings and the set names."""
+"""solvers.greedy_backup: the low-rank evaluation of camera readings, the set names, the full-grid
+first step, the belief terms kept across backups and the distinct rows of a belief set."""
 
 from __future__ import annotations
 
@@ -7,11 +8,14 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import solvers.backup_model as backup_model
-from apverify.problems import random_active_perception, ring_tracking
+from apverify.problems import random_active_perception, ring_tracking, xor_sensors
 from apverify.tangents import per_state_points
+from apverify.variants import mall_tracking
 from solvers.backup import BackupModel, pbvi_backup
+from solvers.backup_kernels import first_distinct_rows
 from solvers.belief_sets import reachable_beliefs
-from solvers.greedy_backup import set_names
+from solvers.greedy_backup import FactoredPosteriors, set_names
+from tests.solvers.test_backup_model import moving_model
 
 
 def tangents(S):
@@ -59,3 +63,95 @@ def test_set_names_spell_each_row_with_or_without_the_cache(n, rows, seed):
     assert set_names(chosen[::-1], cache) == expected[::-1]      # from the cache the second time
     if n < 63:
         assert len(cache) == len(set(expected))
+
+
+GRID_MODELS = {
+    "ring": lambda: ring_tracking(7, 3),                                  # single-state rows: the split
+    "ring-fp": lambda: ring_tracking(6, 2, false_positive=0.05),
+    "random": lambda: random_active_perception(states=5, sensors=4, k=2, readings=3, seed=4),
+    "xor": lambda: xor_sensors(4, 2),
+    "mall": lambda: mall_tracking(cameras=6, k=2),
+    "moving": lambda: moving_model(seed=1),                               # movements: the pairwise path
+}
+
+
+def _backed_up(m, sparse=True, n=30, seed=2):
+    G = tangents(m.n_states)
+    B = reachable_beliefs(m, n, 3, seed=seed)
+    bm = BackupModel(m, G, sparse)
+    Gamma = pbvi_backup(bm, B, G, maximizer="lazy").vectors          # a Γ of real backed-up vectors
+    return bm, B, Gamma
+
+
+def _stats():
+    return {"candidate_evaluations": 0, "branches": 0, "dense_branches": 0, "single_branches": 0,
+            "flops": 0.0}
+
+
+@pytest.mark.parametrize("sparse", [True, False])
+@pytest.mark.parametrize("name", sorted(GRID_MODELS))
+def test_full_grid_evaluation_is_the_pairwise_one_bit_for_bit(name, sparse):
+    """``future_all`` (every belief × every element at once: lazy's first step) must give what
+    ``future`` gives on the same pairs, bit for bit and with the same counters, before and after
+    sensors are committed."""
+    bm, B, Gamma = _backed_up(GRID_MODELS[name](), sparse)
+    M = Gamma.max(axis=0)
+    post = FactoredPosteriors(bm, bm.belief_terms(B)[0])
+    nB, n_el = len(B), bm.n_elements
+    b, e = np.repeat(np.arange(nB), n_el), np.tile(np.arange(n_el), nB)
+    for step in range(bm.K):
+        s_grid, s_pairs = _stats(), _stats()
+        grid = post.future_all(Gamma, M, s_grid)
+        pairs = post.future(b, e, Gamma, M, s_pairs).reshape(nB, n_el)
+        np.testing.assert_array_equal(grid, pairs)
+        assert s_grid == s_pairs
+        post.commit((np.arange(nB) + step) % bm.N)            # a different sensor per belief
+
+
+@pytest.mark.parametrize("maximizer", ["greedy", "lazy"])
+@pytest.mark.parametrize("name", sorted(GRID_MODELS))
+def test_backups_with_and_without_the_full_grid_step_are_identical(name, maximizer, monkeypatch):
+    bm, B, Gamma = _backed_up(GRID_MODELS[name]())
+    grid = pbvi_backup(bm, B, Gamma, maximizer=maximizer)
+    monkeypatch.delattr(FactoredPosteriors, "future_all")       # greedy_select then evaluates pairs
+    pairs = pbvi_backup(bm, B, Gamma, maximizer=maximizer)
+    assert grid.actions == pairs.actions
+    np.testing.assert_array_equal(grid.vectors, pairs.vectors)
+    np.testing.assert_array_equal(grid.q, pairs.q)
+    drop = ("time_s", "rounds")
+    assert {k: v for k, v in grid.stats.items() if k not in drop} == \
+        {k: v for k, v in pairs.stats.items() if k not in drop}
+
+
+def test_belief_terms_follow_the_beliefs_not_the_array_object():
+    """b T and b·Γρ are kept across backups of the same beliefs; an array changed in place (the
+    same object, other beliefs) must be recomputed, and the kept arrays are read-only."""
+    m = ring_tracking(6, 2, false_positive=0.05)
+    G = tangents(6)
+    bm = BackupModel(m, G)
+    B = reachable_beliefs(m, 20, 3, seed=1)
+    pbvi_backup(bm, B, G, maximizer="lazy")
+    B[3] = B[5]
+    B[7] = m.initial_belief
+    again = pbvi_backup(bm, B, G, maximizer="lazy")
+    fresh = pbvi_backup(BackupModel(m, G), B, G, maximizer="lazy")
+    assert again.actions == fresh.actions
+    np.testing.assert_array_equal(again.vectors, fresh.vectors)
+    Bp, Rb, r, R_state = bm.belief_terms(B)
+    np.testing.assert_array_equal(Bp, np.stack([B @ T for T in bm.T]))
+    np.testing.assert_array_equal(Rb, B @ bm.rho.T)
+    np.testing.assert_array_equal(r, (B @ bm.rho.T).max(axis=1))
+    assert R_state is None and not Bp.flags.writeable and not Rb.flags.writeable
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 5), st.integers(0, 2 ** 32 - 1))
+def test_first_distinct_rows_are_numpys_unique_rows(n, S, seed):
+    """The byte-row dedupe of belief sets and Γ equals ``np.unique(axis=0)`` (value comparison):
+    first occurrences, in order — with −0.0 and 0.0 in the same positions counted equal."""
+    rng = np.random.default_rng(seed)
+    V = rng.integers(-1, 2, size=(n, S)).astype(float) * 0.5     # three values: many repeated rows
+    zeros = V == 0
+    V[zeros] = rng.choice([0.0, -0.0], size=int(zeros.sum()))
+    _, first = np.unique(V, axis=0, return_index=True)
+    assert first_distinct_rows(V).tolist() == sorted(first.tolist())
