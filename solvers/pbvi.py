@@ -311,12 +311,17 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         cand = UT[0][None, :] >= UT[0, rows][:, None] - tol
         for s in range(1, min(4, UT.shape[0])):
             cand &= UT[s][None, :] >= UT[s, rows][:, None] - tol
-        ii, jj = np.nonzero(cand)
-        per = max(1, (1 << 18) // max(1, UT.shape[0]))   # pairs per chunk: two (pairs, S) arrays of 2 MB
-        for p0 in range(0, ii.size, per):
-            i, j = rows[ii[p0:p0 + per]], jj[p0:p0 + per]
-            Ui, Uj = U[i], U[j]
-            ge = np.all(Uj >= Ui - tol, axis=1)      # α_j ≥ α_i − tol
-            le = np.all(Uj <= Ui + tol, axis=1)      # α_j ≤ α_i + tol
-            keep[i[(ge & ~le) | (ge & le & (j < i))]] = False
+        ii, jj = cand.nonzero()
+        i, j = rows[ii], jj
+        # α_j ≥ α_i − tol on the other states, a block of states at a time on the pairs left
+        # (they thin out fast: no (pairs, S) gathers), then α_j ≤ α_i + tol on the survivors
+        for s0 in range(4, UT.shape[0], 4):
+            if not i.size:
+                break
+            blk = UT[s0:s0 + 4]
+            ge = (blk[:, j] >= blk[:, i] - tol).all(axis=0)
+            i, j = i[ge], j[ge]
+        if i.size:
+            le = (U[j] <= U[i] + tol).all(axis=1)        # with ge: equal within tol
+            keep[i[~le | (j < i)]] = False
     return first[keep]

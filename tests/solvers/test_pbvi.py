@@ -445,7 +445,7 @@ def _pointwise_prune_by_definition(V, tol):
 @settings(max_examples=60, deadline=None)
 def test_pointwise_prune_is_the_definition(seed, tol, with_beliefs):
     rng = np.random.default_rng(seed)
-    n, S = int(rng.integers(1, 40)), int(rng.integers(1, 7))
+    n, S = int(rng.integers(1, 40)), int(rng.integers(1, 13))      # S > 8: blocks of states after the first 4
     V = rng.integers(-3, 3, (n, S)).astype(float) if seed % 2 else rng.random((n, S))
     V[rng.integers(0, n)] *= -0.0 if seed % 3 == 0 else 1.0          # a −0.0 row equals a 0.0 row
     B = rng.dirichlet(np.ones(S), size=int(rng.integers(1, 30))) if with_beliefs else None
