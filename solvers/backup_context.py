@@ -29,7 +29,8 @@ class BackupContext:
     bm : BackupModel
     B : ndarray (nB, S)
     Bp : ndarray (groups, nB, S)
-        b' = b T_g for every transition g.
+        b' = b T_g for every transition g (read-only, like ``Rb`` and ``r``: kept by the
+        BackupModel across the backups of one belief set).
     Gamma, M : ndarray
         Γ_{t−1} and its column-wise max (the closed form of single-state posteriors).
     Rb : ndarray (nB, |Γρ|)
