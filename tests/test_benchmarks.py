@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 from math import comb
 from pathlib import Path
 
@@ -127,3 +128,21 @@ def test_pomdp_solve_benchmark_explains_a_missing_binary(tmp_path, capsys):
     bench = _load("pomdp_solve")
     assert bench.main(["--cache", str(tmp_path / "empty"), "--out", str(tmp_path / "x.json")]) == 2
     assert "--build" in capsys.readouterr().err
+
+
+def test_pbvi_fingerprint_equal_on_a_rerun_and_a_changed_digit_is_reported(tmp_path, capsys):
+    bench = _load("pbvi_fingerprint")
+    ref = tmp_path / "ref.json"
+    small = ["--horizon", "2", "--beliefs", "20", "--maximizers", "lazy"]
+    assert bench.main(small + ["--out", str(ref)]) == 0
+    assert bench.main(small + ["--compare", str(ref)]) == 0           # deterministic: a rerun is equal
+    data = json.loads(ref.read_text())
+    rows = data["fingerprints"]
+    assert len(rows) == 4 and all(len(r["value_b0"]) == 3 for r in rows.values())
+    key = next(iter(rows))
+    v = float(rows[key]["value_b0"][-1])
+    rows[key]["value_b0"][-1] = repr(math.nextafter(v, math.inf))          # one ulp
+    ref.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert bench.main(small + ["--compare", str(ref)]) == 1
+    assert f"DIFFERS {key}" in capsys.readouterr().out
