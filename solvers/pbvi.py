@@ -36,6 +36,7 @@ import numpy as np
 from apverify.conventions import TERMINALS, TIE_RTOL, first_max, resolve_terminal
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
 from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
+from solvers.backup_kernels import first_distinct_rows
 from solvers.belief_sets import EXPANSIONS, belief_set
 
 __all__ = ["PBVISolver", "TERMINALS", "factored_action", "factored_value", "q_values",
@@ -261,17 +262,6 @@ def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> 
 PRUNES = ("pointwise", "belief", "none")
 
 
-def _first_distinct(V: np.ndarray) -> np.ndarray:
-    """Indices of the first occurrence of each distinct row of V, in order (rows compared as bytes;
-    +0.0 turns −0.0 into 0.0 so that equal rows compare equal)."""
-    W = np.ascontiguousarray(V + 0.0)
-    if W.shape[0] < 2:
-        return np.arange(W.shape[0])
-    keys = W.view(np.dtype((np.void, W.dtype.itemsize * W.shape[1]))).reshape(-1)
-    _, first = np.unique(keys, return_index=True)     # the first index of each distinct byte string
-    return np.sort(first)
-
-
 def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
     """Indices of the vectors kept, in order.
 
@@ -292,7 +282,7 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         return np.arange(len(V))
     if mode not in PRUNES:
         raise ValueError(f"prune: expected one of {', '.join(PRUNES)}, found {mode!r}")
-    first = _first_distinct(V)                   # distinct vectors, first occurrences
+    first = first_distinct_rows(V)               # distinct vectors, first occurrences
     U = V[first]
     n = len(U)
     if mode == "belief":
@@ -321,12 +311,17 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         cand = UT[0][None, :] >= UT[0, rows][:, None] - tol
         for s in range(1, min(4, UT.shape[0])):
             cand &= UT[s][None, :] >= UT[s, rows][:, None] - tol
-        ii, jj = np.nonzero(cand)
-        per = max(1, (1 << 18) // max(1, UT.shape[0]))   # pairs per chunk: two (pairs, S) arrays of 2 MB
-        for p0 in range(0, ii.size, per):
-            i, j = rows[ii[p0:p0 + per]], jj[p0:p0 + per]
-            Ui, Uj = U[i], U[j]
-            ge = np.all(Uj >= Ui - tol, axis=1)      # α_j ≥ α_i − tol
-            le = np.all(Uj <= Ui + tol, axis=1)      # α_j ≤ α_i + tol
-            keep[i[(ge & ~le) | (ge & le & (j < i))]] = False
+        ii, jj = cand.nonzero()
+        i, j = rows[ii], jj
+        # α_j ≥ α_i − tol on the other states, a block of states at a time on the pairs left
+        # (they thin out fast: no (pairs, S) gathers), then α_j ≤ α_i + tol on the survivors
+        for s0 in range(4, UT.shape[0], 4):
+            if not i.size:
+                break
+            blk = UT[s0:s0 + 4]
+            ge = (blk[:, j] >= blk[:, i] - tol).all(axis=0)
+            i, j = i[ge], j[ge]
+        if i.size:
+            le = (U[j] <= U[i] + tol).all(axis=1)        # with ge: equal within tol
+            keep[i[~le | (j < i)]] = False
     return first[keep]
