@@ -202,8 +202,6 @@ def _did_you_mean(word: str, choices) -> str:
 
 def _typed(name: str, key: str, default, raw: str):
     """``raw`` as the type of ``default``; a UsageError names the key (non-finite floats refused)."""
-    import math
-
     raw = raw.strip()
     try:
         if isinstance(default, bool):

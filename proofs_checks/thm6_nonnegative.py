@@ -37,8 +37,7 @@ from apverify.claims import Claim, Hypothesis
 from apverify.independence import decide_multistep_ci, reading_steps
 from apverify.rewards import NegativeEntropy
 from proofs_checks._common import (SHIFTS, assumed, beliefs_and_policies, convexity_for_all_policies, fl,
-                                   midpoint_convexity, policy_set, policy_values, proof_class_convexity,
-                                   reject_options, shift_amount)
+                                   policy_set, proof_class_convexity, reject_options, shift_amount)
 from proofs_checks.thm4_greedy_bound import greedy_bound_table, plot_ratios, q_hypotheses, shifted_comparison
 
 __all__ = ["Theorem6Nonnegative"]

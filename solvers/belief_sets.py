@@ -63,7 +63,7 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
     ``sample_reachable``'s, bit for bit (a test checks it).
     """
     rng = as_rng(seed)
-    space, N, S = model.sensor_set_space(), model.n_sensors, model.n_states
+    space, S = model.sensor_set_space(), model.n_states
     n_sets, T = len(space), np.asarray(model.T, float)
     sizes = np.array(model.sensor_sizes + [1])
     OS = padded_sensors(model)

@@ -186,7 +186,7 @@ class FactoredPosteriors:
         (a deterministic reading) — are u_𝐳(s) O_e(s, z_e) M(s), summed for all of them by one
         (|B| × S)·(S × N) product per set; only dense × dense posteriors are built."""
         G, Ud, Od = self._split(M)
-        n, S = len(bb), self.bm.S
+        n = len(bb)
         lr = self.bm.reading_low_rank
         if lr is not None:
             return G[bb, ss] + self._future_low_rank(bb, ss, Ud, Gamma, lr, stats)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import difflib
 import json
-import math
 from fractions import Fraction
 from functools import lru_cache
 from importlib import resources
