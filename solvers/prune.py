@@ -43,9 +43,12 @@ a dropped vector had δ ≤ ε against a superset of the result.
 LPs are solved on shifted and scaled coefficients ((V − c)/r, δ is invariant to the shift and
 scales with r). An LP that HiGHS does not solve to optimality is re-solved from scratch, then by
 scipy's interior point at feasibility tolerances 1e-10 (at its default 1e-7 it leaves ε-ties
-open: shuttle.95 H = 18 had 10, now 4, each with δ within [5.9e-10, 1.6e-9] of ε = 1e-9); if that
-does not certify either side the candidate is kept (never an exception; the value function stays
-exact, at the cost of one vector whose δ is at most its certificate's bound) and counted in
+open: shuttle.95 H = 18 had 10, then 4, each with δ within [5.9e-10, 1.6e-9] of ε = 1e-9); if that
+does not certify either side, :func:`solvers.exact_lp.decide` decides δ > ε in rational arithmetic
+from scipy's belief (an exact witness or an exact dual certificate; counted in ``stats["lp_exact"]``,
+its time in ``stats["lp_exact_s"]``; the μ of such a dominance is not used to discard other
+candidates, as its float64 rounding could discard one with δ a rounding error above ε). Only input
+the exact method refuses (NaN, inf) leaves the candidate kept (never an exception) and counted in
 ``stats["lp_failures"]``;
 ``stats["lp_fallbacks"]`` counts the batched answers that went to HiGHS.
 """
@@ -53,10 +56,13 @@ exact, at the cost of one vector whose δ is at most its certificate's bound) an
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 
 import highspy
+
+from solvers import exact_lp
 
 __all__ = ["pointwise_dominated", "find_witness", "find_witnesses", "lark_filter", "prune", "dominated_by_lp",
            "DEFAULT_EPSILON", "TIE_EPSILON"]
@@ -136,6 +142,7 @@ class _RegionLP:
         if n > 1:
             lp.h.deleteCols(n - 1, np.arange(1, n, dtype=np.int32))
         lp.Q, lp._Qa, lp.failures = [], None, 0
+        lp.exact, lp.exact_s = 0, 0.0
         lp.shift, lp.scale = shift, scale
         return lp
 
@@ -205,7 +212,8 @@ class _Region2:  # noqa: D101 (documented below)
     piecewise linear in x, with kinks at the breakpoints of Q's upper envelope, so its maximum
     is at x = 0, x = 1 or a breakpoint (no LP)."""
 
-    failures = 0
+    failures = exact = 0
+    exact_s = 0.0
 
     def __init__(self, S: int, shift: float, scale: float):
         self.Q: list[np.ndarray] = []
@@ -395,9 +403,10 @@ def _decide(lp, alpha, Qm, epsilon):
     """A certified verdict on α against the vectors ``Qm`` of ``lp``: ``(True, b, margin, None)``
     when the re-evaluated margin at the LP's belief b exceeds ε, ``(False, b, bound, μ)`` when
     the LP's certificate μ ∈ conv(Q) satisfies α ≤ μ + bound with bound ≤ ε; an answer that is
-    neither (a HiGHS warm start gone wrong) is re-solved cold, then by scipy; None if nothing
-    certifies (the caller keeps the vector)."""
+    neither (a HiGHS warm start gone wrong) is re-solved cold, then by scipy, then decided exactly
+    (:func:`_exact_verdict`); None only if that refuses the input (the caller keeps the vector)."""
     alpha = np.asarray(alpha, float)
+    last = None
     for attempt in range(3):
         if attempt == 0:
             ans = lp.solve(alpha)
@@ -410,6 +419,7 @@ def _decide(lp, alpha, Qm, epsilon):
             ans = None
         if ans is None:
             continue
+        last = ans
         b, w, mu = ans
         margin = float((alpha - Qm).dot(b).min())
         if margin > epsilon:
@@ -420,8 +430,27 @@ def _decide(lp, alpha, Qm, epsilon):
         if bound <= epsilon + CERT_SLACK * lp.scale:
             return False, b, bound, mu
     if isinstance(lp, _RegionLP):
+        t0 = time.perf_counter()
+        verdict = _exact_verdict(alpha, Qm, epsilon, None if last is None else last[0])
+        if verdict is not None:
+            lp.exact += 1
+            lp.exact_s += time.perf_counter() - t0
+            return verdict
         lp.failures += 1
     return None
+
+
+def _exact_verdict(alpha, Qm, epsilon, belief):
+    """δ(α, Qm) > ε decided in rational arithmetic (:mod:`solvers.exact_lp`, started from the
+    float LP's ``belief``), in :func:`_decide`'s convention: ``(True, b, δ, None)`` or ``(False, b,
+    δ, None)``, b the exact optimal belief rounded to float64, δ rounded. μ is None: λᵀQ rounded to
+    float64 could make :func:`_lark`'s ``skip_by`` discard a candidate c ≤ μ + ε whose δ exceeds ε by
+    a rounding error. None if the input is refused (NaN, inf)."""
+    try:
+        useful, res = exact_lp.decide(alpha, Qm, epsilon, start=belief)
+    except (ValueError, exact_lp.ExactLPError):
+        return None
+    return useful, res.belief_array(), float(res.delta), None
 
 
 def _upper_hull(c: np.ndarray, m: np.ndarray) -> list[int]:
@@ -699,6 +728,8 @@ def _lark(V: np.ndarray, epsilon: float, stats, points, seed: int = 0) -> dict:
         stats["certificate_skips"] = stats.get("certificate_skips", 0) + shortcuts
         stats["lp_fallbacks"] = stats.get("lp_fallbacks", 0) + fallbacks
         stats["lp_failures"] = stats.get("lp_failures", 0) + (0 if lp is None else lp.failures)
+        stats["lp_exact"] = stats.get("lp_exact", 0) + (0 if lp is None else lp.exact)
+        stats["lp_exact_s"] = stats.get("lp_exact_s", 0.0) + (0.0 if lp is None else lp.exact_s)
     return kept
 
 
@@ -723,6 +754,8 @@ def find_witnesses(blocks, epsilon: float = DEFAULT_EPSILON, stats: dict | None 
         if stats is not None:
             stats["lps"] = stats.get("lps", 0) + 1
             stats["lp_failures"] = stats.get("lp_failures", 0) + lp.failures
+            stats["lp_exact"] = stats.get("lp_exact", 0) + lp.exact
+            stats["lp_exact_s"] = stats.get("lp_exact_s", 0.0) + lp.exact_s
         if ans is None:
             out.append((np.full(a.size, 1.0 / a.size), np.nan))
             continue
