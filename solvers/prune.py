@@ -47,8 +47,9 @@ open: shuttle.95 H = 18 had 10, then 4, each with δ within [5.9e-10, 1.6e-9] of
 does not certify either side, :func:`solvers.exact_lp.decide` decides δ > ε in rational arithmetic
 from scipy's belief (an exact witness or an exact dual certificate; counted in ``stats["lp_exact"]``,
 its time in ``stats["lp_exact_s"]``; the μ of such a dominance is not used to discard other
-candidates, as its float64 rounding could discard one with δ a rounding error above ε). Only input
-the exact method refuses (NaN, inf) leaves the candidate kept (never an exception) and counted in
+candidates, as its float64 rounding could discard one with δ a rounding error above ε). Only what
+the exact method refuses (NaN or inf input; an ``ExactLPError``, its own verification failing,
+would be a bug) leaves the candidate kept (never an exception) and counted in
 ``stats["lp_failures"]``;
 ``stats["lp_fallbacks"]`` counts the batched answers that went to HiGHS.
 """

@@ -127,3 +127,15 @@ def test_pomdp_solve_benchmark_explains_a_missing_binary(tmp_path, capsys):
     bench = _load("pomdp_solve")
     assert bench.main(["--cache", str(tmp_path / "empty"), "--out", str(tmp_path / "x.json")]) == 2
     assert "--build" in capsys.readouterr().err
+
+
+def test_exact_lp_ties_benchmark_compares_the_two_modes(tmp_path, peer_models_dir):
+    """4x3 to H = 3 in both modes: nothing undecided, so the same sets and values."""
+    bench = _load("exact_lp_ties")
+    out = tmp_path / "e.json"
+    assert bench.main(["--models", str(peer_models_dir / "4x3.95.POMDP"), "--horizon", "3", "--beliefs", "100",
+                       "--out", str(out)]) == 0
+    (entry,) = json.loads(out.read_text())["models"].values()
+    assert [r["t"] for r in entry["compare"]] == [0, 1, 2, 3]
+    assert all(r["vectors_float"] == r["vectors_exact"] and r["max_abs_dV_beliefs"] == 0 for r in entry["compare"])
+    assert sum(r["lp_exact"] + r["lp_failures"] for m in ("float", "exact") for r in entry[m]["epochs"]) == 0
