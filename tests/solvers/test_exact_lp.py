@@ -260,7 +260,8 @@ def _fresh_lp(alpha, Q):
 def test_the_shuttle_ties_are_decided_with_exact_certificates():
     """Each LP that exact VI on shuttle.95 could not decide in float64 (α, ε and Q cut to the exact
     λ's support plus the 16 vectors of least slack: δ is unchanged by the cut) is decided, with
-    δ within 1.6e-9 of ε and the verdict checked by its certificate, and HiGHS's δ agrees to 1e-9."""
+    δ within 1.6e-9 of ε and the verdict checked by its certificate; HiGHS's δ (scipy, default
+    tolerances 1e-7) is within 1e-7 of it, not within 1e-9: float64 cannot place these ties."""
     ties = _fixture()
     assert len(ties) >= 4
     sides = set()
@@ -268,7 +269,7 @@ def test_the_shuttle_ties_are_decided_with_exact_certificates():
         useful, res = decide(alpha, Q, eps)
         assert check_verdict(alpha, Q, eps, useful, res)
         assert abs(res.delta - F(eps)) < 1.6e-9
-        assert abs(_highs(alpha, Q)[0] - float(res.delta)) < 1e-9
+        assert abs(_highs(alpha, Q)[0] - float(res.delta)) < 1e-7
         sides.add(useful)
         ans = pr._decide(_fresh_lp(alpha, Q), alpha, Q, eps)
         assert ans is not None and ans[0] is useful
