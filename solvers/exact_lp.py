@@ -39,7 +39,9 @@ non-degenerate pivot strictly improves the objective, so no basis recurs across 
 Arithmetic is over Python integers: the data are multiplied by their common denominator L (a
 power of two for float input), and the basis inverse is kept as B⁻¹ = M/d with d = ±det B > 0
 and M = ±adj B, updated by integer pivoting (Edmonds 1967; as in lrs): M'_i = (ū_r M_i −
-ū_i M_r)/d, an exact division (checked). Prices and ratio tests are integer dot products over
+ū_i M_r)/d, an exact division; B·M = d·I is checked after every pivot, and so are primal
+feasibility and a non-increasing objective (primal simplex) or dual feasibility and a
+non-decreasing one (dual simplex), so that a wrong pivot raises instead of cycling. Prices and ratio tests are integer dot products over
 numpy object arrays, so a pivot costs O(|Q|·S) integer operations (a few milliseconds at
 |Q| = 2000, S = 8).
 
@@ -223,13 +225,21 @@ class _Simplex:
                     raise ExactLPError("basis factorisation: d·B⁻¹ is not integral")
                 M[r, c] = v.numerator
         self.basis, self.M, self.d = list(basis), M, d.numerator
-        cols = np.array([self.column(j) for j in basis], dtype=object).T
-        if not ((cols.dot(M) - self.d * np.eye(m, dtype=int).astype(object)) == 0).all():
-            raise ExactLPError("basis factorisation: B·M ≠ d·I")
+        self.B = np.array([self.column(j) for j in basis], dtype=object).T
+        self._check_inverse("basis factorisation")
         self.basic = np.zeros(self.n + self.S, bool)
         self.basic[[j for j in basis if j != _W]] = True
         self.X = M.dot(self.rhs)
         return True
+
+    def _check_inverse(self, where: str) -> None:
+        """B·M = d·I exactly (m³ integer operations: less than one pricing when |Q| > S²)."""
+        if not (self.B.dot(self.M) == self.d * self._eye).all():
+            raise ExactLPError(f"{where}: B·M ≠ d·I")
+
+    @property
+    def _eye(self) -> np.ndarray:
+        return np.eye(self.m, dtype=int).astype(object)
 
     # prices, x, feasibility (all scaled by d > 0)
     def reduced_costs(self) -> np.ndarray:
@@ -260,6 +270,8 @@ class _Simplex:
             self.basic[old] = False
         self.basic[j] = True
         self.basis[r] = j
+        self.B[:, r] = self.column(j)
+        self._check_inverse("pivot")
         self.X = M.dot(self.rhs)
         self.pivots += 1
 
@@ -281,12 +293,16 @@ class _Simplex:
                         best = (key, i)
             if best is None:
                 raise ExactLPError("primal simplex: unbounded (impossible: W ≥ min over λ ∈ Δ)")
+            before = Fraction(self.X[0], self.d)
             self.pivot(best[1], j)
+            if not self.primal_feasible() or Fraction(self.X[0], self.d) > before:
+                raise ExactLPError("primal simplex: a pivot lost feasibility or raised the objective")
             bland = best[0][0] == 0
 
     def dual(self) -> None:
         """Dual simplex from a dual feasible basis to an optimal one."""
         bland = False
+        before = Fraction(self.X[0], self.d)
         while True:
             rows = [i for i in range(1, self.m) if self.X[i] < 0]
             if not rows:
@@ -296,10 +312,13 @@ class _Simplex:
             rho = self.M[r]
             arow = np.concatenate([self.Cl.dot(rho), -rho[:self.S]])     # row r of B⁻¹N, times d
             rc = self.reduced_costs()
+            if (rc < 0).any() or Fraction(self.X[0], self.d) < before:
+                raise ExactLPError("dual simplex: a pivot lost dual feasibility or lowered the objective")
             cand = np.flatnonzero((arow < 0) & ~self.basic)
             if not cand.size:
                 raise ExactLPError("dual simplex: primal infeasible (impossible: λ = e_k, W large)")
             key, j = min(((Fraction(rc[t], -arow[t]), int(t)) for t in cand))
+            before = Fraction(self.X[0], self.d)
             self.pivot(r, j)
             bland = key == 0
 
