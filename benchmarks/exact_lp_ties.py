@@ -83,6 +83,27 @@ def run(model, mode: str, horizon: int, budget: float, epsilon: float):
     return rows, values, undecided
 
 
+def trim(entry: dict, keep: int = 12) -> dict:
+    """The JSON of a model without its quiet epochs: a mode's epochs beyond the first ``keep`` are
+    kept only when an LP was undecided there (and the last); the comparison keeps the epochs
+    that differ, with its maxima over all."""
+    for mode in ("float", "exact"):
+        if mode in entry and len(entry[mode]["epochs"]) > keep:
+            rows = entry[mode]["epochs"]
+            entry[mode]["epochs"] = [r for i, r in enumerate(rows) if i < keep or i == len(rows) - 1
+                                     or r["lp_exact"] or r["lp_failures"]]
+            entry[mode]["epochs_omitted"] = len(rows) - len(entry[mode]["epochs"])
+    if "compare" in entry and isinstance(entry["compare"], list):
+        cmp = entry["compare"]
+        entry["compare"] = {
+            "epochs": len(cmp),
+            "max_abs_dV_beliefs": max((r["max_abs_dV_beliefs"] for r in cmp), default=0.0),
+            "max_abs_dV_witnesses": max((r["max_abs_dV_witnesses"] for r in cmp), default=0.0),
+            "differ": [r for r in cmp if r["vectors_float"] != r["vectors_exact"] or r["max_abs_dV_beliefs"] > 0
+                       or r["max_abs_dV_witnesses"] > 0]}
+    return entry
+
+
 def sample_beliefs(S: int, n: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     return np.vstack([np.eye(S), rng.dirichlet(np.ones(S), size=max(0, n - S))])[:n]
@@ -170,7 +191,7 @@ def main(argv=None) -> int:
             if mode in ("float", "exact"):
                 for u in entry[mode]["undecided"]:
                     u["witness"] = [float(x) for x in u["witness"]]
-        report["models"][Path(path).name] = entry
+        report["models"][Path(path).name] = trim(entry)
         if args.fixture is not None and k == 0 and "float" in und:
             write_fixture(args.fixture, und["float"], args.fixture_keep)
     write_json(args.out, report)

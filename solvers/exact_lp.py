@@ -39,9 +39,10 @@ non-degenerate pivot strictly improves the objective, so no basis recurs across 
 Arithmetic is over Python integers: the data are multiplied by their common denominator L (a
 power of two for float input), and the basis inverse is kept as B⁻¹ = M/d with d = ±det B > 0
 and M = ±adj B, updated by integer pivoting (Edmonds 1967; as in lrs): M'_i = (ū_r M_i −
-ū_i M_r)/d, an exact division; B·M = d·I is checked after every pivot, and so are primal
-feasibility and a non-increasing objective (primal simplex) or dual feasibility and a
-non-decreasing one (dual simplex), so that a wrong pivot raises instead of cycling. Prices and ratio tests are integer dot products over
+ū_i M_r)/d, an exact division. Checked after every pivot: B·M = d·I; primal feasibility and a
+non-increasing objective (primal simplex), or dual feasibility and a non-decreasing one (dual
+simplex); and that Bland's rule leaves no basis twice in one run of degenerate pivots — so that
+a wrong pivot raises instead of looping. Prices and ratio tests are integer dot products over
 numpy object arrays, so a pivot costs O(|Q|·S) integer operations (a few milliseconds at
 |Q| = 2000, S = 8).
 
@@ -277,12 +278,14 @@ class _Simplex:
 
     def primal(self) -> None:
         """Primal simplex from a primal feasible basis to an optimal one."""
-        bland = False
+        bland, seen = False, set()
         while True:
             rc = self.reduced_costs()
             neg = np.flatnonzero(rc < 0)
             if not neg.size:
                 return
+            if bland:
+                self._no_bland_cycle(seen)
             j = int(neg[0]) if bland else int(min(neg, key=lambda t: (rc[t], t)))
             u = self.M.dot(self.column(j))
             best = None
@@ -298,15 +301,19 @@ class _Simplex:
             if not self.primal_feasible() or Fraction(self.X[0], self.d) > before:
                 raise ExactLPError("primal simplex: a pivot lost feasibility or raised the objective")
             bland = best[0][0] == 0
+            if not bland:
+                seen.clear()
 
     def dual(self) -> None:
         """Dual simplex from a dual feasible basis to an optimal one."""
-        bland = False
+        bland, seen = False, set()
         before = Fraction(self.X[0], self.d)
         while True:
             rows = [i for i in range(1, self.m) if self.X[i] < 0]
             if not rows:
                 return
+            if bland:
+                self._no_bland_cycle(seen)
             r = (min(rows, key=lambda i: self.basis[i]) if bland
                  else min(rows, key=lambda i: (self.X[i], self.basis[i])))
             rho = self.M[r]
@@ -321,6 +328,17 @@ class _Simplex:
             before = Fraction(self.X[0], self.d)
             self.pivot(r, j)
             bland = key == 0
+            if not bland:
+                seen.clear()
+
+    def _no_bland_cycle(self, seen: set) -> None:
+        """A basis left twice by Bland's rule within one run of degenerate pivots is a cycle,
+        which Bland's rule excludes (its choices depend on the basis alone): a bug, raised
+        rather than looped."""
+        key = frozenset(self.basis)
+        if key in seen:
+            raise ExactLPError("Bland's rule cycled (impossible with exact pivots)")
+        seen.add(key)
 
     def result(self, start: str) -> ExactLPResult:
         """The current (optimal) basis' answer, verified exactly."""

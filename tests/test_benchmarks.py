@@ -136,6 +136,5 @@ def test_exact_lp_ties_benchmark_compares_the_two_modes(tmp_path, peer_models_di
     assert bench.main(["--models", str(peer_models_dir / "4x3.95.POMDP"), "--horizon", "3", "--beliefs", "100",
                        "--out", str(out)]) == 0
     (entry,) = json.loads(out.read_text())["models"].values()
-    assert [r["t"] for r in entry["compare"]] == [0, 1, 2, 3]
-    assert all(r["vectors_float"] == r["vectors_exact"] and r["max_abs_dV_beliefs"] == 0 for r in entry["compare"])
+    assert entry["compare"] == {"epochs": 4, "max_abs_dV_beliefs": 0.0, "max_abs_dV_witnesses": 0.0, "differ": []}
     assert sum(r["lp_exact"] + r["lp_failures"] for m in ("float", "exact") for r in entry[m]["epochs"]) == 0
