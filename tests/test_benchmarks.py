@@ -146,3 +146,14 @@ def test_pbvi_fingerprint_equal_on_a_rerun_and_a_changed_digit_is_reported(tmp_p
     capsys.readouterr()
     assert bench.main(small + ["--compare", str(ref)]) == 1
     assert f"DIFFERS {key}" in capsys.readouterr().out
+
+
+def test_exact_lp_ties_benchmark_compares_the_two_modes(tmp_path, peer_models_dir):
+    """4x3 to H = 3 in both modes: nothing undecided, so the same sets and values."""
+    bench = _load("exact_lp_ties")
+    out = tmp_path / "e.json"
+    assert bench.main(["--models", str(peer_models_dir / "4x3.95.POMDP"), "--horizon", "3", "--beliefs", "100",
+                       "--out", str(out)]) == 0
+    (entry,) = json.loads(out.read_text())["models"].values()
+    assert entry["compare"] == {"epochs": 4, "max_abs_dV_beliefs": 0.0, "max_abs_dV_witnesses": 0.0, "differ": []}
+    assert sum(r["lp_exact"] + r["lp_failures"] for m in ("float", "exact") for r in entry[m]["epochs"]) == 0
