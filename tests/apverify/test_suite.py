@@ -59,7 +59,7 @@ SCRIPT = textwrap.dedent("""
     from tests.apverify import _suite_claims
     _suite_claims.install()
     from apverify.suite import Task, run_suite
-    tasks = [Task("test-sleepy", f"ring:cells={{c}},k=1", 1, 0, {{"delay": 0.4}}) for c in range(1, 13)]
+    tasks = [Task("test-sleepy", f"ring:cells={{c}},k=1", 1, 0, {{"delay": 0.8}}) for c in range(1, 13)]
     run_suite(tasks, {out!r}, workers=2, progress=False)
 """)
 
@@ -71,7 +71,9 @@ def test_killed_suite_resumes_with_every_result_exactly_once(tmp_path, sig):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     path = tmp_path / RESULTS_FILE
     deadline = time.time() + 60
-    while time.time() < deadline and (not path.exists() or len(path.read_text().splitlines()) < 3):
+    # complete results only (a line being written is not one); 0.8 s a task leaves ≥ 3.6 s of slack
+    # before the last of the 12 lands, so a loaded machine cannot make the kill land at the end
+    while time.time() < deadline and (not path.exists() or len(read_results(tmp_path)) < 3):
         time.sleep(0.05)
     os.killpg(proc.pid, sig)
     proc.wait(timeout=30)
