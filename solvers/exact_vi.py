@@ -272,18 +272,20 @@ class ExactVISolver:
     def solve(self, model) -> SolveResult:
         _, terminal = self._setup(model)
         start = time.perf_counter()
-        policies, stats = [], {"vectors": [], "lps": [], "lp_fallbacks": [], "lp_failures": [], "time_s": []}
+        policies, stats = [], {"vectors": [], "lps": [], "lp_fallbacks": [], "lp_failures": [], "lp_exact": [],
+                             "time_s": []}
         for t, pol, st in self.iterate(model):
             policies.append(pol)
             stats["vectors"].append(len(pol))
             stats["lps"].append(st["lps"])
             stats["lp_fallbacks"].append(st.get("lp_fallbacks", 0))
             stats["lp_failures"].append(st.get("lp_failures", 0))
+            stats["lp_exact"].append(st.get("lp_exact", 0))
             stats["time_s"].append(st["time_s"])
         stats["total_time_s"] = time.perf_counter() - start
         params = {"horizon": int(self.horizon), "terminal": terminal, "epsilon": self.epsilon,
                   "pruning": "incremental", "cross_sums": CROSS_SUM_PRUNING, "rr_min_pairs": RR_MIN_PAIRS,
-                  "lp": "batched-simplex+highspy"}
+                  "lp": "batched-simplex+highspy+exact-rational"}
         return SolveResult(solver=self.name, params=params, policies=policies, stats=stats, seed=None)
 
     def __repr__(self) -> str:
