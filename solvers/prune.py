@@ -947,9 +947,9 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
     .. math:: δ(x, X ∖ \{x\}) > ε \iff r_{ij} = \max_{b ∈ Δ} \min(g_A(b), g_B(b)) > ε,
 
     the region LP of a = α_i against Q_{ij} = (A ∖ {α_i}) ∪ {α_i + β' − β_j : β' ≠ β_j}. The pairs
-    sharing the B-vector β_j share the block A, so they are solved ``RR_BATCH`` at a time by
-    :func:`_batch_lp` with a column mask (A is the larger of the two sets; the roles are swapped
-    otherwise). Every answer is re-checked in float64:
+    are solved ``RR_BATCH`` at a time by :func:`_batch_lp`, each LP with its own columns (A is
+    the larger of the two sets; the roles are swapped otherwise). Every answer is re-checked in
+    float64:
 
     * kept (order-free, no later LP can undo it): the re-evaluated min(g_A, g_B) at the LP's
       belief — or at a belief passed in ``points`` (the pair best there needs no LP) — exceeds ε;
@@ -1104,18 +1104,14 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
         for q, b in found.items():
             if q >= len(kept):
                 wit[rest[q - len(kept)]] = b
-        lps += st2.get("lps", 0)
-        fallbacks += st2.get("lp_fallbacks", 0)
-        failures = st2.get("lp_failures", 0)
     else:
-        failures = 0
+        st2 = {}
     if stats is not None:
-        stats["lps"] = stats.get("lps", 0) + lps
-        stats["rr_seeded"] = stats.get("rr_seeded", 0) + seeded
-        stats["rr_ties"] = stats.get("rr_ties", 0) + ties
-        stats["certificate_skips"] = stats.get("certificate_skips", 0) + skipped
-        stats["lp_fallbacks"] = stats.get("lp_fallbacks", 0) + fallbacks
-        stats["lp_failures"] = stats.get("lp_failures", 0) + failures
+        # this stage's counts, then everything Lark's filter counted (lps, fallbacks, failures,
+        # exact decisions and their time, certificate skips)
+        for key, v in (("lps", lps), ("rr_seeded", seeded), ("rr_ties", ties), ("certificate_skips", skipped),
+                       ("lp_fallbacks", fallbacks), *st2.items()):
+            stats[key] = stats.get(key, 0) + v
     keys = sorted(wit)
     idx = np.array([(m * nB + l) if swap else (l * nB + m) for l, m in keys], dtype=np.intp)
     o = np.argsort(idx)
