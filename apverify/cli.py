@@ -14,6 +14,7 @@ instead of exiting, so tests can call it; the console script exits with it:
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import pkgutil
 import sys
@@ -89,6 +90,9 @@ def main(argv=None) -> int:
         sys.stderr.write(f"apverify: error: {_one_line(exc)}\n")
         return EXIT_USAGE
     except OSError as exc:
+        if exc.filename is None and exc.errno in _WRITE_ERRNOS:   # e.g. the suite's journal on a full disk
+            sys.stderr.write(f"apverify: error: cannot write an output file ({exc.strerror or exc})\n")
+            return EXIT_USAGE
         if exc.filename is None:   # not about a file the user named: treated as internal below
             return _internal()
         # a file named on the command line cannot be read or written (full disk, not a directory, ...)
@@ -105,6 +109,10 @@ def main(argv=None) -> int:
         return EXIT_OK
     except Exception:   # noqa: BLE001 - a bug: never exit 1, which means "violated"
         return _internal()
+
+
+#: A write that failed for lack of room or rights (the output's fault, not a bug): exit 2, one line.
+_WRITE_ERRNOS = frozenset(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG", "EROFS") if hasattr(errno, n))
 
 
 def _one_line(exc: BaseException) -> str:

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import jsonschema
 
+from apverify.formats import save_figure, write_file
+
 __all__ = ["build_report", "write_report", "report_schema", "headline", "FORMAT", "EXIT_MEANING", "source_counts",
            "counts_line", "record_source"]
 
@@ -140,6 +142,13 @@ _VIOLATED_MEANS = {"paper": "counterexamples to the paper",
                    "diagnostic": "apverify's statements about the paper found false; not counterexamples to the paper"}
 
 
+def _by_source(report: dict) -> dict:
+    """``summary.by_source``, or (a report written before the field existed) the counts of its results,
+    each by :func:`record_source`."""
+    return report["summary"].get("by_source") or source_counts(
+        (record_source(r), r["task"]["claim"], r["verdict"]) for r in report.get("results", []))
+
+
 def headline(report: dict) -> list[str]:
     """The lines a suite opens with: what exit 1 means, then for the claims of the paper and then for the
     diagnostics, their counts and each violated row with its reason."""
@@ -148,8 +157,7 @@ def headline(report: dict) -> list[str]:
     s = report["summary"]
     lines = [s.get("exit_code_meaning", EXIT_MEANING)]
     viol = s.get("violated", [])
-    by_source = s.get("by_source") or source_counts(
-        (r.get("source", "diagnostic"), r["task"]["claim"], r["verdict"]) for r in report.get("results", []))
+    by_source = _by_source(report)
     for src in SOURCES:
         lines.append(counts_line(src, by_source[src]))
         mine = [v for v in viol if v.get("source", "diagnostic") == src]
@@ -192,8 +200,7 @@ def markdown(report: dict) -> str:
     from apverify.claims import SOURCES, source_label
 
     s = report["summary"]
-    by_source = s.get("by_source") or source_counts(
-        (r.get("source", "diagnostic"), r["task"]["claim"], r["verdict"]) for r in report["results"])
+    by_source = _by_source(report)
     head = []
     for x in headline(report):   # one paragraph per line, the violated rows as lists
         head += [x] if x.startswith("- ") else ["", x]
@@ -216,10 +223,10 @@ def markdown(report: dict) -> str:
         figs = res.get("figures", {})
         shown = "; ".join(f"{k}={_fmt(v)}" for k, v in list(figs.items())[:3]) if figs else r.get("error", "")
         lines.append(f"| {t['claim']} | `{t['model']}` | {_options(t)} | {t['horizon']} | **{r['verdict']}** | "
-                     f"{r.get('source', 'diagnostic')} | {_reason(r).replace('|', '/')} | {_hyp_cell(res)} | {_tol_cell(res)} | "
+                     f"{record_source(r)} | {_reason(r).replace('|', '/')} | {_hyp_cell(res)} | {_tol_cell(res)} | "
                      f"{shown.replace('|', '/')} | {r['seconds']:.2f} |")
     for src in SOURCES:
-        viol = [r for r in report["results"] if r["verdict"] == "violated" and r.get("source", "diagnostic") == src]
+        viol = [r for r in report["results"] if r["verdict"] == "violated" and record_source(r) == src]
         if viol:
             lines += ["", f"## Violations: {source_label(src)}", ""]
             for r in viol:
@@ -255,7 +262,7 @@ def _plots(report: dict, out: Path) -> list[str]:
         ax.plot(ts, [c ** t for t in ts], "k:", label="(1-1/e)^t")
         ax.set_xlabel("t"), ax.set_ylabel("worst V^G_t / V*_t"), ax.set_ylim(0, 1.05)
         ax.legend(fontsize=6), ax.set_title("greedy / optimal per horizon")
-        fig.tight_layout(), fig.savefig(out / "ratio_by_t.png", dpi=120), plt.close(fig)
+        fig.tight_layout(), save_figure(fig, out / "ratio_by_t.png", "--out", dpi=120), plt.close(fig)
         made.append("ratio_by_t.png")
     eps_rows = [(r["task"]["claim"], r["task"]["model"], r["result"]["figures"]) for r in report["results"]
                 if {"eps_found", "eps_allowed"} <= set(r.get("result", {}).get("figures", {}))]
@@ -269,18 +276,20 @@ def _plots(report: dict, out: Path) -> list[str]:
         hi = max(xs + ys + [1e-12])
         ax.plot([0, hi], [0, hi], "k--", label="found = allowed")
         ax.set_xlabel("ε allowed"), ax.set_ylabel("ε found"), ax.legend()
-        fig.tight_layout(), fig.savefig(out / "eps.png", dpi=120), plt.close(fig)
+        fig.tight_layout(), save_figure(fig, out / "eps.png", "--out", dpi=120), plt.close(fig)
         made.append("eps.png")
     return made
 
 
 def write_report(records: list[dict], out_dir, plots: bool = True) -> dict:
-    """Write ``report.json``, ``report.md`` and the plots into ``out_dir``; return the report."""
+    """Write ``report.json``, ``report.md`` and the plots into ``out_dir``; return the report. Each file is
+    written atomically (:func:`apverify.formats.write_file`): a full disk or an unwritable directory is a
+    one-line UsageError (exit 2) and never leaves a truncated file under its final name."""
     out = Path(out_dir)
     report = build_report(records)
     if plots:
         report["plots"] = _plots(report, out)
     jsonschema.validate(report, report_schema())
-    (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
-    (out / "report.md").write_text(markdown(report))
+    write_file(out / "report.json", json.dumps(report, indent=1) + "\n", "--out")
+    write_file(out / "report.md", markdown(report), "--out")
     return report

@@ -169,6 +169,8 @@ def plot_tangents(rho, gamma, path, eta=None) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from apverify.formats import save_figure
+
     p = np.linspace(0.0, 1.0, 501)
     B = np.stack([p, 1 - p], axis=1)
     V = gamma.vectors
@@ -193,7 +195,7 @@ def plot_tangents(rho, gamma, path, eta=None) -> None:
     ax.set_title(title)
     ax.legend(loc="upper center", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, "--plot", dpi=120)
 
 
 def _fmt(v) -> str:

@@ -36,6 +36,7 @@ from matplotlib.figure import Figure
 from apverify import __version__
 from apverify.commands.experiment import POSITIVE_COUNTS
 from apverify.errors import UsageError
+from apverify.formats import save_figure, write_file
 
 __all__ = ["SCHEMA", "SIZES", "Experiment", "Outcome", "Seeds", "derive_seed", "mean_se", "paired",
            "cumulative_curve", "to_jsonable", "bar_panel", "curve_panel", "fmt_ms"]
@@ -205,9 +206,9 @@ class Experiment:
             out = Path(out)
             out.mkdir(parents=True, exist_ok=True)
             png, js = out / f"{self.name}.png", out / f"{self.name}.json"
-            fig.savefig(png, dpi=110)
+            save_figure(fig, png, "--out", dpi=110)      # atomic: a full disk leaves no truncated file
             record["files"] = {"png": str(png), "json": str(js)}
-            js.write_text(json.dumps(record, indent=1) + "\n")
+            write_file(js, json.dumps(record, indent=1) + "\n", "--out")
         return record
 
     def figure(self, outcome: Outcome, params: dict) -> Figure:

@@ -152,3 +152,19 @@ def test_sweep_summary_lines_count_the_paper_and_the_diagnostics_apart():
     paper, diag = summary_lines(rows)
     assert paper.startswith("**claims of the paper: 1 run: vacuous 1**") and "violated" not in paper
     assert diag.startswith("**diagnostics (not claims of the paper): 2 runs: violated 2**")
+
+
+def test_a_report_without_by_source_counts_its_results_by_their_checks_source(tmp_path):
+    """One fallback (``report._by_source``) for the headline and report.md: a report written before
+    ``summary.by_source`` and ``source`` existed prints the same counts as a current one."""
+    report = build_report(_records(tmp_path))
+    old = json.loads(json.dumps(report))
+    del old["summary"]["by_source"]
+    for r in old["results"]:
+        r.pop("source", None)
+        r.get("result", {}).pop("source", None)
+    assert headline(old) == headline(report)
+    assert markdown(old) == markdown(report)
+    # negative control: a report that drops its results as well has nothing to count for either source
+    empty = dict(old, results=[])
+    assert "claims of the paper: 0 checks" in headline(empty)
