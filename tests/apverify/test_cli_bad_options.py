@@ -121,7 +121,8 @@ def test_an_unreachable_scheduler_is_a_usage_error(capsys, tmp_path, monkeypatch
 
 @pytest.mark.parametrize("exc, code", [
     (IsADirectoryError(21, "Is a directory", "/some/file"), EXIT_USAGE),     # about a file named by the user
-    (OSError(28, "No space left on device"), EXIT_ERROR),                    # no file: not known to be input
+    (OSError(28, "No space left on device"), EXIT_USAGE),                    # a full disk: the output's, not a bug
+    (OSError(104, "Connection reset by peer"), EXIT_ERROR),                  # no file, not a write: internal
     (KeyError("bug"), EXIT_ERROR),
     (ZeroDivisionError("bug"), EXIT_ERROR),
 ])
@@ -138,6 +139,8 @@ def test_the_top_level_handler_keeps_bugs_internal(capsys, monkeypatch, exc, cod
     err = capsys.readouterr().err
     if code == EXIT_ERROR:
         assert "Traceback" in err and "internal error (exit 3)" in err
+    elif exc.filename is None:
+        assert err.strip() == "apverify: error: cannot write an output file (No space left on device)"
     else:
         assert err.strip() == "apverify: error: /some/file: Is a directory"
 
