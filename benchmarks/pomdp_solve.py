@@ -17,12 +17,15 @@ than ``--cap`` seconds at the previous H), interleaved, the minimum of ``--repea
 
 and it records the time ratio, both vector counts, |ΔV(b0)| and the max-norm distance between the
 two value functions on 10,000 beliefs (seeded: corners, then uniform on the simplex). With
-``--cli`` it also times the whole process ``python -m apverify value FILE --horizon H --solver
+``--cli`` it also times the whole process ``apverify value FILE --horizon H --solver
 exact-vi --epsilon ε --json`` for the largest H of each file solved within ``--cli-max`` seconds. With
 ``--reach`` it records the largest H each solver completes within ``--reach-budget`` seconds of solve
 time, up to ``--reach-max`` (apverify: the epochs of one ``iterate`` run in a child process, cut at
 the budget; pomdp-solve: ``-horizon MAX -time_limit BUDGET``, which also stops when its value has
 converged). A file pomdp-solve cannot parse is recorded and skipped.
+
+The values themselves, on every peer model and frozen as a test reference, are
+``benchmarks/pomdp_solve_reference.py``'s (``tests/data/pomdp_solve_values.json``).
 
 Prints a table and writes JSON (default ``benchmarks/results/pomdp_solve.json``)::
 
@@ -170,7 +173,7 @@ def compare_model(binary, path: Path, args, workdir: Path) -> dict:
 
 
 def time_cli(binary, path: Path, H: int, args, workdir: Path) -> dict:
-    """Whole-process wall times: ``python -m apverify value`` against the pomdp-solve process."""
+    """Whole-process wall times: ``apverify value`` (the console script) against the pomdp-solve process."""
     exe = Path(sys.executable).with_name("apverify")
     cmd = [str(exe) if exe.exists() else "apverify", "value", str(path), "--horizon", str(H), "--solver", "exact-vi",
            "--epsilon", repr(args.epsilon), "--json"]
