@@ -110,9 +110,9 @@ def first_max(scores, axis: int = -1, rtol: float = TIE_RTOL, scale=None) -> np.
         top = q.max(axis=axis, keepdims=True)
         return np.argmax(q == top, axis=axis)
     q = q.astype(float, copy=False)
-    nan = np.isnan(q)
-    if nan.any():
-        q = np.where(nan, -np.inf, q)
-    top = q.max(axis=axis, keepdims=True)
+    top = q.max(axis=axis, keepdims=True)      # NaN propagates into the maximum of its row
+    if np.isnan(top).any():
+        q = np.where(np.isnan(q), -np.inf, q)
+        top = q.max(axis=axis, keepdims=True)
     tol = tie_tolerance(top if scale is None else scale, rtol)
     return (q >= top - tol).argmax(axis=axis)

@@ -84,25 +84,51 @@ class FactoredPosteriors:
                                                    ((Bp != 0).sum(axis=2) > 1).all()))
         # Without movements the split (dense posteriors, Σ of the single-state ones) is kept up
         # to date by ``extend`` instead of being recomputed from U at every step.
+        # Ob and U are then read only by the back-projection: the committed slots wait in
+        # ``_pending`` and are multiplied in once, by ``_flush``.
         self._compact = self.rows_sparse and not bm.M
+        self._pending: list = []
         if self._compact:
             d = (self.U != 0).sum(axis=2) > 1                               # (nB, 1)
             self._Ud = self.U * d[:, :, None]
             self._Ws = (self.U * ~d[:, :, None])[:, 0]
+            self._od_any = bm.sensor_split[2].any(axis=2)                   # (N + 1, k)
+
+    def _width(self) -> int:
+        """Rows built per pair by an evaluation: Z·nz joint readings, Zd·k dense ones when compact."""
+        if self._compact:
+            return self._Ud.shape[1] * self.bm.sensor_split[2].shape[1]
+        return self.U.shape[1] * self.bm.OST.shape[1]
+
+    def _flush(self) -> None:
+        """Multiply the pending sensor slots into Ob (dropping joint readings impossible at every
+        belief), then U = b' ∘ Ob."""
+        if not self._pending:
+            return
+        bm, n = self.bm, len(self.idx)
+        Ob = self.Ob
+        for slot in self._pending:
+            Ob = (Ob[:, :, None, :] * bm.OST[slot][:, None, :, :]).reshape(n, -1, bm.S)
+            keep = Ob.any(axis=0).any(axis=1)
+            if not keep.all():
+                Ob = Ob.compress(keep, axis=1)
+        self._pending = []
+        self.Ob, self.U = Ob, self.Bp[self.move, self.idx][:, None, :] * Ob
 
     def future(self, b, e, Gamma, M, stats) -> np.ndarray:
         """F(b, 𝔞_b ∪ {e}) = Σ_𝐳 max_α u_𝐳·α for pairs (b[i], e[i]); F(b, 𝔞_b) if e is None."""
         bm, S = self.bm, self.bm.S
         if e is None:
+            self._flush()
             stats["candidate_evaluations"] += len(b)
             stats["branches"] += int(self.n_real[b].sum())
             return row_values(self.U[b].reshape(-1, S), Gamma, M, self.rows_sparse,
                               stats=stats).reshape(len(b), -1).sum(1)
-        n, Z, nz = len(b), self.U.shape[1], bm.OST.shape[1]
+        n = len(b)
         is_move = e >= bm.N if bm.M else None
         slot = np.where(is_move, bm.N, e) if bm.M else e
         out = np.empty(n)
-        per = max(1, _BLOCK_FLOATS // (Z * nz * S))
+        per = max(1, _BLOCK_FLOATS // (self._width() * S))
         for i in range(0, n, per):
             bb, ss = b[i:i + per], slot[i:i + per]
             mm = is_move[i:i + per] if bm.M else None
@@ -130,10 +156,9 @@ class FactoredPosteriors:
         ``future`` gives for the full grid of pairs (without movements, the same rows, products
         and sums built by one broadcast multiply instead of gathers)."""
         bm, S, nB, N = self.bm, self.bm.S, len(self.idx), self.bm.N
-        Z, nz = self.U.shape[1], bm.OST.shape[1]
         split = self.rows_sparse and self._split(M) is not None
         low_rank = bm.reading_low_rank if split else bm.all_readings_low_rank
-        if bm.M or low_rank is not None or nB * N > max(1, _BLOCK_FLOATS // (Z * nz * S)):
+        if bm.M or low_rank is not None or nB * N > max(1, _BLOCK_FLOATS // (self._width() * S)):
             n_el = bm.n_elements
             b, e = np.repeat(self.idx, n_el), np.tile(np.arange(n_el), nB)
             return self.future(b, e, Gamma, M, stats).reshape(nB, n_el)
@@ -249,11 +274,16 @@ class FactoredPosteriors:
     def extend(self, slot) -> None:
         """Add sensor ``slot[b]`` (``N`` = identity) to every belief's set."""
         bm = self.bm
+        self.n_real = self.n_real * bm.n_real[slot]
+        self._ud = None
+        if self._compact:
+            self._pending.append(slot)
+            self._extend_split(slot)
+            return
         O = bm.OST[slot][:, None, :, :]
         n = len(slot)
         self.Ob = (self.Ob[:, :, None, :] * O).reshape(n, -1, bm.S)
         self.U = (self.U[:, :, None, :] * O).reshape(n, -1, bm.S)
-        self.n_real = self.n_real * bm.n_real[slot]
         if not self.rows_sparse and not bm.M and bm.real[:-1].all():
             return          # every reading of every sensor real, none impossible: nothing to drop
         if self.rows_sparse:         # impossible joint readings: Ob is zero in every state
@@ -268,9 +298,6 @@ class FactoredPosteriors:
             self.Ob, self.U = self.Ob.compress(keep, axis=1), self.U.compress(keep, axis=1)
             if self.real is not None:
                 self.real = self.real.compress(keep, axis=1)
-        self._ud = None
-        if self._compact:
-            self._extend_split(slot)
 
     def _extend_split(self, slot) -> None:
         """The split after adding sensor ``slot[b]``: a single-state posterior times any reading
@@ -283,7 +310,7 @@ class FactoredPosteriors:
         Ws = self._Ws * osum[slot] + Ud.sum(1) * osing[slot]
         P = pair_rows(Ud, self.idx, Od, slot).reshape(n, -1, bm.S)
         if dense_positive:      # dense × positive stays dense: only the padding is zero
-            dense = (Ud.any(axis=2)[:, :, None] & Od.any(axis=2)[slot][:, None, :]).reshape(n, -1)
+            dense = (Ud.any(axis=2)[:, :, None] & self._od_any[slot][:, None, :]).reshape(n, -1)
         else:
             nnz = np.count_nonzero(P, axis=2)
             dense, single = nnz > 1, nnz == 1
@@ -313,6 +340,7 @@ class FactoredPosteriors:
 
     def groups(self):
         """(beliefs, U, O_rows, transition) for the back-projection."""
+        self._flush()
         yield self.idx, self.U, self.Ob, self.move
 
 
@@ -436,12 +464,13 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
         rounds += 1
         return q
 
+    # feasibility, kept up to date by the commits: not chosen, a sensor while fewer than K are
+    # chosen, a movement while none is (the first belief of a unit stands for the unit)
+    feas = ~post.chosen[U.start]
+    feas[:, :bm.N] &= (post.n_sensors[U.start] < bm.K)[:, None]
+    if bm.M:
+        feas[:, bm.N:] &= ~post.has_move[U.start][:, None]
     for _ in range(steps):
-        first = U.start
-        feas = ~post.chosen[first]
-        feas[:, :bm.N] &= (post.n_sensors[first] < bm.K)[:, None]
-        if bm.M:
-            feas[:, bm.N:] &= ~post.has_move[first][:, None]
         live = feas.any(axis=1)
         if not live.any():
             break
@@ -459,12 +488,13 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
                 delta[uu, ee] = q - Qc[uu]
         else:
             Qf = np.full((U.n, n_el), -np.inf)
-            key = np.where(feas, Qc[:, None] + delta, -np.inf)
+            key = Qc[:, None] + delta
+            key[~feas] = -np.inf
             top = key.argmax(axis=1)
             uu = rows[live]
             ee = top[uu]
             evaluate(uu, ee)
-            top = Qf.max(axis=1)[:, None]
+            top = Qf.max(axis=1, keepdims=True)
             take = feas & (key >= top - tie_tolerance(top, rtol))
             take[uu, ee] = False
             u2, e2 = take.nonzero()
@@ -475,6 +505,13 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
         choice = first_max(Qf, axis=1, rtol=rtol)
         Qc = Qf[rows, choice]
         post.commit(choice[U.of_belief])
+        feas[rows, choice] = False
+        if bm.M:
+            moved = choice >= bm.N
+            feas[moved, bm.N:] = False
+            feas[~moved & (post.n_sensors[U.start] >= bm.K), :bm.N] = False
+        elif post.n_sensors[0] >= bm.K:      # every unit adds a sensor at every step
+            feas[:, :bm.N] = False
     stats["rounds"] = stats.get("rounds", 0) + rounds
     return Qc
 

@@ -44,6 +44,10 @@ def test_first_max_ties_nan_and_exact():
     assert int(first_max(np.array([np.nan, -np.inf, -5.0]))) == 2           # NaN never wins
     assert int(first_max(np.array([F(1, 3) - F(1, 10**30), F(1, 3)], dtype=object))) == 1   # exact
     assert first_max(np.array([[1.0, 1.0 + 1e-15], [0.0, 2.0]]), axis=1).tolist() == [0, 1]
+    # a NaN in one row is −inf there and changes no other row, along either axis
+    Q = np.array([[np.nan, 3.0, 1.0], [2.0, 5.0, np.nan], [4.0, 4.0, -np.inf]])
+    assert first_max(Q, axis=1).tolist() == [1, 1, 0]
+    assert first_max(Q, axis=0).tolist() == [2, 1, 0]
     assert tie_tolerance(np.array([-np.inf]))[0] == TIE_RTOL
     # gains compared on the scale of the values: 1e-8 apart is a tie at scale 100, not at scale 1
     g = np.array([0.3, 0.3 + 1e-8])

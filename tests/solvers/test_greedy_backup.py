@@ -15,6 +15,7 @@ from solvers.backup import BackupModel, pbvi_backup
 from solvers.backup_kernels import first_distinct_rows
 from solvers.belief_sets import reachable_beliefs
 from solvers.greedy_backup import FactoredPosteriors, set_names
+from solvers.pbvi import q_values
 from tests.solvers.test_backup_model import moving_model
 
 
@@ -106,6 +107,24 @@ def test_full_grid_evaluation_is_the_pairwise_one_bit_for_bit(name, sparse):
         np.testing.assert_array_equal(grid, pairs)
         assert s_grid == s_pairs
         post.commit((np.arange(nB) + step) % bm.N)            # a different sensor per belief
+
+
+@pytest.mark.parametrize("sparse", [True, False])
+@pytest.mark.parametrize("maximizer", ["greedy", "lazy"])
+@pytest.mark.parametrize("name", sorted(GRID_MODELS))
+def test_each_vector_is_the_backup_of_its_chosen_set(name, maximizer, sparse):
+    """α_b · b = Q(b, 𝔞_b) for the set 𝔞_b the maximizer chose, Q from the direct reference
+    ``q_values`` (one observation matrix per set, no reuse): the posteriors and likelihoods the
+    back-projection reads — multiplied in at once after the last step in the split path, step by
+    step elsewhere — are those of the chosen set."""
+    m = GRID_MODELS[name]()
+    bm, B, Gamma = _backed_up(m, sparse)
+    res = pbvi_backup(bm, B, Gamma, maximizer=maximizer)
+    Q = q_values(m, B, Gamma, sorted(set(res.actions)), tangents=bm.rho)
+    col = {a: j for j, a in enumerate(sorted(set(res.actions)))}
+    ref = Q[np.arange(len(B)), [col[a] for a in res.actions]]
+    np.testing.assert_allclose(res.q, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("bs,bs->b", B, res.vectors), ref, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("maximizer", ["greedy", "lazy"])
