@@ -439,12 +439,21 @@ def whole(args) -> dict:
                     r[mx]["gap_percent"] = 100 * (E["value_b0"] - r[mx]["value_b0"]) / abs(E["value_b0"])
                     if kind == "api":
                         r[mx]["speedup_per_backup"] = E["time_per_backup_s"] / r[mx]["time_per_backup_s"]
+                        # the speed-up's ceiling: this maximizer's matrix-product flops at the rate the
+                        # exhaustive solve ran at (its backups are almost all products), plus its own
+                        # belief expansion — nothing else of the solve left
+                        if E.get("flops") and E.get("time_backups_s") and "flops" in r[mx]:
+                            rate = E["flops"] / E["time_backups_s"]
+                            r[mx]["product_floor_s"] = r[mx]["flops"] / rate
+                            r[mx]["ceiling"] = E["time_s"] / (r[mx]["product_floor_s"]
+                                                              + r[mx]["time_expansion_s"])
         rows.append(row)
     print(f"\nwhole solves, |B| = {nb}, h = {args.horizon}, Γρ = per-state:3, min of {args.repeats} "
           "interleaved runs, each in a fresh process, one BLAS thread")
     print("| ring | N | K | maximizer | `apverify solve` time_s | speedup | API solve s | speedup | "
-          "of which expansion s | per backup ms | per-backup speedup | V(b0) | gap % |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "of which expansion s | per backup ms | per-backup speedup | products at exhaustive's rate ms | "
+          "ceiling | V(b0) | gap % |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for row in rows:
         for mx in MAXIMIZERS:
             c, a = row["cli"][mx], row["api"][mx]
@@ -453,7 +462,8 @@ def whole(args) -> dict:
                   f"{row['N']} | {row['K']} | {mx} | {c.get('time_s', float('nan')):.3f} | {sp(c)} | "
                   f"{a.get('time_s', float('nan')):.3f} | {sp(a)} | {a.get('time_expansion_s', float('nan')):.3f} | "
                   f"{1e3 * a.get('time_per_backup_s', float('nan')):.1f} | {sp(a, 'speedup_per_backup')} | "
-                  f"{a.get('value_b0', float('nan')):.4f} | "
+                  f"{format(1e3 * a['product_floor_s'], '.1f') if 'product_floor_s' in a else '—'} | "
+                  f"{sp(a, 'ceiling')} | {a.get('value_b0', float('nan')):.4f} | "
                   f"{format(a['gap_percent'], '.2f') if 'gap_percent' in a else '—'} |")
     return {"rows": rows}
 
