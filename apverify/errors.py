@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from apverify.model import ModelError
 
-__all__ = ["UsageError", "FormatError", "ModelError", "ResourceLimitExceeded", "TreeTooLarge", "INPUT_ERRORS"]
+__all__ = ["UsageError", "FormatError", "ModelError", "ResourceLimitExceeded", "TreeTooLarge", "Interrupted",
+           "INPUT_ERRORS"]
 
 
 class UsageError(ValueError):
@@ -41,6 +42,19 @@ class TreeTooLarge(ResourceLimitExceeded):
                  max_nodes: int | None = None):
         self.depth, self.nodes, self.max_nodes = depth, nodes, max_nodes
         super().__init__(message)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A horizon-by-horizon solve stopped by the user (Ctrl-C, SIGINT) between or inside a horizon.
+
+    A ``KeyboardInterrupt`` (code that does not know it stops as before), carrying the work done:
+    ``partial`` is the :class:`~apverify.results.SolveResult` of the horizons completed (its
+    ``horizon`` the last one, ``stats["interrupted"]`` True), ``requested`` the horizon asked for.
+    """
+
+    def __init__(self, partial, requested: int):
+        self.partial, self.requested = partial, int(requested)
+        super().__init__(f"interrupted after horizon {partial.horizon} of {self.requested}")
 
 
 #: Exceptions that mean "bad input" (exit 2), never a bug.

@@ -43,7 +43,7 @@ import time
 import numpy as np
 
 from apverify.conventions import resolve_terminal
-from apverify.errors import UsageError
+from apverify.errors import Interrupted, UsageError
 from apverify.model import ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
 from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune, prune_cross_sum
@@ -270,22 +270,37 @@ class ExactVISolver:
             yield t, AlphaVectorPolicy(Gamma, [labels[int(a)] for a in acts], horizon=t), st
 
     def solve(self, model) -> SolveResult:
+        """V_0..V_h. A Ctrl-C raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt)
+        whose ``partial`` holds V_0..V_t of the horizons completed."""
         _, terminal = self._setup(model)
         start = time.perf_counter()
         policies, stats = [], {"vectors": [], "lps": [], "lp_fallbacks": [], "lp_failures": [], "lp_exact": [],
-                             "time_s": []}
-        for t, pol, st in self.iterate(model):
-            policies.append(pol)
-            stats["vectors"].append(len(pol))
-            stats["lps"].append(st["lps"])
-            stats["lp_fallbacks"].append(st.get("lp_fallbacks", 0))
-            stats["lp_failures"].append(st.get("lp_failures", 0))
-            stats["lp_exact"].append(st.get("lp_exact", 0))
-            stats["time_s"].append(st["time_s"])
+                               "time_s": []}
+        try:
+            for t, pol, st in self.iterate(model):
+                row = {"vectors": len(pol), "lps": st["lps"], "lp_fallbacks": st.get("lp_fallbacks", 0),
+                       "lp_failures": st.get("lp_failures", 0), "lp_exact": st.get("lp_exact", 0),
+                       "time_s": st["time_s"]}
+                for k, v in row.items():
+                    stats[k].append(v)
+                policies.append(pol)
+        except KeyboardInterrupt:
+            n = min(len(policies), *(len(v) for v in stats.values()))
+            if n == 0:
+                raise
+            stats = {k: v[:n] for k, v in stats.items()}
+            stats.update(total_time_s=time.perf_counter() - start, interrupted=True)
+            partial = self._result(policies[:n], stats, terminal, n - 1)
+            raise Interrupted(partial, int(self.horizon)) from None
         stats["total_time_s"] = time.perf_counter() - start
-        params = {"horizon": int(self.horizon), "terminal": terminal, "epsilon": self.epsilon,
+        return self._result(policies, stats, terminal, int(self.horizon))
+
+    def _result(self, policies, stats, terminal, horizon: int) -> SolveResult:
+        params = {"horizon": horizon, "terminal": terminal, "epsilon": self.epsilon,
                   "pruning": "incremental", "cross_sums": CROSS_SUM_PRUNING, "rr_min_pairs": RR_MIN_PAIRS,
                   "lp": "batched-simplex+highspy+exact-rational"}
+        if horizon != int(self.horizon):
+            params["requested_horizon"] = int(self.horizon)
         return SolveResult(solver=self.name, params=params, policies=policies, stats=stats, seed=None)
 
     def __repr__(self) -> str:

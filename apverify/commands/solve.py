@@ -15,7 +15,9 @@ the imports' start-up and the model's construction from its spec, reported apart
 
 ``--out FILE`` writes the whole result as JSON (``"format": "apverify/solve-result@1"``): the
 solver, its parameters, V_t(b0) for t = 0..h, statistics, the seed, and each policy's
-α-vectors with their actions.
+α-vectors with their actions. A Ctrl-C during a solve that goes horizon by horizon (exact VI,
+PBVI) writes the horizons completed there instead, with ``"complete": false`` and the
+``requested_horizon``; the exit status is 130.
 """
 
 from __future__ import annotations
@@ -23,13 +25,14 @@ from __future__ import annotations
 import inspect
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, progress, to_jsonable
-from apverify.errors import UsageError
+from apverify.errors import Interrupted, UsageError
 
 __all__ = ["NAME", "HELP", "configure", "run", "add_solver_options", "build_solver", "solver_request",
            "result_to_json", "RESULT_FORMAT"]
@@ -181,6 +184,25 @@ def result_to_json(result, model) -> dict:
     return to_jsonable(out)
 
 
+def _interrupted(args, exc, model) -> int:
+    """Ctrl-C during a solve that keeps its completed horizons: they go to ``--out`` (marked
+    ``"complete": false``, with the horizon asked for), and the exit status is 130 as for any
+    interrupt."""
+    done = exc.partial.horizon
+    msg = f"apverify: interrupted after horizon {done} of {exc.requested}"
+    if args.out:
+        from apverify.formats import write_text
+
+        data = result_to_json(exc.partial, model)
+        data.update(complete=False, requested_horizon=exc.requested)
+        write_text(args.out, json.dumps(data) + "\n", "--out")
+        msg += f": V_0..V_{done} written to {args.out}"
+    else:
+        msg += " (nothing written: give --out FILE to keep the completed horizons)"
+    sys.stderr.write(msg + "\n")
+    return 130
+
+
 def _text(result, model, values, elapsed) -> str:
     lines = [f"solver      {result.solver}", f"model       {model.name or '(unnamed)'}",
              f"horizon     {result.horizon}", f"terminal    {result.params.get('terminal')}",
@@ -227,6 +249,8 @@ def run(args) -> int:
         result = solver.solve(model)
     except ValueError as exc:   # the model is outside what the solver handles (e.g. entropy for exact VI)
         raise UsageError(f"{args.solver}: {exc}") from None
+    except Interrupted as exc:  # Ctrl-C: the horizons completed are not lost
+        return _interrupted(args, exc, model)
     elapsed = time.perf_counter() - start
     values = [float(v) for v in _values_at_b0(result, model)]
     if not all(math.isfinite(v) for v in values):

@@ -7,13 +7,14 @@ point ``module:attr``)."""
 from __future__ import annotations
 
 import math
+import sys
 import time
 from fractions import Fraction
 
 from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, parse_belief
 from apverify.commands.solve import add_solver_options, build_solver
 from apverify.conventions import resolve_terminal
-from apverify.errors import UsageError
+from apverify.errors import Interrupted, UsageError
 from apverify.commands.solve import solver_request
 from apverify.policy import load_policy
 
@@ -53,6 +54,11 @@ def run(args) -> int:
         raw = result.value_fn(b, args.horizon) if result.value_fn is not None else result.value(b, args.horizon)
     except ValueError as exc:
         raise UsageError(f"{args.solver}: {exc}") from None
+    except Interrupted as exc:      # Ctrl-C: say how far it got, and V there
+        done = exc.partial.horizon
+        sys.stderr.write(f"apverify: interrupted after horizon {done} of {exc.requested}; "
+                         f"V_{done}(b) = {float(exc.partial.value(b, done)):.12g}\n")
+        return 130
     data = {"horizon": args.horizon, "solver": result.solver,
             "terminal": result.params.get("terminal"), "belief": [float(x) for x in b], "model": model.name,
             "solve_time_s": solve_time}
