@@ -53,7 +53,33 @@ from solvers.backup_model import _BLOCK_FLOATS
 
 _LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
 
-__all__ = ["Greedy", "LazyGreedy", "FactoredPosteriors", "DirectPosteriors", "greedy_select", "set_names"]
+__all__ = ["Greedy", "LazyGreedy", "FactoredPosteriors", "DirectPosteriors", "greedy_select", "set_names",
+           "state_tangent_form"]
+
+
+def state_tangent_form(Gamma: np.ndarray):
+    """(a, d), each (k,), when the rows of Γ are exactly {a_q·1 + d_q e_s : q < k, s < S} with every
+    d_q ≥ 0 — the per-state tangent sets of −H (``per-state:K``) and the POMDP-IR's α_i(s) = [s = i]
+    — compared exactly; else None. Then max_α u·α = max_q (a_q Σu + d_q max_s u(s)) for u ≥ 0."""
+    n, S = Gamma.shape
+    if S < 3 or n == 0 or n % S:
+        return None
+    a = np.where(Gamma[:, 0] == Gamma[:, 1], Gamma[:, 0], Gamma[:, 2])   # the value of S − 1 states
+    off = Gamma != a[:, None]
+    if np.any(off.sum(axis=1) > 1):
+        return None
+    s = off.argmax(axis=1)
+    d = Gamma[np.arange(n), s] - a
+    if np.any(d < 0) or not np.all(np.isfinite(Gamma)):
+        return None
+    keys, inv = np.unique(np.stack([a, d], axis=1), axis=0, return_inverse=True)
+    if len(keys) * S != n:
+        return None
+    hit = np.zeros((len(keys), S), bool)
+    hit[inv.reshape(-1), s] = True
+    if not np.all(hit | (keys[:, 1] == 0)[:, None]):      # every state once per (a, d) (constant rows: any)
+        return None
+    return keys[:, 0].copy(), keys[:, 1].copy()
 
 
 class FactoredPosteriors:
@@ -77,6 +103,7 @@ class FactoredPosteriors:
         self.has_move = np.zeros(nB, bool)
         self._ud = None
         self._gu = None                      # (id(Γ), Ud, Γ·Ud, Γᵀ) of the low-rank evaluation
+        self._form = None                    # (id(Γ), state_tangent_form(Γ))
         # With every real reading column positive in every state and every b' with two or more
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
@@ -228,6 +255,9 @@ class FactoredPosteriors:
         posteriors change). Exact in exact arithmetic; a single-state or zero u needs no special
         case (its value is the same expression)."""
         c, states, vals = lr
+        form = self._tangent_form(Gamma)
+        if form is not None:
+            return self._future_tangent_form(bb, ss, Ud, lr, form, stats)
         key = id(Gamma)
         if self._gu is None or self._gu[0] != key or self._gu[1] is not Ud:
             GU = np.matmul(Ud, Gamma.T)                                  # (nB, Zd, |Γ|)
@@ -261,6 +291,46 @@ class FactoredPosteriors:
                     out[i:i + m] += Am.max(axis=1)
         stats["dense_branches"] += n * Zd * k
         stats["low_rank_ops"] = stats.get("low_rank_ops", 0.0) + float(n * Zd * k * nG * (2 + 2 * r))
+        return out
+
+    def _tangent_form(self, Gamma):
+        """:func:`state_tangent_form` of Γ, cached for the backup (Γ does not change within one)."""
+        key = id(Gamma)
+        if self._form is None or self._form[0] != key:
+            self._form = (key, state_tangent_form(Gamma))
+        return self._form[1]
+
+    def _future_tangent_form(self, bb, ss, Ud, lr, form, stats) -> np.ndarray:
+        """Σ_{z, y} max_α (Ud[b, z] ∘ O[e, y])·α for pairs (bb[j], ss[j]) when Γ is
+        {a_q·1 + d_q e_s} (:func:`state_tangent_form`) and every reading column is c·1 + δ with δ
+        on r states (``lr``): for u' = u ∘ (c·1 + δ), max_α u'·α = max_q (a_q Σu' + d_q max_s u'(s)),
+        Σu' = c Σu + Σ_j δ_j u(s_j) and max_s u'(s) = max(c max_{s ∉ {s_j}} u(s), max_j (c + δ_j) u(s_j)),
+        the first from each posterior's r + 1 largest entries. O(r + |q|) per pair, no product."""
+        a, d = form
+        c, states, vals = lr
+        r = states.shape[2]
+        n, S, Zd = len(bb), Ud.shape[2], Ud.shape[1]
+        m = min(r + 1, S)
+        top_i = np.argpartition(-Ud, m - 1, axis=2)[:, :, :m] if m < S else \
+            np.broadcast_to(np.arange(S), Ud.shape[:2] + (S,))
+        top_v = np.take_along_axis(Ud, top_i, axis=2)               # (nB, Zd, m), unordered
+        order = np.argsort(-top_v, axis=2, kind="stable")
+        top_i, top_v = np.take_along_axis(top_i, order, axis=2), np.take_along_axis(top_v, order, axis=2)
+        tot = Ud.sum(axis=2)                                        # (nB, Zd)
+        out = np.zeros(n)
+        k = c.shape[1]
+        for z in range(Zd):
+            Ti, Tv, sz = top_i[bb, z], top_v[bb, z], tot[bb, z]      # (n, m), (n, m), (n,)
+            for y in range(k):
+                cy, st, vy = c[ss, y], states[ss, y], vals[ss, y]    # (n,), (n, r), (n, r)
+                us = Ud[bb[:, None], z, st]                          # u(s_j), (n, r)
+                total = cy * sz + (vy * us).sum(axis=1)
+                excluded = (Ti[:, :, None] == st[:, None, :]).any(axis=2)     # (n, m)
+                first = np.argmax(~excluded, axis=1)
+                peak = np.maximum(cy * Tv[np.arange(n), first], ((cy[:, None] + vy) * us).max(axis=1))
+                out += (a[None, :] * total[:, None] + d[None, :] * peak[:, None]).max(axis=1)
+        stats["dense_branches"] += n * Zd * k
+        stats["low_rank_ops"] = stats.get("low_rank_ops", 0.0) + float(n * Zd * k * (len(a) + 4 * r + m))
         return out
 
     def set_move(self, move) -> None:

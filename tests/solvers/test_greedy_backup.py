@@ -14,7 +14,8 @@ from apverify.variants import mall_tracking
 from solvers.backup import BackupModel, pbvi_backup
 from solvers.backup_kernels import first_distinct_rows
 from solvers.belief_sets import reachable_beliefs
-from solvers.greedy_backup import FactoredPosteriors, set_names
+from solvers.greedy_backup import FactoredPosteriors, set_names, state_tangent_form
+import solvers.greedy_backup as greedy_backup
 from solvers.pbvi import q_values
 from tests.solvers.test_backup_model import moving_model
 
@@ -46,6 +47,68 @@ def test_low_rank_readings_give_the_dense_products_values(fp, maximizer, monkeyp
         np.testing.assert_allclose(a.vectors, b.vectors, rtol=0, atol=1e-12)
         assert a.stats.get("low_rank_ops", 0) > 0 and "low_rank_ops" not in b.stats
         Gamma = a.vectors
+
+
+@given(S=st.integers(3, 9), masses=st.lists(st.sampled_from([0.4, 0.5, 0.8, 0.95, 0.99]), min_size=1,
+       max_size=3, unique=True), seed=st.integers(0, 2 ** 16))
+@settings(max_examples=40, deadline=None)
+def test_state_tangent_form_is_found_exactly_where_gamma_has_it(S, masses, seed):
+    """Per-state tangents and the unit vectors (any row order) have the form a_q·1 + d_q e_s, and
+    max_q (a_q Σu + d_q max u) is then max_α u·α; one changed entry, a missing or repeated row, or
+    a negative d_q is not the form (negative controls)."""
+    rng = np.random.default_rng(seed)
+    G = np.log(per_state_points(S, len(masses), q=tuple(masses)))
+    for Gamma in (G, np.eye(S), np.vstack([G, np.eye(S)])):
+        Gamma = Gamma[rng.permutation(len(Gamma))]
+        form = state_tangent_form(Gamma)
+        assert form is not None
+        a, d = form
+        U = rng.random((20, S)) * (rng.random((20, S)) < 0.7)
+        np.testing.assert_allclose((a * U.sum(1)[:, None] + d * U.max(1)[:, None]).max(1),
+                                   (U @ Gamma.T).max(1), rtol=1e-13, atol=1e-13)
+        bad = Gamma.copy()
+        bad[rng.integers(len(bad)), rng.integers(S)] += 0.25
+        assert state_tangent_form(bad) is None                             # one entry changed
+        assert state_tangent_form(Gamma[1:]) is None                       # a row missing
+        assert state_tangent_form(np.vstack([Gamma[1:], Gamma[:1]])) is not None   # order only
+        if len(Gamma) >= 2 * S:
+            rep = Gamma.copy()
+            i, j = rng.choice(len(Gamma), 2, replace=False)
+            if not np.array_equal(rep[i], rep[j]):
+                rep[j] = rep[i]                                            # a state twice, one missing
+                assert state_tangent_form(rep) is None
+    assert state_tangent_form(-np.eye(S)) is None                          # d < 0
+
+
+@pytest.mark.parametrize("fp", [0.0, 0.05])
+@pytest.mark.parametrize("eye", [False, True])
+def test_tangent_form_evaluation_is_the_low_rank_and_dense_one(fp, eye, monkeypatch):
+    """With Γ in the form a_q·1 + d_q e_s (the first backup from Γρ), each pair's value from the
+    posteriors' sums and largest entries equals the generic low-rank evaluation and the explicit
+    products, every sensor added to every belief's set, before and after commits."""
+    S = 130
+    m = ring_tracking(S, 3, false_positive=fp)
+    G = np.eye(S) if eye else tangents(S)
+    B = reachable_beliefs(m, 15, 3, seed=7)
+    bm = BackupModel(m, G)
+    M = G.max(axis=0)
+    assert state_tangent_form(G) is not None and bm.all_readings_low_rank is not None
+    b, e = np.repeat(np.arange(len(B)), S), np.tile(np.arange(S), len(B))
+    post = FactoredPosteriors(bm, bm.belief_terms(B)[0])
+    ref = FactoredPosteriors(bm, bm.belief_terms(B)[0])
+    ref._tangent_form = lambda Gamma: None                      # the generic rank-r path
+    for step in range(2):
+        got = post.future(b, e, G, M, _stats())
+        want = ref.future(b, e, G, M, _stats())
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        U = post.U if not post._compact else None
+        if U is not None:      # explicit products u_z ∘ O_e[:, y] · α for a sample of pairs
+            for bi, ei in [(0, 0), (3, 17), (14, S - 1)]:
+                rows = (post.U[bi][:, None, :] * bm.OST[ei].T[None, :, :].transpose(0, 2, 1)).reshape(-1, S)
+                np.testing.assert_allclose(got[bi * S + ei], (rows @ G.T).max(1).sum(), rtol=1e-12)
+        choice = (np.arange(len(B)) * 7 + step) % S
+        post.commit(choice)
+        ref.commit(choice)
 
 
 def test_reading_columns_without_the_structure_are_evaluated_densely():
