@@ -104,6 +104,7 @@ class FactoredPosteriors:
         self._ud = None
         self._gu = None                      # (id(Γ), Ud, Γ·Ud, Γᵀ) of the low-rank evaluation
         self._form = None                    # (id(Γ), state_tangent_form(Γ))
+        self._tops = None                    # (Ud, its r + 1 largest entries' states and values, sums)
         # With every real reading column positive in every state and every b' with two or more
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
@@ -311,12 +312,14 @@ class FactoredPosteriors:
         r = states.shape[2]
         n, S, Zd = len(bb), Ud.shape[2], Ud.shape[1]
         m = min(r + 1, S)
-        top_i = np.argpartition(-Ud, m - 1, axis=2)[:, :, :m] if m < S else \
-            np.broadcast_to(np.arange(S), Ud.shape[:2] + (S,))
-        top_v = np.take_along_axis(Ud, top_i, axis=2)               # (nB, Zd, m), unordered
-        order = np.argsort(-top_v, axis=2, kind="stable")
-        top_i, top_v = np.take_along_axis(top_i, order, axis=2), np.take_along_axis(top_v, order, axis=2)
-        tot = Ud.sum(axis=2)                                        # (nB, Zd)
+        if self._tops is None or self._tops[0] is not Ud:         # per posterior, until they change
+            top_i = np.argpartition(-Ud, m - 1, axis=2)[:, :, :m] if m < S else \
+                np.broadcast_to(np.arange(S), Ud.shape[:2] + (S,))
+            top_v = np.take_along_axis(Ud, top_i, axis=2)           # (nB, Zd, m), unordered
+            order = np.argsort(-top_v, axis=2, kind="stable")
+            self._tops = (Ud, np.take_along_axis(top_i, order, axis=2),
+                          np.take_along_axis(top_v, order, axis=2), Ud.sum(axis=2))
+        _, top_i, top_v, tot = self._tops
         out = np.zeros(n)
         k = c.shape[1]
         for z in range(Zd):
