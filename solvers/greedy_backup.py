@@ -277,7 +277,6 @@ class FactoredPosteriors:
             Am, Tm = A[:m], T[:m]
             for z in range(Zd):
                 Wz = np.take(GU[:, z], b, axis=0)
-                Uz = Ud[b, z]
                 for y in range(k):
                     cy = c[e, y]
                     if np.all(cy == 1.0):
@@ -287,7 +286,7 @@ class FactoredPosteriors:
                     for j in range(r):
                         st = states[e, y, j]
                         np.take(GT, st, axis=0, out=Tm)
-                        Tm *= (np.take_along_axis(Uz, st[:, None], axis=1) * vals[e, y, j][:, None])
+                        Tm *= (Ud[b, z, st] * vals[e, y, j])[:, None]      # u(s_j) δ_j, no (m, S) gather
                         Am += Tm
                     out[i:i + m] += Am.max(axis=1)
         stats["dense_branches"] += n * Zd * k
