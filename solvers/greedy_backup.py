@@ -49,7 +49,7 @@ import numpy as np
 from apverify.conventions import first_max, tie_tolerance
 from solvers.backup_context import BackupContext, Selection
 from solvers.backup_kernels import grid_rows, pair_rows, row_values
-from solvers.backup_model import _BLOCK_FLOATS
+from solvers.backup_model import _BLOCK_FLOATS, _low_rank
 
 _LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
 
@@ -211,7 +211,7 @@ class FactoredPosteriors:
         osing, osum, Od, ocols_dense = self.bm.sensor_split[:4]
         if self._compact:
             if self._ud is None:
-                self._ud = ((self._Ws * M) @ osum.T + (self._Ud.sum(1) * M) @ osing.T, self._Ud)
+                self._ud = (self._closed_form(self._Ws * M, self._Ud.sum(1) * M), self._Ud)
             return self._ud + (Od,)
         if self._ud is None:
             U = self.U
@@ -228,10 +228,32 @@ class FactoredPosteriors:
                 Ud = U.compress(cols, axis=1) * du.compress(cols, axis=1)[:, :, None]
             w = np.stack([~du, du]).astype(float)                         # single / dense rows
             us, ud = np.einsum("kbz,bzs->kbs", w, U) * M
-            self._ud = (us @ osum.T + ud @ osing.T, Ud)
+            self._ud = (self._closed_form(us, ud), Ud)
         if self._ud[0] is None:
             return None
         return self._ud + (Od,)
+
+    def _closed_form(self, X, Y) -> np.ndarray:
+        """X @ osum.T + Y @ osing.T (beliefs × sensor slots, ``sensor_split``). When both column
+        sums have the form c·1 + δ with δ on few states (``_low_rank``; cameras watching one cell,
+        S ≥ 128) as c (X·1) + Σ_j δ_j X[:, s_j], O(|B|·N) instead of two |B|·S·N products."""
+        bm = self.bm
+        forms = bm.__dict__.get("_closed_form_low_rank")
+        if forms is None:
+            osing, osum = bm.sensor_split[:2]
+            forms = (None if bm.reading_low_rank is None else
+                     (_low_rank(osum[:, None, :], bm.S), _low_rank(osing[:, None, :], bm.S)))
+            bm.__dict__["_closed_form_low_rank"] = forms = forms if forms and None not in forms else False
+        if forms is False:
+            osing, osum = bm.sensor_split[:2]
+            return X @ osum.T + Y @ osing.T
+        out = None
+        for Z, (c, states, vals) in zip((X, Y), forms):
+            part = Z.sum(axis=1)[:, None] * c[None, :, 0]
+            for j in range(states.shape[2]):
+                part = part + Z[:, states[:, 0, j]] * vals[None, :, 0, j]
+            out = part if out is None else out + part
+        return out
 
     def _future_split(self, bb, ss, Gamma, M, stats) -> np.ndarray:
         """F for pairs (bb[j], sensor slot ss[j]): posteriors u_𝐳 ∘ O_e[:, z_e] with a single

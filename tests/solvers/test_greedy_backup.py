@@ -111,6 +111,26 @@ def test_tangent_form_evaluation_is_the_low_rank_and_dense_one(fp, eye, monkeypa
         ref.commit(choice)
 
 
+@pytest.mark.parametrize("fp", [0.0, 0.05])
+def test_closed_form_part_in_rank_r_form_is_the_products(fp):
+    """The single-state part of F(b, 𝔞 ∪ e) (X·osum + Y·osing over sensor slots) in the
+    c·1 + δ form equals the two dense products; without that form (random sensors) the
+    products themselves are used."""
+    rng = np.random.default_rng(3)
+    m = ring_tracking(130, 2, false_positive=fp)
+    bm = BackupModel(m, tangents(130))
+    post = FactoredPosteriors(bm, bm.belief_terms(reachable_beliefs(m, 8, 2, seed=1))[0])
+    X, Y = rng.random((8, 130)), rng.random((8, 130))
+    osing, osum = bm.sensor_split[:2]
+    np.testing.assert_allclose(post._closed_form(X, Y), X @ osum.T + Y @ osing.T, rtol=1e-12, atol=1e-12)
+    assert bm.__dict__["_closed_form_low_rank"] is not False
+    r = random_active_perception(states=130, sensors=3, k=2, readings=2, seed=2)
+    bm2 = BackupModel(r, tangents(130))
+    post2 = FactoredPosteriors(bm2, bm2.belief_terms(reachable_beliefs(r, 8, 2, seed=1))[0])
+    osing2, osum2 = bm2.sensor_split[:2]
+    np.testing.assert_array_equal(post2._closed_form(X, Y), X @ osum2.T + Y @ osing2.T)
+
+
 def test_reading_columns_without_the_structure_are_evaluated_densely():
     m = random_active_perception(states=70, sensors=4, k=2, seed=1)
     assert BackupModel(m, tangents(70)).reading_low_rank is None
