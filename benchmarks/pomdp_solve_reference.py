@@ -342,6 +342,20 @@ def compare_model(binary: Path, path: Path, args, workdir: Path) -> tuple[dict, 
     return ref, full
 
 
+def compact(ref: dict) -> dict:
+    """The stored form of a model's record: each lost point as ``[at, index, source, value]`` (source
+    ``tree``, ``pomdp_solve_highs`` or ``unjustified`` with its reason); pomdp-solve's value there is in
+    the point's own list and apverify's is what the test computes."""
+    out = dict(ref, horizons=[])
+    for r in ref["horizons"]:
+        lost = []
+        for x in r["lost"]:
+            src = next((k for k in ("tree", "pomdp_solve_highs") if x.get(k) is not None), "unjustified")
+            lost.append([x["at"], x["index"], src, x.get(src)])
+        out["horizons"].append(dict(r, lost=lost))
+    return out
+
+
 def summary_table(refs: list[dict], fulls: list[dict]) -> str:
     """One markdown row per model: horizons, where the two value functions agree, the largest gaps, the
     stored lost points and what justifies them, and apverify below pomdp-solve anywhere (must be 0)."""
@@ -373,7 +387,7 @@ def main(argv=None) -> int:
     p.add_argument("--pomdp-solve", default="/work/cache/pomdp-solve-src/src/pomdp-solve")
     p.add_argument("--models", default=str(ROOT / "tests" / "data" / "peer-models"))
     p.add_argument("--only", nargs="*", help="model file names to run")
-    p.add_argument("--max-horizon", type=int, default=40)
+    p.add_argument("--max-horizon", type=int, default=30)
     p.add_argument("--cap", type=float, default=30.0, help="stop a model after a pomdp-solve run this long (s)")
     p.add_argument("--timeout", type=float, default=75.0, help="kill a pomdp-solve run after this long (s)")
     p.add_argument("--apverify-budget", type=float, default=120.0, help="cumulative exact-VI seconds per model")
@@ -425,11 +439,12 @@ def main(argv=None) -> int:
                       "against apverify) with `sampled_values`; `apverify_witnesses` (for the vectors of apverify's "
                       "set that pomdp-solve's lacks, the beliefs where they beat pomdp-solve's set most) with "
                       "`apverify_witness_values`",
-            "lost": "points where pomdp-solve's V_H is below apverify's exact VI by more than rtol: vectors "
-                    "lp_solve dropped (docs/pomdp-solve-sets.md). The independent value there: `tree`, the "
-                    "exhaustive belief tree's V_H (solvers.tree, no LP), or `pomdp_solve_highs`, pomdp-solve itself "
-                    "with every region LP answered by HiGHS (benchmarks/pomdp_solve_sets.py's instrumented copy)",
-            "models": refs}
+            "lost": "[at, index, source, value]: the point `index` of a list (at = belief: `values`; witness: "
+                    "`witnesses`; sampled: `sampled`; apverify_witness: `apverify_witnesses`) where pomdp-solve's V_H is below apverify's exact VI by more than rtol, a vector lp_solve dropped "
+                    "(docs/pomdp-solve-sets.md), with the independent V_H there: `tree`, the exhaustive belief "
+                    "tree's (solvers.tree, no LP), or `pomdp_solve_highs`, pomdp-solve itself with every region LP "
+                    "answered by HiGHS (benchmarks/pomdp_solve_sets.py's instrumented copy)",
+            "models": [compact(r) for r in refs]}
     print(summary_table(refs, fulls), flush=True)
     Path(args.data).write_text(json.dumps(data, indent=None, separators=(",", ":")).replace('{"H"', '\n{"H"') + "\n")
     print(f"wrote {args.data}", file=sys.stderr)
