@@ -59,8 +59,11 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
     ``model.action_list()`` (unranked, never listed), one uniform per walk in the order of the
     action groups, the joint-observation columns built sensor by sensor in sensor order (slots
     past a set's size are the identity sensor, whose padded readings have probability 0 and so
-    never change the cumulative sums that pick z), b T per action group: the beliefs are
-    ``sample_reachable``'s, bit for bit (a test checks it).
+    never change the cumulative sums that pick z), b T per action group (one ``matmul`` call per
+    group size and transition, the call sample_reachable makes per group): the beliefs are
+    ``sample_reachable``'s, bit for bit (a test checks it). The arrays of a step are laid out
+    (readings, states, walks), walks innermost, so that every elementwise product and the
+    in-order sums over states run over long contiguous rows.
     """
     rng = as_rng(seed)
     space, S = model.sensor_set_space(), model.n_states
@@ -68,7 +71,7 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
     sizes = np.array(model.sensor_sizes + [1])
     OS = padded_sensors(model)
     nz = OS.shape[2]
-    OST = np.ascontiguousarray(OS.transpose(0, 2, 1))
+    OZ = np.ascontiguousarray(OS.transpose(2, 1, 0))    # OZ[z, s, slot]
     start = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
     B = np.tile(start, (n, 1))
     steps = rng.integers(0, depth + 1, size=n)
@@ -79,50 +82,61 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None) -> np.ndarra
         choice = rng.integers(0, model.n_actions, size=live.size)
         order = np.argsort(choice, kind="stable")       # sample_reachable's group order
         rows, acts = live[order], choice[order]
-        u = rng.random(rows.size)
+        m = rows.size
+        u = rng.random(m)
         move, i = np.divmod(acts, n_sets)
-        slots, ksize = space.unrank(i)
-        P = np.empty((rows.size, S))
-        cuts = np.flatnonzero(np.diff(acts)) + 1          # b T per action group, as sample_reachable
-        starts, ends = np.r_[0, cuts], np.r_[cuts, rows.size]
-        one = starts[ends - starts == 1]                  # groups of one walk: a stack of (1, S)·(S, S)
-        for g in range(len(T)):                           # products, the same call per row as alone
-            r = one if len(T) == 1 else one[move[one] == g]
-            if r.size:
-                P[r] = np.matmul(B[rows[r]][:, None, :], T[g])[:, 0]
-        for a, b in zip(starts[ends - starts > 1].tolist(), ends[ends - starts > 1].tolist()):
-            P[a:b] = B[rows[a:b]] @ T[move[a]]
-        O = np.ones((rows.size, 1, S))                    # O[b, z, s], joint readings z-major
-        for j in range(slots.shape[1]):
-            O = (O[:, :, None, :] * OST[slots[:, j]][:, None, :, :]).reshape(rows.size, -1, S)
-        U = P[:, None, :] * O
-        probs = _sum_in_order(U)                          # summed in order, as sample_reachable
+        slots, _ = space.unrank(i)
+        P = _predict(B, rows, acts, move, T)
+        PT = np.ascontiguousarray(P.T)                    # (S, m)
+        O = None                                          # O[z, s, walk], joint readings z-major
+        for j in range(slots.shape[1]):                   # 1·O_1 is O_1: the first factor as is
+            X = OZ.take(slots[:, j], axis=2)              # (nz, S, m)
+            O = X if O is None else (O[:, None] * X[None]).reshape(-1, S, m)
+        U = PT[None] if O is None else np.multiply(O, PT, out=O)     # (Z, S, m), in place
+        probs = _sum_states(U)                            # Σ_s in order, as sample_reachable
         radix = nz ** np.arange(slots.shape[1] - 1, -1, -1)
         last = ((sizes[slots] - 1) * radix).sum(axis=1)     # the last real joint reading
         one = np.flatnonzero(last == 0)      # one joint reading (no sensor, or one-reading sensors):
-        probs[one, 0] = U[one, 0].sum(axis=-1)   # sample_reachable's rows are contiguous, summed
-        cum = np.cumsum(probs, axis=1)           # pairwise (others: in order)
-        z = ((u[:, None] * cum[:, -1:]) >= cum).sum(axis=1)
+        if one.size:                         # sample_reachable's rows are contiguous, summed pairwise
+            probs[0, one] = np.ascontiguousarray(U[0].T[one]).sum(axis=-1)
+        cum = np.cumsum(probs, axis=0)       # in order along the readings
+        z = ((u * cum[-1])[None] >= cum).sum(axis=0)
         z = np.minimum(z, last)
-        k = np.arange(rows.size)
-        p = probs[k, z]
+        k = np.arange(m)
+        p = probs[z, k]
         safe = np.where(p > 0, p, 1.0)
-        B[rows] = np.where((p > 0)[:, None], U[k, z] / safe[:, None], P)
+        B[rows] = np.where((p > 0)[:, None], U[z, :, k] / safe[:, None], P)
     return B
 
 
-def _sum_in_order(U: np.ndarray) -> np.ndarray:
-    """Σ over the last axis of U (n, Z, S) as the former (n, S, Z) layout summed it: left to right
-    (numpy's order along a strided axis, as in ``sample_reachable``) — a loop over a short axis,
-    else the last column of ``cumsum`` —, and pairwise when Z = 1 (then the axis was contiguous)."""
-    if U.shape[1] == 1:
-        return U.sum(axis=-1)
-    if U.shape[-1] > 64:
-        return np.cumsum(U, axis=-1)[..., -1]
-    acc = U[..., 0].copy()
-    for s in range(1, U.shape[-1]):
-        acc += U[..., s]
+def _sum_states(U: np.ndarray) -> np.ndarray:
+    """Σ over the states (axis 1) of U (Z, S, walks), left to right as ``sample_reachable`` sums its
+    (walks, Z, S) array along the strided state axis: a loop over a short axis, else the last
+    column of ``cumsum`` (``np.add.reduce`` would sum pairwise when there is a single walk)."""
+    if U.shape[1] > 64:
+        return np.cumsum(U, axis=1)[:, -1]
+    acc = U[:, 0].copy()
+    for s in range(1, U.shape[1]):
+        acc += U[:, s]
     return acc
+
+
+def _predict(B, rows, acts, move, T) -> np.ndarray:
+    """b T for the walks ``rows`` (sorted by action ``acts``), as sample_reachable computes it: one
+    (walks of the group, S)·(S, S) product per action group — here one stacked ``matmul`` per
+    group size and transition, which makes that same product for each group."""
+    m = rows.size
+    P = np.empty((m, B.shape[1]))
+    cuts = np.flatnonzero(acts[1:] != acts[:-1]) + 1
+    starts = np.concatenate(([0], cuts))
+    size = np.diff(np.concatenate((starts, [m])))
+    key = size * len(T) + move[starts]
+    for kk in np.unique(key).tolist():
+        sz, g = divmod(kk, len(T))
+        first = starts[key == kk]
+        idx = first[:, None] + np.arange(sz)                # (groups, sz) positions in rows
+        P[idx] = np.matmul(B[rows[idx]], T[g])
+    return P
 
 
 def simulated_beliefs(model, n: int, seed=0, b0=None, max_actions: int = 64) -> np.ndarray:

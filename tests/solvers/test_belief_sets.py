@@ -33,7 +33,7 @@ def one_reading_sensor():
 MODELS = {"ring-fp": lambda: ring_tracking(11, 3, false_positive=0.05), "ring": lambda: ring_tracking(9, 2),
           "one-reading": one_reading_sensor,
           "robot": lambda: robot_tracking(3, 1), "random": lambda: random_active_perception(5, 4, 2, readings=3),
-          "mixed": mixed_readings}
+          "mixed": mixed_readings, "ring-70": lambda: ring_tracking(70, 2, false_positive=0.01)}
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))
@@ -41,9 +41,9 @@ MODELS = {"ring-fp": lambda: ring_tracking(11, 3, false_positive=0.05), "ring": 
 def test_factored_sampler_gives_sample_reachables_beliefs_bit_for_bit(name, depth):
     m = MODELS[name]()
     assert _factored(m)
-    for seed in (0, 7):
-        np.testing.assert_array_equal(_sample_factored(m, 300, depth, seed=seed),
-                                      sample_reachable(m, 300, depth, seed=seed))
+    for seed, n in ((0, 300), (7, 300), (1, 1), (2, 2)):     # one walk: no pairwise sum over states
+        np.testing.assert_array_equal(_sample_factored(m, n, depth, seed=seed),
+                                      sample_reachable(m, n, depth, seed=seed))
 
 
 def test_pointwise_prune_with_beliefs_keeps_exactly_the_same_vectors():
