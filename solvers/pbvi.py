@@ -260,6 +260,7 @@ def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> 
 
 
 PRUNES = ("pointwise", "belief", "none")
+_UNIT_ROUNDOFF, _TINY = float(np.finfo(float).eps) / 2, float(np.finfo(float).tiny)
 
 
 def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
@@ -268,9 +269,10 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
     ``mode="pointwise"``: duplicates and pointwise-dominated vectors are removed — α_i is dropped
     when some α_j ≥ α_i − tol in every state (j < i for equal vectors). Beliefs and posteriors are
     non-negative, so max_α u·α is unchanged for every u ≥ 0: the value function is the same
-    everywhere, only ties between equal vectors can change. With ``beliefs`` the test is only run
-    for the vectors that are not the clear winner at some belief (a winner by more than the
-    rounding of b·α cannot be dominated), so it costs O(|B|·|Γ|·S) plus the few left.
+    everywhere, only ties between equal vectors can change. With ``beliefs`` (non-negative) the
+    test is only run for the vectors that are not the clear winner at some belief (a winner by
+    more than a bound on the rounding of b·α cannot be dominated), each against the vectors
+    that come within that bound of it at one belief, so it costs O(|B|·|Γ|·S) and a few calls.
 
     ``mode="belief"`` (point-based, needs ``beliefs``): keep the first vector of largest b·α at
     each belief b (ties within :func:`apverify.conventions.first_max`'s tolerance to the first), so
@@ -291,22 +293,14 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         win = first_max(np.atleast_2d(np.asarray(beliefs, float)) @ U.T, axis=1)
         return first[np.unique(win)]
     keep = np.ones(n, bool)
-    check = np.arange(n)
-    if beliefs is not None and n > 1:
-        P = np.atleast_2d(np.asarray(beliefs, float)) @ U.T              # (nB, n)
-        rows = np.arange(len(P))
-        arg = P.argmax(axis=1)
-        top = P[rows, arg]
-        P[rows, arg] = -np.inf
-        second = P.max(axis=1)                                            # the second largest
-        margin = tol + 1e-9 * np.maximum(1.0, np.abs(top))
-        winner = np.zeros(n, bool)
-        winner[arg[top - second > margin]] = True
-        check = np.flatnonzero(~winner)
+    B = None if beliefs is None else np.atleast_2d(np.asarray(beliefs, float))
+    if n > 1 and B is not None and B.shape[0] and np.all(B >= 0) and np.isfinite(B).all() and np.isfinite(U).all():
+        _drop_dominated_at_beliefs(U, B, tol, keep)
+        return first[keep]
     UT = np.ascontiguousarray(U.T)                  # (S, n)
     step = max(1, (1 << 18) // max(1, n))
-    for i0 in range(0, check.size, step):
-        rows = check[i0:i0 + step]
+    for i0 in range(0, n, step):
+        rows = np.arange(i0, min(n, i0 + step))
         # pairs (i, j) with α_j ≥ α_i − tol on the first few states, then the survivors in full
         cand = UT[0][None, :] >= UT[0, rows][:, None] - tol
         for s in range(1, min(4, UT.shape[0])):
@@ -321,7 +315,51 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
             blk = UT[s0:s0 + 4]
             ge = (blk[:, j] >= blk[:, i] - tol).all(axis=0)
             i, j = i[ge], j[ge]
-        if i.size:
-            le = (U[j] <= U[i] + tol).all(axis=1)        # with ge: equal within tol
-            keep[i[~le | (j < i)]] = False
+        _drop(U, i, j, tol, keep, checked=True)
     return first[keep]
+
+
+def _drop(U, i, j, tol, keep, checked=False) -> None:
+    """keep[i] = False for the pairs (i, j) with α_j ≥ α_i − tol everywhere (``checked``: known)
+    and α_j ≰ α_i + tol somewhere or j < i."""
+    if not i.size:
+        return
+    if not checked:
+        ge = (U[j] >= U[i] - tol).all(axis=1)
+        i, j = i[ge], j[ge]
+    le = (U[j] <= U[i] + tol).all(axis=1)            # with ge: equal within tol
+    keep[i[~le | (j < i)]] = False
+
+
+def _drop_dominated_at_beliefs(U, B, tol, keep) -> None:
+    """The pointwise test of :func:`prune_vectors`, on the pairs that pass it at one belief each.
+
+    If α_j ≥ α_i − tol everywhere then b·α_j ≥ b·α_i − tol Σb exactly at every b ≥ 0, and each
+    computed product differs from the exact one by at most γ_S b·|α| (any summation order, with
+    or without FMA; γ_S = S u / (1 − S u)): so such a j has P[b, j] ≥ P[b, i] − margin(b) at
+    every belief, margin(b) = tol Σb + 2 γ_S b·max|α| (with slack for the rounding of the test
+    itself). Hence a vector that beats every other by more than margin(b) at some belief is not
+    dominated; each other α_i is compared state by state only with the α_j that pass at the
+    belief b_i where α_i comes closest to the best vector. O(|B|·|Γ|·S) flops and few calls."""
+    n, S = U.shape
+    P = B @ U.T                                                       # (nB, n)
+    rows = np.arange(len(P))
+    arg = P.argmax(axis=1)
+    top = P[rows, arg]
+    err = 8.0 * (S + 2) * _UNIT_ROUNDOFF
+    margin = (tol * B.sum(axis=1) + err * (B @ np.abs(U).max(axis=0))) * (1.0 + 1e-6) + _TINY
+    P[rows, arg] = -np.inf
+    clear = top - P.max(axis=1) > margin                              # a clear winner at b
+    P[rows, arg] = top
+    winner = np.zeros(n, bool)
+    winner[arg[clear]] = True
+    check = np.flatnonzero(~winner)
+    if not check.size:
+        return
+    b = (P[:, check] - top[:, None]).argmax(axis=0)                   # b_i
+    step = max(1, (1 << 18) // n)
+    for c0 in range(0, check.size, step):
+        i, bi = check[c0:c0 + step], b[c0:c0 + step]
+        Pb = P[bi]                                                    # (m, n): b_i·α_j
+        ii, j = np.divmod(np.flatnonzero(Pb >= (Pb[np.arange(len(i)), i] - margin[bi])[:, None]), n)
+        _drop(U, i[ii], j, tol, keep)                                 # (1-D flatnonzero: faster)

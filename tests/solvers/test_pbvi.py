@@ -456,6 +456,33 @@ def test_pointwise_prune_is_the_definition(seed, tol, with_beliefs):
                                   first[_pointwise_prune_by_definition(V[first], tol)])
 
 
+@given(st.integers(0, 2**31 - 1), st.sampled_from([0.0, 1e-12]))
+@settings(max_examples=60, deadline=None)
+def test_pointwise_prune_at_beliefs_is_the_definition_on_ulp_perturbations(seed, tol):
+    """Vectors one ulp above another in a few states (dominating it) or one ulp below (dominated):
+    b·α_j and b·α_i round to the same value or nearly, where a winner test at the beliefs must not
+    decide; beliefs with zero entries, point masses and rows that do not sum to 1. (Treating a
+    tie at a belief as a clear win fails here.)"""
+    rng = np.random.default_rng(seed)
+    n, S = int(rng.integers(2, 30)), int(rng.integers(1, 40))
+    V = rng.normal(scale=10.0 ** rng.integers(-3, 4), size=(n, S))
+    for _ in range(int(rng.integers(1, n + 1))):
+        i = int(rng.integers(0, n))
+        w = V[i].copy()
+        at = rng.random(S) < 0.3
+        w[at] = np.nextafter(w[at], np.inf if rng.random() < 0.7 else -np.inf)
+        V = np.vstack([V, w]) if rng.random() < 0.5 else np.vstack([w, V])
+    B = rng.dirichlet(np.ones(S) * 0.3, size=int(rng.integers(1, 25))) * rng.uniform(0.5, 2.0)
+    B[rng.random(B.shape) < 0.2] = 0.0
+    B = np.vstack([B, np.eye(S)[rng.integers(0, S, 3)]])
+    W = V + 0.0
+    _, first = np.unique(W, axis=0, return_index=True)
+    first = np.sort(first)
+    expected = first[_pointwise_prune_by_definition(V[first], tol)]
+    np.testing.assert_array_equal(prune_vectors(V, tol=tol, beliefs=B), expected)
+    np.testing.assert_array_equal(prune_vectors(V, tol=tol), expected)
+
+
 # ------------------------------------------------------------------ solver API, errors, stats
 
 def test_result_shape_stats_and_evaluation_counts():
