@@ -170,10 +170,12 @@ class PBVISolver:
         for t in range(1, int(self.horizon) + 1):
             res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
                               discount=gamma, tie_tol=self.tie_tol)
-            keep = prune_vectors(res.vectors, beliefs=B, mode=self._prune_mode())
+            keep, BG = _prune(res.vectors, 0.0, B, self._prune_mode())
             Gamma = res.vectors[keep]
             policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
-            values.append(policies[-1].values(B))
+            # V_t at B: the pruning's own products B·Γᵀ when it kept every distinct vector (the
+            # same product ``values`` makes), else ``values``
+            values.append(BG.max(axis=-1) if BG is not None else policies[-1].values(B))
             res.stats.update(vectors=len(keep), vectors_before_pruning=len(B))
             backups.append(res.stats)
         b0 = np.asarray(getattr(model, "initial_belief", B[0]), float)
@@ -279,9 +281,15 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
     |Γ| ≤ |B| and V is unchanged on B; elsewhere V can only drop (a subset of vectors), so PBVI
     stays a lower bound of V*.
     """
+    return _prune(V, tol, beliefs, mode)[0]
+
+
+def _prune(V, tol, beliefs, mode):
+    """:func:`prune_vectors`, and B·V[keep]ᵀ when it was computed on the way (every distinct vector
+    kept, beliefs given: the product ``B @ V[keep].T`` itself), else None."""
     V = np.asarray(V, float)
     if mode == "none":
-        return np.arange(len(V))
+        return np.arange(len(V)), None
     if mode not in PRUNES:
         raise ValueError(f"prune: expected one of {', '.join(PRUNES)}, found {mode!r}")
     first = first_distinct_rows(V)               # distinct vectors, first occurrences
@@ -291,12 +299,12 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         if beliefs is None:
             raise ValueError("prune='belief' needs the belief set (beliefs=)")
         win = first_max(np.atleast_2d(np.asarray(beliefs, float)) @ U.T, axis=1)
-        return first[np.unique(win)]
+        return first[np.unique(win)], None
     keep = np.ones(n, bool)
     B = None if beliefs is None else np.atleast_2d(np.asarray(beliefs, float))
     if n > 1 and B is not None and B.shape[0] and np.all(B >= 0) and np.isfinite(B).all() and np.isfinite(U).all():
-        _drop_dominated_at_beliefs(U, B, tol, keep)
-        return first[keep]
+        P = _drop_dominated_at_beliefs(U, B, tol, keep)
+        return first[keep], (P if keep.all() else None)
     UT = np.ascontiguousarray(U.T)                  # (S, n)
     step = max(1, (1 << 18) // max(1, n))
     for i0 in range(0, n, step):
@@ -316,7 +324,7 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
             ge = (blk[:, j] >= blk[:, i] - tol).all(axis=0)
             i, j = i[ge], j[ge]
         _drop(U, i, j, tol, keep, checked=True)
-    return first[keep]
+    return first[keep], None
 
 
 def _drop(U, i, j, tol, keep, checked=False) -> None:
@@ -340,7 +348,8 @@ def _drop_dominated_at_beliefs(U, B, tol, keep) -> None:
     every belief, margin(b) = tol Σb + 2 γ_S b·max|α| (with slack for the rounding of the test
     itself). Hence a vector that beats every other by more than margin(b) at some belief is not
     dominated; each other α_i is compared state by state only with the α_j that pass at the
-    belief b_i where α_i comes closest to the best vector. O(|B|·|Γ|·S) flops and few calls."""
+    belief b_i where α_i comes closest to the best vector. O(|B|·|Γ|·S) flops and few calls.
+    Returns P = B·Uᵀ (as computed: entries changed on the way are restored)."""
     n, S = U.shape
     P = B @ U.T                                                       # (nB, n)
     rows = np.arange(len(P))
@@ -355,7 +364,7 @@ def _drop_dominated_at_beliefs(U, B, tol, keep) -> None:
     winner[arg[clear]] = True
     check = np.flatnonzero(~winner)
     if not check.size:
-        return
+        return P
     b = (P[:, check] - top[:, None]).argmax(axis=0)                   # b_i
     step = max(1, (1 << 18) // n)
     for c0 in range(0, check.size, step):
@@ -363,3 +372,4 @@ def _drop_dominated_at_beliefs(U, B, tol, keep) -> None:
         Pb = P[bi]                                                    # (m, n): b_i·α_j
         ii, j = np.divmod(np.flatnonzero(Pb >= (Pb[np.arange(len(i)), i] - margin[bi])[:, None]), n)
         _drop(U, i[ii], j, tol, keep)                                 # (1-D flatnonzero: faster)
+    return P

@@ -501,6 +501,17 @@ def test_result_shape_stats_and_evaluation_counts():
     assert all(len(a) == 2 for a in r.policies[3].actions)
 
 
+@pytest.mark.parametrize("prune", ["pointwise", "belief", "none"])
+def test_value_table_is_each_policys_value_at_b_bit_for_bit(prune):
+    """V_t at B in ``tables["V"]`` (reused from the pruning's products where it can be) is
+    ``policies[t].values(B)``, every bit, at every t."""
+    for m, mx in ((ring_tracking(6, 2, false_positive=0.05), "lazy"), (ring_tracking(5, 2), "exhaustive")):
+        r = PBVISolver(4, mx, beliefs=40, tangents="per-state:2", prune=prune, seed=1).solve(m)
+        B = r.tables["V"].beliefs
+        for t, pol in enumerate(r.policies):
+            assert r.tables["V"].values[t].tobytes() == pol.values(B).tobytes()
+
+
 def test_negative_entropy_needs_a_tangent_set():
     with pytest.raises(ValueError, match="tangents="):
         PBVISolver(2).solve(ring_tracking(3, 1))
