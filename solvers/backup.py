@@ -195,7 +195,8 @@ def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats, sparse: bool):
         vals, best = row_values(U.reshape(-1, S), Gamma, M, sparse, best=True,
                                 O_rows=np.asarray(Ob).reshape(-1, S))
         F[idx] = vals.reshape(n, Z).sum(1)
-        G = (np.asarray(Ob) * Gamma[best].reshape(n, Z, S)).sum(1)
+        Gb = Gamma.take(best, axis=0).reshape(n, Z, S)
+        G = np.multiply(Gb, Ob, out=Gb).sum(1)             # Σ_z O[:, z] ∘ α*_z, in place
         if trans.size and trans.min() == trans.max():      # one transition (always without movements)
             H[idx] = G @ bm.T[trans[0]].T
             continue
