@@ -154,12 +154,12 @@ class Exhaustive:
             groups, rows_sparse = post.groups(), post.rows_sparse
         else:
             post = DirectPosteriors(bm, ctx.Bp)
-            acts = [bm.action(c) for c in choice]
+            acts = bm.actions(choice)
             post.sets = [a[: len(a) - (1 if bm.M else 0)] for a in acts]
             post.move = np.divmod(choice, bm.n_sets)[0] if bm.M else post.move
             groups = post.groups()
         uniq, inv = np.unique(choice, return_inverse=True)
-        names = [bm.action(c) for c in uniq]
+        names = bm.actions(uniq)
         return Selection(groups, [names[j] for j in inv.reshape(-1)], choice, rows_sparse)
 
     def __repr__(self) -> str:

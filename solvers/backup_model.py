@@ -187,6 +187,16 @@ class BackupModel:
         m, i = divmod(int(index), self.n_sets)
         return self.sets[i] + ((self.N + m,) if self.M else ())
 
+    def actions(self, index) -> list:
+        """``[self.action(i) for i in index]``, unranked together (one vectorised call)."""
+        index = np.asarray(index, np.int64).reshape(-1)
+        if not self.active:
+            return index.tolist()
+        move, slots, k = self.unrank(index)
+        tail = [(self.N + m,) for m in move.tolist()] if self.M else None
+        names = [tuple(row[:kk]) for row, kk in zip(slots.tolist(), k.tolist())]
+        return [a + b for a, b in zip(names, tail)] if tail is not None else names
+
     def unrank(self, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(movement, sensor slots padded with the identity slot ``N`` (n, K), set sizes) of the
         candidates ``index`` (active models)."""

@@ -43,6 +43,10 @@ def test_candidates_are_the_models_actions_in_order(name):
     acts = list(m.action_list())
     assert bm.n_candidates == len(acts)
     assert [bm.action(i) for i in range(bm.n_candidates)] == acts
+    order = np.random.default_rng(0).permutation(bm.n_candidates)      # unsorted, repeated
+    order = np.concatenate([order, order[:3]])
+    names = bm.actions(order)
+    assert names == [acts[i] for i in order] and all(type(e) is int for a in names for e in a)
     mv, slots, k = bm.unrank(np.arange(bm.n_candidates))
     for i, a in enumerate(acts):
         sensors = tuple(int(e) for e in slots[i, : k[i]])
