@@ -131,7 +131,7 @@ def _predict(B, rows, acts, move, T) -> np.ndarray:
     starts = np.concatenate(([0], cuts))
     size = np.diff(np.concatenate((starts, [m])))
     key = size * len(T) + move[starts]
-    for kk in np.unique(key).tolist():
+    for kk in np.flatnonzero(np.bincount(key)).tolist():          # the distinct keys, in order
         sz, g = divmod(kk, len(T))
         first = starts[key == kk]
         idx = first[:, None] + np.arange(sz)                # (groups, sz) positions in rows
