@@ -302,7 +302,8 @@ def _prune(V, tol, beliefs, mode):
         return first[np.unique(win)], None
     keep = np.ones(n, bool)
     B = None if beliefs is None else np.atleast_2d(np.asarray(beliefs, float))
-    if n > 1 and B is not None and B.shape[0] and np.all(B >= 0) and np.isfinite(B).all() and np.isfinite(U).all():
+    if (n > 1 and B is not None and B.shape[0] and np.all(B >= 0) and np.isfinite(B).all()
+            and np.isfinite(U).all()):           # the margin argument needs b >= 0, finite values
         P = _drop_dominated_at_beliefs(U, B, tol, keep)
         return first[keep], (P if keep.all() else None)
     UT = np.ascontiguousarray(U.T)                  # (S, n)
@@ -339,7 +340,7 @@ def _drop(U, i, j, tol, keep, checked=False) -> None:
     keep[i[~le | (j < i)]] = False
 
 
-def _drop_dominated_at_beliefs(U, B, tol, keep) -> None:
+def _drop_dominated_at_beliefs(U, B, tol, keep) -> np.ndarray:
     """The pointwise test of :func:`prune_vectors`, on the pairs that pass it at one belief each.
 
     If α_j ≥ α_i − tol everywhere then b·α_j ≥ b·α_i − tol Σb exactly at every b ≥ 0, and each
