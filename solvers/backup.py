@@ -286,8 +286,8 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed
     sel = mx.select(ctx)
     H, F = _backproject(bm, sel.groups, Gamma, M, nB, stats, sel.rows_sparse)
     # the prediction a_p (the reward vector of α_b): first within the tie tolerance, in both forms
-    joint = Rb + gamma * F[:, None] if naive else Rb
-    pred = first_max(joint, axis=1, rtol=float(tie_tol))
+    pred = (first_max(Rb + gamma * F[:, None], axis=1, rtol=float(tie_tol)) if naive
+            else bm.prediction(Rb, float(tie_tol)))
     vectors = gamma * H
     if bm.rho is not None:
         vectors += bm.rho[pred]
@@ -295,4 +295,4 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed
         vectors += bm.R[:, sel.choice].T
     q = np.einsum("bs,bs->b", B, vectors)
     stats["time_s"] = time.perf_counter() - t0
-    return BackupResult(vectors, sel.actions, pred if bm.rho is not None else np.full(nB, -1), q, stats)
+    return BackupResult(vectors, sel.actions, pred.copy() if bm.rho is not None else np.full(nB, -1), q, stats)

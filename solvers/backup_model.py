@@ -18,6 +18,7 @@ import numpy as np
 
 from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
 import apverify.tangents  # noqa: F401,E402  (tangent_points imports it lazily: here at import time, not in a timed solve)
+from apverify.conventions import first_max
 from apverify.model import POMDP, ActivePerceptionPOMDP, Model
 
 __all__ = ["BackupModel", "padded_sensors"]
@@ -159,6 +160,7 @@ class BackupModel:
         self.n_elements = self.N + self.M
         self._blocks = None
         self._belief_terms = None      # (B, its terms): the beliefs a solve backs up h times
+        self._prediction = None        # (Rb, rtol, first_max of Rb) for those terms
         self.set_names: dict = {}      # bit code of an element set → its sorted tuple (greedy's action names)
 
     def belief_terms(self, B: np.ndarray):
@@ -177,7 +179,21 @@ class BackupModel:
             if a is not None:
                 a.flags.writeable = False
         self._belief_terms = (B.copy(), Bp, Rb, r, R_state)
+        self._prediction = None
         return Bp, Rb, r, R_state
+
+    def prediction(self, Rb: np.ndarray, rtol: float) -> np.ndarray:
+        """``first_max(Rb, axis=1, rtol=rtol)``: the reward vector of each belief's α_b in the
+        decomposed form, which depends on B alone — kept while ``Rb`` is the cached terms' (the
+        same at every horizon of a solve)."""
+        c = self._prediction
+        if c is not None and c[0] is Rb and c[1] == rtol:
+            return c[2]
+        pred = first_max(Rb, axis=1, rtol=rtol)
+        pred.flags.writeable = False
+        if self._belief_terms is not None and self._belief_terms[2] is Rb:
+            self._prediction = (Rb, rtol, pred)
+        return pred
 
     # candidates ------------------------------------------------------------------------------
     def action(self, index: int):

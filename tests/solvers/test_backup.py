@@ -151,3 +151,20 @@ def test_the_solve_command_refuses_an_exhaustive_solve_that_would_not_fit(capsys
     assert main(argv + ["exhaustive"]) == 2
     # refused up front by the resource model (apverify/resources.py), which states the C(640, <=3) count
     assert "enumerating its 43,691,201 sensor sets" in capsys.readouterr().err
+
+
+def test_prediction_is_the_first_best_reward_vector_of_each_belief_whatever_b_came_before():
+    """The prediction a_p kept for a belief set is recomputed when the beliefs change (back to
+    the first set as well): each backup's is argmax_p b·α^ρ_p (first within the tie tolerance)."""
+    m = ring_tracking(6, 2, false_positive=0.05)
+    G = tangents(6)
+    bm = BackupModel(m, G)
+    rng = np.random.default_rng(4)
+    B1, B2 = rng.dirichlet(np.ones(6), size=9), rng.dirichlet(np.ones(6) * 0.3, size=7)
+    Gamma = G.copy()
+    for B in (B1, B2, B1, B1):
+        res = pbvi_backup(bm, B, Gamma, maximizer="lazy")
+        P = B @ G.T
+        top = P.max(axis=1, keepdims=True)
+        np.testing.assert_array_equal(res.prediction, (P >= top - tie_tolerance(top)).argmax(axis=1))
+        Gamma = res.vectors
