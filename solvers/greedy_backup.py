@@ -49,11 +49,37 @@ import numpy as np
 from apverify.conventions import first_max, tie_tolerance
 from solvers.backup_context import BackupContext, Selection
 from solvers.backup_kernels import grid_rows, pair_rows, row_values
-from solvers.backup_model import _BLOCK_FLOATS
+from solvers.backup_model import _BLOCK_FLOATS, _low_rank
 
 _LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
 
-__all__ = ["Greedy", "LazyGreedy", "FactoredPosteriors", "DirectPosteriors", "greedy_select", "set_names"]
+__all__ = ["Greedy", "LazyGreedy", "FactoredPosteriors", "DirectPosteriors", "greedy_select", "set_names",
+           "state_tangent_form"]
+
+
+def state_tangent_form(Gamma: np.ndarray):
+    """(a, d), each (k,), when the rows of Γ are exactly {a_q·1 + d_q e_s : q < k, s < S} with every
+    d_q ≥ 0 — the per-state tangent sets of −H (``per-state:K``) and the POMDP-IR's α_i(s) = [s = i]
+    — compared exactly; else None. Then max_α u·α = max_q (a_q Σu + d_q max_s u(s)) for u ≥ 0."""
+    n, S = Gamma.shape
+    if S < 3 or n == 0 or n % S:
+        return None
+    a = np.where(Gamma[:, 0] == Gamma[:, 1], Gamma[:, 0], Gamma[:, 2])   # the value of S − 1 states
+    off = Gamma != a[:, None]
+    if np.any(off.sum(axis=1) > 1):
+        return None
+    s = off.argmax(axis=1)
+    d = Gamma[np.arange(n), s] - a
+    if np.any(d < 0) or not np.all(np.isfinite(Gamma)):
+        return None
+    keys, inv = np.unique(np.stack([a, d], axis=1), axis=0, return_inverse=True)
+    if len(keys) * S != n:
+        return None
+    hit = np.zeros((len(keys), S), bool)
+    hit[inv.reshape(-1), s] = True
+    if not np.all(hit | (keys[:, 1] == 0)[:, None]):      # every state once per (a, d) (constant rows: any)
+        return None
+    return keys[:, 0].copy(), keys[:, 1].copy()
 
 
 class FactoredPosteriors:
@@ -77,6 +103,8 @@ class FactoredPosteriors:
         self.has_move = np.zeros(nB, bool)
         self._ud = None
         self._gu = None                      # (id(Γ), Ud, Γ·Ud, Γᵀ) of the low-rank evaluation
+        self._form = None                    # (id(Γ), state_tangent_form(Γ))
+        self._tops = None                    # (Ud, its r + 1 largest entries' states and values, sums)
         # With every real reading column positive in every state and every b' with two or more
         # non-zero entries, every posterior u_𝐳 has b''s support: none is single-state, so the
         # non-zero counts are skipped (``row_values(sparse=False)`` is exact on such rows too).
@@ -183,7 +211,7 @@ class FactoredPosteriors:
         osing, osum, Od, ocols_dense = self.bm.sensor_split[:4]
         if self._compact:
             if self._ud is None:
-                self._ud = ((self._Ws * M) @ osum.T + (self._Ud.sum(1) * M) @ osing.T, self._Ud)
+                self._ud = (self._closed_form(self._Ws * M, self._Ud.sum(1) * M), self._Ud)
             return self._ud + (Od,)
         if self._ud is None:
             U = self.U
@@ -200,10 +228,32 @@ class FactoredPosteriors:
                 Ud = U.compress(cols, axis=1) * du.compress(cols, axis=1)[:, :, None]
             w = np.stack([~du, du]).astype(float)                         # single / dense rows
             us, ud = np.einsum("kbz,bzs->kbs", w, U) * M
-            self._ud = (us @ osum.T + ud @ osing.T, Ud)
+            self._ud = (self._closed_form(us, ud), Ud)
         if self._ud[0] is None:
             return None
         return self._ud + (Od,)
+
+    def _closed_form(self, X, Y) -> np.ndarray:
+        """X @ osum.T + Y @ osing.T (beliefs × sensor slots, ``sensor_split``). When both column
+        sums have the form c·1 + δ with δ on few states (``_low_rank``; cameras watching one cell,
+        S ≥ 128) as c (X·1) + Σ_j δ_j X[:, s_j], O(|B|·N) instead of two |B|·S·N products."""
+        bm = self.bm
+        forms = bm.__dict__.get("_closed_form_low_rank")
+        if forms is None:
+            osing, osum = bm.sensor_split[:2]
+            forms = (None if bm.reading_low_rank is None else
+                     (_low_rank(osum[:, None, :], bm.S), _low_rank(osing[:, None, :], bm.S)))
+            bm.__dict__["_closed_form_low_rank"] = forms = forms if forms and None not in forms else False
+        if forms is False:
+            osing, osum = bm.sensor_split[:2]
+            return X @ osum.T + Y @ osing.T
+        out = None
+        for Z, (c, states, vals) in zip((X, Y), forms):
+            part = Z.sum(axis=1)[:, None] * c[None, :, 0]
+            for j in range(states.shape[2]):
+                part = part + Z[:, states[:, 0, j]] * vals[None, :, 0, j]
+            out = part if out is None else out + part
+        return out
 
     def _future_split(self, bb, ss, Gamma, M, stats) -> np.ndarray:
         """F for pairs (bb[j], sensor slot ss[j]): posteriors u_𝐳 ∘ O_e[:, z_e] with a single
@@ -228,6 +278,9 @@ class FactoredPosteriors:
         posteriors change). Exact in exact arithmetic; a single-state or zero u needs no special
         case (its value is the same expression)."""
         c, states, vals = lr
+        form = self._tangent_form(Gamma)
+        if form is not None:
+            return self._future_tangent_form(bb, ss, Ud, lr, form, stats)
         key = id(Gamma)
         if self._gu is None or self._gu[0] != key or self._gu[1] is not Ud:
             GU = np.matmul(Ud, Gamma.T)                                  # (nB, Zd, |Γ|)
@@ -246,7 +299,6 @@ class FactoredPosteriors:
             Am, Tm = A[:m], T[:m]
             for z in range(Zd):
                 Wz = np.take(GU[:, z], b, axis=0)
-                Uz = Ud[b, z]
                 for y in range(k):
                     cy = c[e, y]
                     if np.all(cy == 1.0):
@@ -256,11 +308,53 @@ class FactoredPosteriors:
                     for j in range(r):
                         st = states[e, y, j]
                         np.take(GT, st, axis=0, out=Tm)
-                        Tm *= (np.take_along_axis(Uz, st[:, None], axis=1) * vals[e, y, j][:, None])
+                        Tm *= (Ud[b, z, st] * vals[e, y, j])[:, None]      # u(s_j) δ_j, no (m, S) gather
                         Am += Tm
                     out[i:i + m] += Am.max(axis=1)
         stats["dense_branches"] += n * Zd * k
         stats["low_rank_ops"] = stats.get("low_rank_ops", 0.0) + float(n * Zd * k * nG * (2 + 2 * r))
+        return out
+
+    def _tangent_form(self, Gamma):
+        """:func:`state_tangent_form` of Γ, cached for the backup (Γ does not change within one)."""
+        key = id(Gamma)
+        if self._form is None or self._form[0] != key:
+            self._form = (key, state_tangent_form(Gamma))
+        return self._form[1]
+
+    def _future_tangent_form(self, bb, ss, Ud, lr, form, stats) -> np.ndarray:
+        """Σ_{z, y} max_α (Ud[b, z] ∘ O[e, y])·α for pairs (bb[j], ss[j]) when Γ is
+        {a_q·1 + d_q e_s} (:func:`state_tangent_form`) and every reading column is c·1 + δ with δ
+        on r states (``lr``): for u' = u ∘ (c·1 + δ), max_α u'·α = max_q (a_q Σu' + d_q max_s u'(s)),
+        Σu' = c Σu + Σ_j δ_j u(s_j) and max_s u'(s) = max(c max_{s ∉ {s_j}} u(s), max_j (c + δ_j) u(s_j)),
+        the first from each posterior's r + 1 largest entries. O(r + |q|) per pair, no product."""
+        a, d = form
+        c, states, vals = lr
+        r = states.shape[2]
+        n, S, Zd = len(bb), Ud.shape[2], Ud.shape[1]
+        m = min(r + 1, S)
+        if self._tops is None or self._tops[0] is not Ud:         # per posterior, until they change
+            top_i = np.argpartition(-Ud, m - 1, axis=2)[:, :, :m] if m < S else \
+                np.broadcast_to(np.arange(S), Ud.shape[:2] + (S,))
+            top_v = np.take_along_axis(Ud, top_i, axis=2)           # (nB, Zd, m), unordered
+            order = np.argsort(-top_v, axis=2, kind="stable")
+            self._tops = (Ud, np.take_along_axis(top_i, order, axis=2),
+                          np.take_along_axis(top_v, order, axis=2), Ud.sum(axis=2))
+        _, top_i, top_v, tot = self._tops
+        out = np.zeros(n)
+        k = c.shape[1]
+        for z in range(Zd):
+            Ti, Tv, sz = top_i[bb, z], top_v[bb, z], tot[bb, z]      # (n, m), (n, m), (n,)
+            for y in range(k):
+                cy, st, vy = c[ss, y], states[ss, y], vals[ss, y]    # (n,), (n, r), (n, r)
+                us = Ud[bb[:, None], z, st]                          # u(s_j), (n, r)
+                total = cy * sz + (vy * us).sum(axis=1)
+                excluded = (Ti[:, :, None] == st[:, None, :]).any(axis=2)     # (n, m)
+                first = np.argmax(~excluded, axis=1)
+                peak = np.maximum(cy * Tv[np.arange(n), first], ((cy[:, None] + vy) * us).max(axis=1))
+                out += (a[None, :] * total[:, None] + d[None, :] * peak[:, None]).max(axis=1)
+        stats["dense_branches"] += n * Zd * k
+        stats["low_rank_ops"] = stats.get("low_rank_ops", 0.0) + float(n * Zd * k * (len(a) + 4 * r + m))
         return out
 
     def set_move(self, move) -> None:
