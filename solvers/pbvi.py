@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from apverify.conventions import TERMINALS, TIE_RTOL, first_max, resolve_terminal
+from apverify.errors import Interrupted
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
 from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
 from solvers.backup_kernels import first_distinct_rows
@@ -150,7 +151,9 @@ class PBVISolver:
         return np.zeros((1, bm.S)), "zero"
 
     def solve(self, model) -> SolveResult:
-        """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h."""
+        """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h. A Ctrl-C during the
+        backups raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt) carrying V_0..V_t
+        of the horizons completed."""
         self._validate()
         start = time.perf_counter()
         bm = BackupModel(model, self.tangents, self.sparse)
@@ -167,24 +170,32 @@ class PBVISolver:
         policies = [AlphaVectorPolicy(Gamma, [None] * len(Gamma), horizon=0)]
         values = [policies[0].values(B)]
         backups = []
-        for t in range(1, int(self.horizon) + 1):
-            res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
-                              discount=gamma, tie_tol=self.tie_tol)
-            keep, BG = _prune(res.vectors, 0.0, B, self._prune_mode())
-            Gamma = res.vectors[keep]
-            policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
-            # V_t at B: the pruning's own products B·Γᵀ when it kept every distinct vector (the
-            # same product ``values`` makes), else ``values``
-            values.append(BG.max(axis=-1) if BG is not None else policies[-1].values(B))
-            res.stats.update(vectors=len(keep), vectors_before_pruning=len(B))
-            backups.append(res.stats)
+        interrupted = False
+        try:
+            for t in range(1, int(self.horizon) + 1):
+                res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
+                                  discount=gamma, tie_tol=self.tie_tol)
+                keep, BG = _prune(res.vectors, 0.0, B, self._prune_mode())
+                Gamma = res.vectors[keep]
+                policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
+                # V_t at B: the pruning's own products B·Γᵀ when it kept every distinct vector (the
+                # same product ``values`` makes), else ``values``
+                values.append(BG.max(axis=-1) if BG is not None else policies[-1].values(B))
+                res.stats.update(vectors=len(keep), vectors_before_pruning=len(B))
+                backups.append(res.stats)
+        except KeyboardInterrupt:   # Ctrl-C: keep the horizons completed (the three lists grow in turn)
+            n = min(len(policies), len(values), len(backups) + 1)
+            del policies[n:], values[n:], backups[n - 1:]
+            interrupted = True
         b0 = np.asarray(getattr(model, "initial_belief", B[0]), float)
         stats = {"backups": backups, "time_s": time.perf_counter() - start, "time_expansion_s": t_expand,
                  "time_per_backup_s": [s["time_s"] for s in backups],
                  "candidate_evaluations": [s["candidate_evaluations"] for s in backups],
                  "branches": [s["branches"] for s in backups], "n_beliefs": len(B),
                  "n_candidates": bm.n_candidates, "value_b0": [p.value(b0) for p in policies]}
-        params = {"horizon": int(self.horizon), "maximizer": maximizer_name(self.maximizer), "expansion":
+        if interrupted:
+            stats["interrupted"] = True
+        params = {"horizon": len(policies) - 1, "maximizer": maximizer_name(self.maximizer), "expansion":
                   "fixed" if isinstance(self.beliefs, (np.ndarray, list, tuple)) else self.expansion,
                   "n_beliefs": len(B), "terminal": term, "discount": gamma, "decomposed": self.decomposed,
                   "sparse": self.sparse, "prune": self._prune_mode(), "tie_tol": self.tie_tol,
@@ -192,8 +203,13 @@ class PBVISolver:
         tables = {"V": ValueTable(beliefs=B, values=values, label="V_pbvi")}
         if bm.rho is not None:
             tables["reward_vectors"] = AlphaVectorPolicy(bm.rho, list(range(len(bm.rho))), horizon=0)
-        return SolveResult(solver=self.name, params=params, policies=policies, tables=tables,
-                           stats=stats, seed=self.seed if isinstance(self.seed, (int, np.integer)) else None)
+        if interrupted:
+            params["requested_horizon"] = int(self.horizon)
+        result = SolveResult(solver=self.name, params=params, policies=policies, tables=tables,
+                             stats=stats, seed=self.seed if isinstance(self.seed, (int, np.integer)) else None)
+        if interrupted:
+            raise Interrupted(result, int(self.horizon)) from None
+        return result
 
     def __repr__(self) -> str:
         return (f"PBVISolver(horizon={self.horizon}, maximizer={self.maximizer!r}, "

@@ -87,3 +87,33 @@ def test_value_command_reports_the_last_completed_horizon(monkeypatch, capsys):
     m = load_model(TIGER)
     ref = exact_vi.ExactVISolver(horizon=2).solve(m).value(m.initial_belief, 2)
     assert "interrupted after horizon 2 of 5" in err and f"{float(ref):.12g}" in err
+
+
+def test_pbvi_interrupted_keeps_the_completed_backups(monkeypatch):
+    import solvers.pbvi as pbvi
+    from apverify.problems import ring_tracking
+
+    m = ring_tracking(5, 2)
+    solver = pbvi.PBVISolver(horizon=5, maximizer="lazy", beliefs=30, tangents="per-state:2", seed=4)
+    full = solver.solve(m)
+    _interrupt_at(monkeypatch, pbvi, "pbvi_backup", 3)
+    with pytest.raises(Interrupted) as info:
+        solver.solve(m)
+    part = info.value.partial
+    assert part.horizon == 2 and info.value.requested == 5 and part.stats["interrupted"]
+    assert len(part.stats["backups"]) == 2 and len(part.tables["V"].values) == 3
+    for t in range(3):
+        np.testing.assert_array_equal(part.policies[t].vectors, full.policies[t].vectors)
+        assert part.policies[t].actions == full.policies[t].actions
+
+
+def test_solve_command_keeps_pbvi_backups_on_ctrl_c(monkeypatch, tmp_path, capsys):
+    import solvers.pbvi as pbvi
+
+    _interrupt_at(monkeypatch, pbvi, "pbvi_backup", 2)
+    out = tmp_path / "p.json"
+    rc = main(["solve", "ring:cells=4,k=2", "--solver", "pbvi", "--maximizer", "greedy", "--beliefs", "20",
+               "--horizon", "4", "--tangents", "per-state:2", "--out", str(out)])
+    assert rc == 130 and "interrupted after horizon 1 of 4" in capsys.readouterr().err
+    data = json.loads(out.read_text())
+    assert data["complete"] is False and [p["t"] for p in data["policies"]] == [0, 1]
