@@ -154,12 +154,12 @@ class Exhaustive:
             groups, rows_sparse = post.groups(), post.rows_sparse
         else:
             post = DirectPosteriors(bm, ctx.Bp)
-            acts = [bm.action(c) for c in choice]
+            acts = bm.actions(choice)
             post.sets = [a[: len(a) - (1 if bm.M else 0)] for a in acts]
             post.move = np.divmod(choice, bm.n_sets)[0] if bm.M else post.move
             groups = post.groups()
         uniq, inv = np.unique(choice, return_inverse=True)
-        names = [bm.action(c) for c in uniq]
+        names = bm.actions(uniq)
         return Selection(groups, [names[j] for j in inv.reshape(-1)], choice, rows_sparse)
 
     def __repr__(self) -> str:
@@ -195,7 +195,8 @@ def _backproject(bm: BackupModel, groups, Gamma, M, nB, stats, sparse: bool):
         vals, best = row_values(U.reshape(-1, S), Gamma, M, sparse, best=True,
                                 O_rows=np.asarray(Ob).reshape(-1, S))
         F[idx] = vals.reshape(n, Z).sum(1)
-        G = (np.asarray(Ob) * Gamma[best].reshape(n, Z, S)).sum(1)
+        Gb = Gamma.take(best, axis=0).reshape(n, Z, S)
+        G = np.multiply(Gb, Ob, out=Gb).sum(1)             # Σ_z O[:, z] ∘ α*_z, in place
         if trans.size and trans.min() == trans.max():      # one transition (always without movements)
             H[idx] = G @ bm.T[trans[0]].T
             continue
@@ -285,8 +286,8 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed
     sel = mx.select(ctx)
     H, F = _backproject(bm, sel.groups, Gamma, M, nB, stats, sel.rows_sparse)
     # the prediction a_p (the reward vector of α_b): first within the tie tolerance, in both forms
-    joint = Rb + gamma * F[:, None] if naive else Rb
-    pred = first_max(joint, axis=1, rtol=float(tie_tol))
+    pred = (first_max(Rb + gamma * F[:, None], axis=1, rtol=float(tie_tol)) if naive
+            else bm.prediction(Rb, float(tie_tol)))
     vectors = gamma * H
     if bm.rho is not None:
         vectors += bm.rho[pred]
@@ -294,4 +295,4 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed
         vectors += bm.R[:, sel.choice].T
     q = np.einsum("bs,bs->b", B, vectors)
     stats["time_s"] = time.perf_counter() - t0
-    return BackupResult(vectors, sel.actions, pred if bm.rho is not None else np.full(nB, -1), q, stats)
+    return BackupResult(vectors, sel.actions, pred.copy() if bm.rho is not None else np.full(nB, -1), q, stats)

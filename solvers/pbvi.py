@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from apverify.conventions import TERMINALS, TIE_RTOL, first_max, resolve_terminal
+from apverify.errors import Interrupted
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
 from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
 from solvers.backup_kernels import first_distinct_rows
@@ -150,7 +151,9 @@ class PBVISolver:
         return np.zeros((1, bm.S)), "zero"
 
     def solve(self, model) -> SolveResult:
-        """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h."""
+        """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h. A Ctrl-C during the
+        backups raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt) carrying V_0..V_t
+        of the horizons completed."""
         self._validate()
         start = time.perf_counter()
         bm = BackupModel(model, self.tangents, self.sparse)
@@ -167,22 +170,32 @@ class PBVISolver:
         policies = [AlphaVectorPolicy(Gamma, [None] * len(Gamma), horizon=0)]
         values = [policies[0].values(B)]
         backups = []
-        for t in range(1, int(self.horizon) + 1):
-            res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
-                              discount=gamma, tie_tol=self.tie_tol)
-            keep = prune_vectors(res.vectors, beliefs=B, mode=self._prune_mode())
-            Gamma = res.vectors[keep]
-            policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
-            values.append(policies[-1].values(B))
-            res.stats.update(vectors=len(keep), vectors_before_pruning=len(B))
-            backups.append(res.stats)
+        interrupted = False
+        try:
+            for t in range(1, int(self.horizon) + 1):
+                res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
+                                  discount=gamma, tie_tol=self.tie_tol)
+                keep, BG = _prune(res.vectors, 0.0, B, self._prune_mode())
+                Gamma = res.vectors[keep]
+                policies.append(AlphaVectorPolicy(Gamma, [res.actions[i] for i in keep], horizon=t))
+                # V_t at B: the pruning's own products B·Γᵀ when it kept every distinct vector (the
+                # same product ``values`` makes), else ``values``
+                values.append(BG.max(axis=-1) if BG is not None else policies[-1].values(B))
+                res.stats.update(vectors=len(keep), vectors_before_pruning=len(B))
+                backups.append(res.stats)
+        except KeyboardInterrupt:   # Ctrl-C: keep the horizons completed (the three lists grow in turn)
+            n = min(len(policies), len(values), len(backups) + 1)
+            del policies[n:], values[n:], backups[n - 1:]
+            interrupted = True
         b0 = np.asarray(getattr(model, "initial_belief", B[0]), float)
         stats = {"backups": backups, "time_s": time.perf_counter() - start, "time_expansion_s": t_expand,
                  "time_per_backup_s": [s["time_s"] for s in backups],
                  "candidate_evaluations": [s["candidate_evaluations"] for s in backups],
                  "branches": [s["branches"] for s in backups], "n_beliefs": len(B),
                  "n_candidates": bm.n_candidates, "value_b0": [p.value(b0) for p in policies]}
-        params = {"horizon": int(self.horizon), "maximizer": maximizer_name(self.maximizer), "expansion":
+        if interrupted:
+            stats["interrupted"] = True
+        params = {"horizon": len(policies) - 1, "maximizer": maximizer_name(self.maximizer), "expansion":
                   "fixed" if isinstance(self.beliefs, (np.ndarray, list, tuple)) else self.expansion,
                   "n_beliefs": len(B), "terminal": term, "discount": gamma, "decomposed": self.decomposed,
                   "sparse": self.sparse, "prune": self._prune_mode(), "tie_tol": self.tie_tol,
@@ -190,8 +203,13 @@ class PBVISolver:
         tables = {"V": ValueTable(beliefs=B, values=values, label="V_pbvi")}
         if bm.rho is not None:
             tables["reward_vectors"] = AlphaVectorPolicy(bm.rho, list(range(len(bm.rho))), horizon=0)
-        return SolveResult(solver=self.name, params=params, policies=policies, tables=tables,
-                           stats=stats, seed=self.seed if isinstance(self.seed, (int, np.integer)) else None)
+        if interrupted:
+            params["requested_horizon"] = int(self.horizon)
+        result = SolveResult(solver=self.name, params=params, policies=policies, tables=tables,
+                             stats=stats, seed=self.seed if isinstance(self.seed, (int, np.integer)) else None)
+        if interrupted:
+            raise Interrupted(result, int(self.horizon)) from None
+        return result
 
     def __repr__(self) -> str:
         return (f"PBVISolver(horizon={self.horizon}, maximizer={self.maximizer!r}, "
@@ -260,6 +278,7 @@ def q_values(model, B, Gamma, actions=None, *, tangents=None, discount=None) -> 
 
 
 PRUNES = ("pointwise", "belief", "none")
+_UNIT_ROUNDOFF, _TINY = float(np.finfo(float).eps) / 2, float(np.finfo(float).tiny)
 
 
 def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") -> np.ndarray:
@@ -268,18 +287,25 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
     ``mode="pointwise"``: duplicates and pointwise-dominated vectors are removed — α_i is dropped
     when some α_j ≥ α_i − tol in every state (j < i for equal vectors). Beliefs and posteriors are
     non-negative, so max_α u·α is unchanged for every u ≥ 0: the value function is the same
-    everywhere, only ties between equal vectors can change. With ``beliefs`` the test is only run
-    for the vectors that are not the clear winner at some belief (a winner by more than the
-    rounding of b·α cannot be dominated), so it costs O(|B|·|Γ|·S) plus the few left.
+    everywhere, only ties between equal vectors can change. With ``beliefs`` (non-negative) the
+    test is only run for the vectors that are not the clear winner at some belief (a winner by
+    more than a bound on the rounding of b·α cannot be dominated), each against the vectors
+    that come within that bound of it at one belief, so it costs O(|B|·|Γ|·S) and a few calls.
 
     ``mode="belief"`` (point-based, needs ``beliefs``): keep the first vector of largest b·α at
     each belief b (ties within :func:`apverify.conventions.first_max`'s tolerance to the first), so
     |Γ| ≤ |B| and V is unchanged on B; elsewhere V can only drop (a subset of vectors), so PBVI
     stays a lower bound of V*.
     """
+    return _prune(V, tol, beliefs, mode)[0]
+
+
+def _prune(V, tol, beliefs, mode):
+    """:func:`prune_vectors`, and B·V[keep]ᵀ when it was computed on the way (every distinct vector
+    kept, beliefs given: the product ``B @ V[keep].T`` itself), else None."""
     V = np.asarray(V, float)
     if mode == "none":
-        return np.arange(len(V))
+        return np.arange(len(V)), None
     if mode not in PRUNES:
         raise ValueError(f"prune: expected one of {', '.join(PRUNES)}, found {mode!r}")
     first = first_distinct_rows(V)               # distinct vectors, first occurrences
@@ -289,24 +315,17 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
         if beliefs is None:
             raise ValueError("prune='belief' needs the belief set (beliefs=)")
         win = first_max(np.atleast_2d(np.asarray(beliefs, float)) @ U.T, axis=1)
-        return first[np.unique(win)]
+        return first[np.unique(win)], None
     keep = np.ones(n, bool)
-    check = np.arange(n)
-    if beliefs is not None and n > 1:
-        P = np.atleast_2d(np.asarray(beliefs, float)) @ U.T              # (nB, n)
-        rows = np.arange(len(P))
-        arg = P.argmax(axis=1)
-        top = P[rows, arg]
-        P[rows, arg] = -np.inf
-        second = P.max(axis=1)                                            # the second largest
-        margin = tol + 1e-9 * np.maximum(1.0, np.abs(top))
-        winner = np.zeros(n, bool)
-        winner[arg[top - second > margin]] = True
-        check = np.flatnonzero(~winner)
+    B = None if beliefs is None else np.atleast_2d(np.asarray(beliefs, float))
+    if (n > 1 and B is not None and B.shape[0] and np.all(B >= 0) and np.isfinite(B).all()
+            and np.isfinite(U).all()):           # the margin argument needs b >= 0, finite values
+        P = _drop_dominated_at_beliefs(U, B, tol, keep)
+        return first[keep], (P if keep.all() else None)
     UT = np.ascontiguousarray(U.T)                  # (S, n)
     step = max(1, (1 << 18) // max(1, n))
-    for i0 in range(0, check.size, step):
-        rows = check[i0:i0 + step]
+    for i0 in range(0, n, step):
+        rows = np.arange(i0, min(n, i0 + step))
         # pairs (i, j) with α_j ≥ α_i − tol on the first few states, then the survivors in full
         cand = UT[0][None, :] >= UT[0, rows][:, None] - tol
         for s in range(1, min(4, UT.shape[0])):
@@ -321,7 +340,53 @@ def prune_vectors(V, tol: float = 0.0, beliefs=None, mode: str = "pointwise") ->
             blk = UT[s0:s0 + 4]
             ge = (blk[:, j] >= blk[:, i] - tol).all(axis=0)
             i, j = i[ge], j[ge]
-        if i.size:
-            le = (U[j] <= U[i] + tol).all(axis=1)        # with ge: equal within tol
-            keep[i[~le | (j < i)]] = False
-    return first[keep]
+        _drop(U, i, j, tol, keep, checked=True)
+    return first[keep], None
+
+
+def _drop(U, i, j, tol, keep, checked=False) -> None:
+    """keep[i] = False for the pairs (i, j) with α_j ≥ α_i − tol everywhere (``checked``: known)
+    and α_j ≰ α_i + tol somewhere or j < i."""
+    if not i.size:
+        return
+    if not checked:
+        ge = (U[j] >= U[i] - tol).all(axis=1)
+        i, j = i[ge], j[ge]
+    le = (U[j] <= U[i] + tol).all(axis=1)            # with ge: equal within tol
+    keep[i[~le | (j < i)]] = False
+
+
+def _drop_dominated_at_beliefs(U, B, tol, keep) -> np.ndarray:
+    """The pointwise test of :func:`prune_vectors`, on the pairs that pass it at one belief each.
+
+    If α_j ≥ α_i − tol everywhere then b·α_j ≥ b·α_i − tol Σb exactly at every b ≥ 0, and each
+    computed product differs from the exact one by at most γ_S b·|α| (any summation order, with
+    or without FMA; γ_S = S u / (1 − S u)): so such a j has P[b, j] ≥ P[b, i] − margin(b) at
+    every belief, margin(b) = tol Σb + 2 γ_S b·max|α| (with slack for the rounding of the test
+    itself). Hence a vector that beats every other by more than margin(b) at some belief is not
+    dominated; each other α_i is compared state by state only with the α_j that pass at the
+    belief b_i where α_i comes closest to the best vector. O(|B|·|Γ|·S) flops and few calls.
+    Returns P = B·Uᵀ (as computed: entries changed on the way are restored)."""
+    n, S = U.shape
+    P = B @ U.T                                                       # (nB, n)
+    rows = np.arange(len(P))
+    arg = P.argmax(axis=1)
+    top = P[rows, arg]
+    err = 8.0 * (S + 2) * _UNIT_ROUNDOFF
+    margin = (tol * B.sum(axis=1) + err * (B @ np.abs(U).max(axis=0))) * (1.0 + 1e-6) + _TINY
+    P[rows, arg] = -np.inf
+    clear = top - P.max(axis=1) > margin                              # a clear winner at b
+    P[rows, arg] = top
+    winner = np.zeros(n, bool)
+    winner[arg[clear]] = True
+    check = np.flatnonzero(~winner)
+    if not check.size:
+        return P
+    b = (P[:, check] - top[:, None]).argmax(axis=0)                   # b_i
+    step = max(1, (1 << 18) // n)
+    for c0 in range(0, check.size, step):
+        i, bi = check[c0:c0 + step], b[c0:c0 + step]
+        Pb = P[bi]                                                    # (m, n): b_i·α_j
+        ii, j = np.divmod(np.flatnonzero(Pb >= (Pb[np.arange(len(i)), i] - margin[bi])[:, None]), n)
+        _drop(U, i[ii], j, tol, keep)                                 # (1-D flatnonzero: faster)
+    return P

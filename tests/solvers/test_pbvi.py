@@ -456,6 +456,33 @@ def test_pointwise_prune_is_the_definition(seed, tol, with_beliefs):
                                   first[_pointwise_prune_by_definition(V[first], tol)])
 
 
+@given(st.integers(0, 2**31 - 1), st.sampled_from([0.0, 1e-12]))
+@settings(max_examples=60, deadline=None)
+def test_pointwise_prune_at_beliefs_is_the_definition_on_ulp_perturbations(seed, tol):
+    """Vectors one ulp above another in a few states (dominating it) or one ulp below (dominated):
+    b·α_j and b·α_i round to the same value or nearly, where a winner test at the beliefs must not
+    decide; beliefs with zero entries, point masses and rows that do not sum to 1. (Treating a
+    tie at a belief as a clear win fails here.)"""
+    rng = np.random.default_rng(seed)
+    n, S = int(rng.integers(2, 30)), int(rng.integers(1, 40))
+    V = rng.normal(scale=10.0 ** rng.integers(-3, 4), size=(n, S))
+    for _ in range(int(rng.integers(1, n + 1))):
+        i = int(rng.integers(0, n))
+        w = V[i].copy()
+        at = rng.random(S) < 0.3
+        w[at] = np.nextafter(w[at], np.inf if rng.random() < 0.7 else -np.inf)
+        V = np.vstack([V, w]) if rng.random() < 0.5 else np.vstack([w, V])
+    B = rng.dirichlet(np.ones(S) * 0.3, size=int(rng.integers(1, 25))) * rng.uniform(0.5, 2.0)
+    B[rng.random(B.shape) < 0.2] = 0.0
+    B = np.vstack([B, np.eye(S)[rng.integers(0, S, 3)]])
+    W = V + 0.0
+    _, first = np.unique(W, axis=0, return_index=True)
+    first = np.sort(first)
+    expected = first[_pointwise_prune_by_definition(V[first], tol)]
+    np.testing.assert_array_equal(prune_vectors(V, tol=tol, beliefs=B), expected)
+    np.testing.assert_array_equal(prune_vectors(V, tol=tol), expected)
+
+
 # ------------------------------------------------------------------ solver API, errors, stats
 
 def test_result_shape_stats_and_evaluation_counts():
@@ -472,6 +499,17 @@ def test_result_shape_stats_and_evaluation_counts():
     assert len(r.stats["time_per_backup_s"]) == 3 and r.stats["branches"][0] > 0
     assert r.tables["V"].values[3] == pytest.approx(r.values(B, 3))
     assert all(len(a) == 2 for a in r.policies[3].actions)
+
+
+@pytest.mark.parametrize("prune", ["pointwise", "belief", "none"])
+def test_value_table_is_each_policys_value_at_b_bit_for_bit(prune):
+    """V_t at B in ``tables["V"]`` (reused from the pruning's products where it can be) is
+    ``policies[t].values(B)``, every bit, at every t."""
+    for m, mx in ((ring_tracking(6, 2, false_positive=0.05), "lazy"), (ring_tracking(5, 2), "exhaustive")):
+        r = PBVISolver(4, mx, beliefs=40, tangents="per-state:2", prune=prune, seed=1).solve(m)
+        B = r.tables["V"].beliefs
+        for t, pol in enumerate(r.policies):
+            assert r.tables["V"].values[t].tobytes() == pol.values(B).tobytes()
 
 
 def test_negative_entropy_needs_a_tangent_set():
