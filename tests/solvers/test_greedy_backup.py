@@ -15,7 +15,6 @@ from solvers.backup import BackupModel, pbvi_backup
 from solvers.backup_kernels import first_distinct_rows
 from solvers.belief_sets import reachable_beliefs
 from solvers.greedy_backup import FactoredPosteriors, set_names, state_tangent_form
-import solvers.greedy_backup as greedy_backup
 from solvers.pbvi import q_values
 from tests.solvers.test_backup_model import moving_model
 

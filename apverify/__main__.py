@@ -1,0 +1,7 @@
+"""``python -m apverify``: the ``apverify`` command."""
+
+import sys
+
+from apverify.cli import main
+
+sys.exit(main())
