@@ -152,7 +152,7 @@ def _by_source(report: dict) -> dict:
 def headline(report: dict) -> list[str]:
     """The lines a suite opens with: what exit 1 means, then for the claims of the paper and then for the
     diagnostics, their counts and each violated row with its reason."""
-    from apverify.claims import SOURCES
+    from apverify.claims import SOURCES, source_of
 
     s = report["summary"]
     lines = [s.get("exit_code_meaning", EXIT_MEANING)]
@@ -160,7 +160,7 @@ def headline(report: dict) -> list[str]:
     by_source = _by_source(report)
     for src in SOURCES:
         lines.append(counts_line(src, by_source[src]))
-        mine = [v for v in viol if v.get("source", "diagnostic") == src]
+        mine = [v for v in viol if (v.get("source") or source_of(v["claim"])) == src]   # (older reports: the check's)
         if mine:
             lines.append(f"{len(mine)} violated (exit 1), {_VIOLATED_MEANS[src]}:")
             for v in mine:

@@ -163,6 +163,8 @@ def test_a_report_without_by_source_counts_its_results_by_their_checks_source(tm
     for r in old["results"]:
         r.pop("source", None)
         r.get("result", {}).pop("source", None)
+    for v in old["summary"].get("violated", []):      # the violated rows of the headline: the check's source
+        v.pop("source", None)
     assert headline(old) == headline(report)
     assert markdown(old) == markdown(report)
     # negative control: a report that drops its results as well has nothing to count for either source
