@@ -221,7 +221,15 @@ class _Writer:
         if key in self.keys:
             return
         self.keys.add(key)
-        self.fh.write(json.dumps(record) + "\n")
+        try:
+            self._append(json.dumps(record) + "\n")
+        except OSError as exc:          # write(2)'s error names no file: name the journal
+            if exc.filename is not None:
+                raise
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from exc
+
+    def _append(self, line: str) -> None:
+        self.fh.write(line)
         self.fh.flush()
         os.fsync(self.fh.fileno())
 

@@ -129,6 +129,19 @@ def test_the_suite_journal_on_a_full_disk_is_one_line_and_exit_2(tmp_path, monke
     assert _one_error_line(capsys) == "apverify: error: cannot write an output file (No space left on device)"
 
 
+def test_the_suite_journal_error_names_the_journal(tmp_path, monkeypatch, capsys):
+    import apverify.suite as suite
+
+    def full(self, line):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))     # write(2) itself names no file
+
+    monkeypatch.setattr(suite._Writer, "_append", full)
+    code = main(["suite", "ring:cells=3,k=1", "--claims", "test-sleepy", "--workers", "1", "--out", str(tmp_path),
+                 "--no-progress", "--no-plots"])
+    assert code == EXIT_USAGE
+    assert _one_error_line(capsys) == f"apverify: error: {tmp_path / 'results.jsonl'}: No space left on device"
+
+
 def test_a_file_size_limit_fails_the_real_write_and_keeps_the_old_file(tmp_path):
     """A kernel-level failure, not a stand-in: RLIMIT_FSIZE makes write(2) fail with EFBIG in the child."""
     resource = pytest.importorskip("resource")
