@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from apverify.frameworks import POMDPIR, RhoPOMDP
+from apverify.frameworks import RhoPOMDP
 from apverify.model import Model
 from apverify.problems import ring_tracking
 from apverify.reductions import reduce_rho_to_ir

@@ -11,7 +11,6 @@ brackets), replace a number, duplicate a line. ``FUZZ_EXAMPLES`` per reader (``t
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings

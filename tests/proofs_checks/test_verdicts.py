@@ -1,14 +1,11 @@
 """Verdicts of the registered claims: sensorless models and trees too large give verdicts, not
 tracebacks. (The verdict rule and the three-valued hypotheses themselves: tests/apverify/test_claims.py.)"""
 
-import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from apverify.errors import TreeTooLarge
-from apverify.io import load_model
 from apverify.problems import from_spec
 from tests.proofs_checks._claim_helpers import run_cli
 

@@ -345,9 +345,9 @@ def test_exact_vi_on_shuttle_to_18_has_no_lp_failure(peer_models_dir):
         warnings.simplefilter("ignore")
         model = load_model(peer_models_dir / "shuttle.95.POMDP")
     failures = exact = 0
-    for t, pol, st in ExactVISolver(18, terminal="zero").iterate(model):
-        failures += st.get("lp_failures", 0)
-        exact += st.get("lp_exact", 0)
+    for t, pol, stats in ExactVISolver(18, terminal="zero").iterate(model):
+        failures += stats.get("lp_failures", 0)
+        exact += stats.get("lp_exact", 0)
     assert failures == 0 and exact >= 1
 
 
@@ -364,14 +364,14 @@ def test_exact_vi_with_every_lp_decided_exactly_gives_the_same_sets(name, H, pee
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = load_model(peer_models_dir / name)
-    ref = [(pol.vectors, st.get("lp_exact", 0)) for _, pol, st in ExactVISolver(H, terminal="zero").iterate(model)]
+    ref = [(pol.vectors, stats.get("lp_exact", 0)) for _, pol, stats in ExactVISolver(H, terminal="zero").iterate(model)]
     monkeypatch.setattr(pr, "BATCH", 1)
     monkeypatch.setattr(pr._RegionLP, "solve", lambda self, alpha: None)
     monkeypatch.setattr(pr._RegionLP, "_fallback", lambda self, a: None)
     exact = 0
-    for (V, _), (t, pol, st) in zip(ref, ExactVISolver(H, terminal="zero").iterate(model)):
-        assert st.get("lp_failures", 0) == 0
-        exact += st.get("lp_exact", 0)
+    for (V, _), (t, pol, stats) in zip(ref, ExactVISolver(H, terminal="zero").iterate(model)):
+        assert stats.get("lp_failures", 0) == 0
+        exact += stats.get("lp_exact", 0)
         assert pol.vectors.shape == V.shape, t
         assert np.array_equal(np.unique(pol.vectors, axis=0), np.unique(V, axis=0)), t
     assert exact > 0 and all(e == 0 for _, e in ref)
