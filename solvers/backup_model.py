@@ -237,6 +237,16 @@ class BackupModel:
         return _low_rank(self.OST, self.S)
 
     @cached_property
+    def column_sums_low_rank(self):
+        """``sensor_split``'s Σ of the single-state columns and Σ of all columns, each in the form
+        c·1 + δ (:func:`_low_rank`), when the dense readings are (``reading_low_rank``); else None."""
+        if self.reading_low_rank is None:
+            return None
+        osing, osum = self.sensor_split[:2]
+        forms = (_low_rank(osum[:, None, :], self.S), _low_rank(osing[:, None, :], self.S))
+        return None if None in forms else forms
+
+    @cached_property
     def sensor_split(self):
         """The reading columns of every sensor slot split into single-state and dense ones
         (computed once per model): (Σ of the single-state columns (N + 1, S), Σ of all columns

@@ -49,7 +49,7 @@ import numpy as np
 from apverify.conventions import first_max, tie_tolerance
 from solvers.backup_context import BackupContext, Selection
 from solvers.backup_kernels import grid_rows, pair_rows, row_values
-from solvers.backup_model import _BLOCK_FLOATS, _low_rank
+from solvers.backup_model import _BLOCK_FLOATS
 
 _LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
 
@@ -112,51 +112,26 @@ class FactoredPosteriors:
                                                    ((Bp != 0).sum(axis=2) > 1).all()))
         # Without movements the split (dense posteriors, Σ of the single-state ones) is kept up
         # to date by ``extend`` instead of being recomputed from U at every step.
-        # Ob and U are then read only by the back-projection: the committed slots wait in
-        # ``_pending`` and are multiplied in once, by ``_flush``.
         self._compact = self.rows_sparse and not bm.M
-        self._pending: list = []
         if self._compact:
             d = (self.U != 0).sum(axis=2) > 1                               # (nB, 1)
             self._Ud = self.U * d[:, :, None]
             self._Ws = (self.U * ~d[:, :, None])[:, 0]
             self._od_any = bm.sensor_split[2].any(axis=2)                   # (N + 1, k)
 
-    def _width(self) -> int:
-        """Rows built per pair by an evaluation: Z·nz joint readings, Zd·k dense ones when compact."""
-        if self._compact:
-            return self._Ud.shape[1] * self.bm.sensor_split[2].shape[1]
-        return self.U.shape[1] * self.bm.OST.shape[1]
-
-    def _flush(self) -> None:
-        """Multiply the pending sensor slots into Ob (dropping joint readings impossible at every
-        belief), then U = b' ∘ Ob."""
-        if not self._pending:
-            return
-        bm, n = self.bm, len(self.idx)
-        Ob = self.Ob
-        for slot in self._pending:
-            Ob = (Ob[:, :, None, :] * bm.OST[slot][:, None, :, :]).reshape(n, -1, bm.S)
-            keep = Ob.any(axis=0).any(axis=1)
-            if not keep.all():
-                Ob = Ob.compress(keep, axis=1)
-        self._pending = []
-        self.Ob, self.U = Ob, self.Bp[self.move, self.idx][:, None, :] * Ob
-
     def future(self, b, e, Gamma, M, stats) -> np.ndarray:
         """F(b, 𝔞_b ∪ {e}) = Σ_𝐳 max_α u_𝐳·α for pairs (b[i], e[i]); F(b, 𝔞_b) if e is None."""
         bm, S = self.bm, self.bm.S
         if e is None:
-            self._flush()
             stats["candidate_evaluations"] += len(b)
             stats["branches"] += int(self.n_real[b].sum())
             return row_values(self.U[b].reshape(-1, S), Gamma, M, self.rows_sparse,
                               stats=stats).reshape(len(b), -1).sum(1)
-        n = len(b)
+        n, Z, nz = len(b), self.U.shape[1], bm.OST.shape[1]
         is_move = e >= bm.N if bm.M else None
         slot = np.where(is_move, bm.N, e) if bm.M else e
         out = np.empty(n)
-        per = max(1, _BLOCK_FLOATS // (self._width() * S))
+        per = max(1, _BLOCK_FLOATS // (Z * nz * S))
         for i in range(0, n, per):
             bb, ss = b[i:i + per], slot[i:i + per]
             mm = is_move[i:i + per] if bm.M else None
@@ -184,9 +159,10 @@ class FactoredPosteriors:
         ``future`` gives for the full grid of pairs (without movements, the same rows, products
         and sums built by one broadcast multiply instead of gathers)."""
         bm, S, nB, N = self.bm, self.bm.S, len(self.idx), self.bm.N
+        Z, nz = self.U.shape[1], bm.OST.shape[1]
         split = self.rows_sparse and self._split(M) is not None
         low_rank = bm.reading_low_rank if split else bm.all_readings_low_rank
-        if bm.M or low_rank is not None or nB * N > max(1, _BLOCK_FLOATS // (self._width() * S)):
+        if bm.M or low_rank is not None or nB * N > max(1, _BLOCK_FLOATS // (Z * nz * S)):
             n_el = bm.n_elements
             b, e = np.repeat(self.idx, n_el), np.tile(np.arange(n_el), nB)
             return self.future(b, e, Gamma, M, stats).reshape(nB, n_el)
@@ -237,15 +213,9 @@ class FactoredPosteriors:
         """X @ osum.T + Y @ osing.T (beliefs × sensor slots, ``sensor_split``). When both column
         sums have the form c·1 + δ with δ on few states (``_low_rank``; cameras watching one cell,
         S ≥ 128) as c (X·1) + Σ_j δ_j X[:, s_j], O(|B|·N) instead of two |B|·S·N products."""
-        bm = self.bm
-        forms = bm.__dict__.get("_closed_form_low_rank")
+        forms = self.bm.column_sums_low_rank
         if forms is None:
-            osing, osum = bm.sensor_split[:2]
-            forms = (None if bm.reading_low_rank is None else
-                     (_low_rank(osum[:, None, :], bm.S), _low_rank(osing[:, None, :], bm.S)))
-            bm.__dict__["_closed_form_low_rank"] = forms = forms if forms and None not in forms else False
-        if forms is False:
-            osing, osum = bm.sensor_split[:2]
+            osing, osum = self.bm.sensor_split[:2]
             return X @ osum.T + Y @ osing.T
         out = None
         for Z, (c, states, vals) in zip((X, Y), forms):
@@ -368,16 +338,11 @@ class FactoredPosteriors:
     def extend(self, slot) -> None:
         """Add sensor ``slot[b]`` (``N`` = identity) to every belief's set."""
         bm = self.bm
-        self.n_real = self.n_real * bm.n_real[slot]
-        self._ud = None
-        if self._compact:
-            self._pending.append(slot)
-            self._extend_split(slot)
-            return
         O = bm.OST[slot][:, None, :, :]
         n = len(slot)
         self.Ob = (self.Ob[:, :, None, :] * O).reshape(n, -1, bm.S)
         self.U = (self.U[:, :, None, :] * O).reshape(n, -1, bm.S)
+        self.n_real = self.n_real * bm.n_real[slot]
         if not self.rows_sparse and not bm.M and bm.real[:-1].all():
             return          # every reading of every sensor real, none impossible: nothing to drop
         if self.rows_sparse:         # impossible joint readings: Ob is zero in every state
@@ -392,6 +357,9 @@ class FactoredPosteriors:
             self.Ob, self.U = self.Ob.compress(keep, axis=1), self.U.compress(keep, axis=1)
             if self.real is not None:
                 self.real = self.real.compress(keep, axis=1)
+        self._ud = None
+        if self._compact:
+            self._extend_split(slot)
 
     def _extend_split(self, slot) -> None:
         """The split after adding sensor ``slot[b]``: a single-state posterior times any reading
@@ -434,7 +402,6 @@ class FactoredPosteriors:
 
     def groups(self):
         """(beliefs, U, O_rows, transition) for the back-projection."""
-        self._flush()
         yield self.idx, self.U, self.Ob, self.move
 
 
@@ -558,13 +525,12 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
         rounds += 1
         return q
 
-    # feasibility, kept up to date by the commits: not chosen, a sensor while fewer than K are
-    # chosen, a movement while none is (the first belief of a unit stands for the unit)
-    feas = ~post.chosen[U.start]
-    feas[:, :bm.N] &= (post.n_sensors[U.start] < bm.K)[:, None]
-    if bm.M:
-        feas[:, bm.N:] &= ~post.has_move[U.start][:, None]
     for _ in range(steps):
+        first = U.start
+        feas = ~post.chosen[first]
+        feas[:, :bm.N] &= (post.n_sensors[first] < bm.K)[:, None]
+        if bm.M:
+            feas[:, bm.N:] &= ~post.has_move[first][:, None]
         live = feas.any(axis=1)
         if not live.any():
             break
@@ -599,13 +565,6 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
         choice = first_max(Qf, axis=1, rtol=rtol)
         Qc = Qf[rows, choice]
         post.commit(choice[U.of_belief])
-        feas[rows, choice] = False
-        if bm.M:
-            moved = choice >= bm.N
-            feas[moved, bm.N:] = False
-            feas[~moved & (post.n_sensors[U.start] >= bm.K), :bm.N] = False
-        elif post.n_sensors[0] >= bm.K:      # every unit adds a sensor at every step
-            feas[:, :bm.N] = False
     stats["rounds"] = stats.get("rounds", 0) + rounds
     return Qc
 

@@ -3,6 +3,7 @@ and the one way the package writes an output file (:func:`write_file`)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 import tempfile
@@ -53,10 +54,8 @@ def write_file(path, data: str | bytes, label: str | None = None) -> None:
         raise UsageError(f"{where}: cannot write the file ({exc.strerror or exc})") from None
     finally:
         if tmp is not None:
-            try:
+            with contextlib.suppress(OSError):     # the temporary file may already be gone
                 os.unlink(tmp)
-            except OSError:
-                pass
 
 
 def write_text(path, text: str, label: str | None = None) -> None:

@@ -122,11 +122,12 @@ def test_closed_form_part_in_rank_r_form_is_the_products(fp):
     X, Y = rng.random((8, 130)), rng.random((8, 130))
     osing, osum = bm.sensor_split[:2]
     np.testing.assert_allclose(post._closed_form(X, Y), X @ osum.T + Y @ osing.T, rtol=1e-12, atol=1e-12)
-    assert bm.__dict__["_closed_form_low_rank"] is not False
+    assert bm.column_sums_low_rank is not None
     r = random_active_perception(states=130, sensors=3, k=2, readings=2, seed=2)
     bm2 = BackupModel(r, tangents(130))
     post2 = FactoredPosteriors(bm2, bm2.belief_terms(reachable_beliefs(r, 8, 2, seed=1))[0])
     osing2, osum2 = bm2.sensor_split[:2]
+    assert bm2.column_sums_low_rank is None
     np.testing.assert_array_equal(post2._closed_form(X, Y), X @ osum2.T + Y @ osing2.T)
 
 
@@ -197,8 +198,7 @@ def test_full_grid_evaluation_is_the_pairwise_one_bit_for_bit(name, sparse):
 def test_each_vector_is_the_backup_of_its_chosen_set(name, maximizer, sparse):
     """α_b · b = Q(b, 𝔞_b) for the set 𝔞_b the maximizer chose, Q from the direct reference
     ``q_values`` (one observation matrix per set, no reuse): the posteriors and likelihoods the
-    back-projection reads — multiplied in at once after the last step in the split path, step by
-    step elsewhere — are those of the chosen set."""
+    back-projection reads, built step by step, are those of the chosen set."""
     m = GRID_MODELS[name]()
     bm, B, Gamma = _backed_up(m, sparse)
     res = pbvi_backup(bm, B, Gamma, maximizer=maximizer)
