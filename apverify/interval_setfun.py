@@ -124,3 +124,105 @@ def decide_intervals(lattice: IntervalLattice, L, U, prop: str, *, tol: float | 
                               "numbers": {"violation_at_least": float(lo[k_fail])},
                               "intervals": {str(list(sets[i])): [float(L[i]), float(U[i])] for i in (x, y)}}
     return out
+
+
+def epsilon_intervals(lattice: IntervalLattice, L, U) -> dict:
+    r"""The smallest ε for which f is ε-submodular on the family (the definition before Lemma 8,
+    :func:`apverify.setfun.epsilon_submodularity`), known up to an interval from f's intervals:
+
+    .. math:: \varepsilon(f) = \max\bigl(0, \max_{M \subsetneq N,\ e \notin N}
+              [\Delta(e \mid N) - \Delta(e \mid M)]\bigr) \in [\varepsilon_{lo}, \varepsilon_{hi}],
+
+    each pair's term lying between :math:`L(N{+}e) - U(N) - U(M{+}e) + L(M)` and
+    :math:`U(N{+}e) - L(N) - L(M{+}e) + U(M)`, so the maximum of the true terms lies between the
+    maxima of those ends. The inner maximum over :math:`M \subsetneq N` is a subset-max, computed
+    by a dynamic programme over the down-closed family by size (never by listing the pairs).
+
+    Returns ``eps_lower``, ``eps_upper`` (both ≥ 0), ``n_pairs`` (the (N, e) with N + e in the
+    family and N ≠ ∅) and a ``witness`` (M, N, e) of the lower end when it is positive.
+    """
+    L = np.asarray(L, float)
+    U = np.asarray(U, float)
+    sets = lattice.sets
+    index = {s: i for i, s in enumerate(sets)}
+    elements = sorted({e for s in sets for e in s})
+    pos = {e: j for j, e in enumerate(elements)}
+    n, F = len(elements), len(sets)
+    neg = -np.inf
+    # h(M, e) for the two ends: U(M) - L(M+e) (upper) and L(M) - U(M+e) (lower); -inf where M+e is absent
+    ext = np.full((F, n), -1, dtype=np.intp)
+    for i, s in enumerate(sets):
+        xs = set(s)
+        for e in elements:
+            if e not in xs:
+                j = index.get(tuple(sorted(s + (e,))))
+                if j is not None:
+                    ext[i, pos[e]] = j
+    has = ext >= 0
+    jj = np.where(has, ext, 0)
+    h_hi = np.where(has, U[:, None] - L[jj], neg)
+    h_lo = np.where(has, L[:, None] - U[jj], neg)
+    # strict-subset maxima, by size: g(N) = max over x in N of max(h(N - x), g(N - x))
+    g_hi = np.full((F, n), neg)
+    g_lo = np.full((F, n), neg)
+    arg_lo = np.full((F, n), -1, dtype=np.intp)
+    for i in sorted(range(F), key=lambda k: len(sets[k])):
+        s = sets[i]
+        for x in s:
+            k = index.get(tuple(y for y in s if y != x))
+            if k is None:
+                continue
+            cand_hi = np.maximum(h_hi[k], g_hi[k])
+            g_hi[i] = np.maximum(g_hi[i], cand_hi)
+            better = h_lo[k] >= g_lo[k]
+            cand_lo = np.where(better, h_lo[k], g_lo[k])
+            cand_arg = np.where(better, k, arg_lo[k])
+            take = cand_lo > g_lo[i]
+            g_lo[i] = np.where(take, cand_lo, g_lo[i])
+            arg_lo[i] = np.where(take, cand_arg, arg_lo[i])
+    top_hi = np.where(has, U[jj] - L[:, None] + g_hi, neg)
+    top_lo = np.where(has, L[jj] - U[:, None] + g_lo, neg)
+    valid = has & np.isfinite(g_hi)
+    n_pairs = int(valid.sum())
+    if n_pairs == 0:
+        return {"eps_lower": 0.0, "eps_upper": 0.0, "n_pairs": 0, "vacuous": True}
+    eps_hi = float(max(0.0, np.max(top_hi[valid])))
+    flat = int(np.argmax(np.where(valid, top_lo, neg)))
+    iN, ie = divmod(flat, n)
+    eps_lo = float(max(0.0, top_lo[iN, ie]))
+    out = {"eps_lower": eps_lo, "eps_upper": eps_hi, "n_pairs": n_pairs,
+           "widest": float(np.max(U - L)) if F else 0.0}
+    if eps_lo > 0:
+        iM, e = int(arg_lo[iN, ie]), elements[ie]
+        out["witness"] = {"M": list(sets[iM]), "N": list(sets[iN]), "e": e,
+                          "gain_M_upper": float(U[ext[iM, ie]] - L[iM]),
+                          "gain_N_lower": float(L[ext[iN, ie]] - U[iN]), "excess_at_least": eps_lo}
+    return out
+
+
+def greedy_sets(lattice: IntervalLattice, L, U, K: int, tau: float) -> list:
+    """Every set that Algorithm 1 (``greedy-argmax``, K steps, each adding the element of largest
+    gain) can return on some f inside the intervals, under any tie rule within ``tau``: from each
+    current set Y, every e with :math:`U(Y{+}e) \\ge \\max_j L(Y{+}j) - \\tau` is followed (the gains
+    share f(Y), so they compare as f(Y + e)); branches are merged by set. A step with no extension
+    in the family ends that branch (as the tree's greedy stops when no feasible element is left)."""
+    L = np.asarray(L, float)
+    U = np.asarray(U, float)
+    index = {s: i for i, s in enumerate(lattice.sets)}
+    elements = sorted({e for s in lattice.sets for e in s})
+    current, done = {()}, set()
+    for _ in range(K):
+        nxt = set()
+        for Y in current:
+            ys = set(Y)
+            js = [index[t] for t in (tuple(sorted(Y + (e,))) for e in elements if e not in ys) if t in index]
+            if not js:
+                done.add(Y)
+                continue
+            js = np.asarray(js)
+            best = float(np.max(L[js]))
+            nxt.update(lattice.sets[j] for j in js[U[js] >= best - tau])
+        current = nxt
+        if not current:
+            break
+    return sorted(current | done)

@@ -17,6 +17,12 @@ Split η = max(η₊, η₋), η₊ = sup (ρ − ρ̃) and η₋ = sup (ρ̃ �
 
 For two states, :func:`eta_exact_2state` uses the breakpoints of the upper envelope in closed
 form. :func:`eta_sampled` is a sampled lower bound for comparison.
+
+The cells' vertices grow combinatorially with |S| (10 s at 12 states, no answer in 10 minutes at
+20). Above :data:`CELLS_MAX_STATES` states, ``"auto"`` takes :func:`eta_simplicial`, an anytime
+branch and bound on sub-simplices whose upper bound is proven at every stage (looser, never
+unsound): on a simplex with vertices w_i, convexity gives ρ(b) ≤ Σ λ_i ρ(w_i) and every tangent
+gives ρ̃(b) ≥ α_j·b, so sup (ρ − ρ̃) ≤ min_j max_i (ρ(w_i) − α_j·w_i).
 """
 
 from __future__ import annotations
@@ -29,8 +35,11 @@ import numpy as np
 
 from apverify.rewards import NegativeEntropy, PWLCReward
 
-__all__ = ["EtaResult", "eta_exact_2state", "eta_certified", "eta_sampled", "approximation_error",
-           "lemma7_epsilon"]
+__all__ = ["EtaResult", "eta_exact_2state", "eta_certified", "eta_simplicial", "eta_sampled",
+           "approximation_error", "lemma7_epsilon", "CELLS_MAX_STATES"]
+
+#: ``approximation_error(method="auto")`` enumerates the cells' vertices up to this many states.
+CELLS_MAX_STATES = 12
 
 
 @dataclass(frozen=True)
@@ -357,16 +366,86 @@ def eta_sampled(rho, gamma, *, n_samples: int = 20000, seed=None) -> EtaResult:
                      {"n_samples": len(B)})
 
 
+def eta_simplicial(rho, gamma, *, budget_seconds: float = 5.0, max_regions: int = 200_000,
+                   rtol: float = 1e-3) -> EtaResult:
+    """A proven upper bound on η₊ = sup (ρ − ρ̃) for a convex ρ by branch and bound on sub-simplices
+    (module docstring), with η₋ as in :func:`eta_certified`.
+
+    Each region's bound min_j max_i (ρ(w_i) − α_j·w_i) is an upper bound on the gap over the region
+    (Jensen for ρ, one tangent below ρ̃); the region of largest bound is split at the midpoint of
+    its longest edge until the largest bound is within ``rtol`` of the best gap found at a vertex
+    or centroid, or ``budget_seconds`` / ``max_regions`` is spent. ``bound`` is the largest bound
+    over the regions left (plus a rounding allowance), ``value`` the best gap attained."""
+    import heapq
+    import time
+
+    V = _vectors(gamma)
+    m, n = V.shape
+    deadline = time.monotonic() + float(budget_seconds)
+    rounding = 1e-12 * (1.0 + float(np.abs(V).max()))
+
+    def rho_at(W):
+        return np.asarray(rho.value(W), float)
+
+    def bound_of(W, rw):
+        return float(np.min(np.max(rw[:, None] - W @ V.T, axis=0)))
+
+    best, best_b, evals = -np.inf, None, 0
+
+    def attain(X):
+        nonlocal best, best_b, evals
+        g = _gap(rho, X, V)
+        evals += len(X)
+        i = int(np.argmax(g))
+        if g[i] > best:
+            best, best_b = float(g[i]), X[i]
+
+    W0 = np.eye(n)
+    r0 = rho_at(W0)
+    attain(np.vstack([W0, W0.mean(axis=0, keepdims=True)]))
+    heap = [(-bound_of(W0, r0), 0, W0, r0)]
+    count, regions = 1, 1
+    while heap and regions < max_regions and time.monotonic() < deadline:
+        ub = -heap[0][0]
+        if ub - best <= rtol * max(1.0, abs(best)):
+            break
+        _, _, W, rw = heapq.heappop(heap)
+        d = ((W[:, None, :] - W[None, :, :]) ** 2).sum(axis=2)
+        p, q = np.unravel_index(int(np.argmax(d)), d.shape)
+        mid = 0.5 * (W[p] + W[q])
+        rm = rho_at(mid[None])[0]
+        attain(np.vstack([mid[None], W.mean(axis=0, keepdims=True)]))
+        for k in (p, q):
+            Wc, rc = W.copy(), rw.copy()
+            Wc[k], rc[k] = mid, rm
+            heapq.heappush(heap, (-bound_of(Wc, rc), count, Wc, rc))
+            count += 1
+        regions += 1
+    over_bound = max(-heap[0][0] if heap else best, best)
+    under, under_bound, b_under, ev2 = _under(rho, V)
+    value = max(best, under)
+    argmax = best_b if best >= under else b_under
+    return EtaResult(float(value), float(max(over_bound, under_bound, value) + rounding), argmax, "simplicial",
+                     float(best), float(under), evals + ev2,
+                     {"regions": regions, "budget_seconds": float(budget_seconds), "over_bound": float(over_bound),
+                      "under_bound": float(under_bound), "rtol": rtol})
+
+
 def approximation_error(rho, gamma, *, method: str = "auto", seed=None, **options) -> EtaResult:
-    """η by ``method``: ``"exact"`` (2 states), ``"certified"``, ``"sampled"`` or ``"auto"``
-    (exact for 2 states, certified otherwise)."""
+    """η by ``method``: ``"exact"`` (2 states), ``"certified"`` (the cells' vertices),
+    ``"simplicial"`` (:func:`eta_simplicial`, any number of states, a looser proven bound),
+    ``"sampled"`` or ``"auto"`` (exact for 2 states, certified up to :data:`CELLS_MAX_STATES`
+    states, simplicial above)."""
     n = _vectors(gamma).shape[1]
     if method == "auto":
-        method = "exact" if n == 2 else "certified"
+        method = "exact" if n == 2 else ("certified" if n <= CELLS_MAX_STATES else "simplicial")
     if method == "exact":
         return eta_exact_2state(rho, gamma)
     if method == "certified":
         return eta_certified(rho, gamma, **options)
+    if method == "simplicial":
+        return eta_simplicial(rho, gamma, **options)
     if method == "sampled":
         return eta_sampled(rho, gamma, seed=seed, **options)
-    raise ValueError(f"approximation_error.method: expected auto, exact, certified or sampled, found {method!r}")
+    raise ValueError("approximation_error.method: expected auto, exact, certified, simplicial or sampled, "
+                     f"found {method!r}")

@@ -234,16 +234,98 @@ def interval_cases(run: BoundedRun, beliefs, horizon: int, specs, sets) -> tuple
     return cases, missing
 
 
-def without_bounds(claim, model, horizon: int, seed, method: str):
-    """The result of a check that has no bounded method yet, when ``method`` resolves to bounds:
-    ``inconclusive`` with one line saying why (never an internal error)."""
-    from apverify.claims import Hypothesis
+def lattice_family(model, k_prime=None) -> tuple[list, int, bool]:
+    """``(sets, K′, full)`` for a check whose *hypotheses* are lattice properties over every subset
+    of A⁺ (the paper's domain of Q(b, ·)): K′ = N by default when all 2^N sets fit
+    :data:`DEFAULT_MAX_SETS`, else :func:`checked_family`'s default; ``full`` tells whether the family
+    is the whole lattice. On a smaller family a property can be refuted (a failing inequality among
+    its sets fails on the lattice) but not established (:func:`on_family`)."""
+    N = model.n_sensors
+    if k_prime is None and 2 ** N <= DEFAULT_MAX_SETS:
+        k_prime = N
+    sets, kp = checked_family(model, k_prime)
+    return sets, kp, kp == N
 
-    why = ("-o method=bounds was asked" if method == "bounds" else
-           "the exhaustive tree does not fit this model at this horizon (-o method=auto)")
-    h = Hypothesis("measured", "undecided", f"{claim.id} decides on the exhaustive tree only, and {why}; "
-                   "its bounded method is not written yet (thm4, thm5 and lemma-monotone have one)", "exact",
-                   {"method": "none"})
-    return claim.result(model, [h], None, horizon=horizon, seed=seed,
-                        figures={"method": "none", "reason": "no bounded method; the tree does not fit or was not asked"},
-                        notes=["use -o method=tree at a horizon where the tree fits, or a smaller model"])
+
+def on_family(status: str, full: bool) -> str:
+    """A lattice property decided on a family of sets, as a status of the property on the whole
+    lattice: ``holds`` only when the family is the lattice; ``fails`` and ``undecided`` as they are."""
+    return status if (status != "holds" or full) else "undecided"
+
+
+def feasible_sample(model, max_sets: int = 2000) -> tuple[list, int]:
+    """``(sets, count)``: the feasible sensor sets (at most ``max_sets`` of them, by size then
+    lexicographically) and how many there are, counted without listing them."""
+    from math import comb
+
+    from apverify.conventions import feasible_sizes
+    from apverify.kernel import sets_of_size
+
+    N = model.n_sensors
+    sizes = list(feasible_sizes(model.budget, getattr(model, "budget_mode", "at_most")))
+    count = sum(comb(N, k) for k in sizes if k <= N)
+    out = []
+    for k in sizes:
+        for block in sets_of_size(N, k, block=max_sets):
+            out.extend(block[: max_sets - len(out)])
+            if len(out) >= max_sets:
+                return out, count
+    return out, count
+
+
+def convexity_for_all_policies(run: BoundedRun, model, beliefs, horizon: int, *, tol: float = 1e-9):
+    r"""":math:`V^\pi_t` convex for all t, π" (Theorems 6 and 7) decided from certified intervals,
+    as :func:`proofs_checks._common.convexity_for_all_policies` decides it on the tree: holds
+    (structural) with one feasible sensor set; otherwise a constructed policy — sensor set
+    :math:`\mathfrak a_m` at the midpoint :math:`b_m` of b and c, :math:`\mathfrak a_1` at b and
+    :math:`\mathfrak a_2` at c, then optimal — has :math:`V^\pi_1(b_m) - \tfrac12[V^\pi_1(b) +
+    V^\pi_1(c)] = Q^*_1(b_m, \mathfrak a_m) - \tfrac12[Q^*_1(b, \mathfrak a_1) + Q^*_1(c, \mathfrak a_2)]`
+    for any three sets; with the best lower end at :math:`b_m` and the smallest upper ends at b and
+    c, a gap above the band for every value inside the intervals **fails, bounded**. The sets tried
+    are the feasible ones (up to 2000 of them: any sets give a valid policy); t = 1, and t = 2 when
+    the horizon allows it (with V_0 = 0, Q_1 does not depend on the set)."""
+    from apverify import setfun
+    from apverify.claims import Hypothesis
+    from proofs_checks._common import fl, rho_convex
+
+    name = "V^pi_t convex for all t, pi"
+    status, why = rho_convex(model)
+    if status != "holds":
+        return Hypothesis(name, "undecided", why, "exact", {"policies": "every policy"})
+    sets, count = feasible_sample(model)
+    if count == 1:
+        return Hypothesis(name, "holds",
+                          f"one feasible sensor set, so every policy is the same open-loop policy; its V_t is convex "
+                          f"by induction ({why}; each E_z V_(t-1)(b^z) is a perspective of a convex function at a "
+                          "linear image of b)", "exact", {"policies": "every policy", "beliefs": "every belief"})
+    B = np.asarray(beliefs, float)
+    S = B.shape[1]
+    u = np.full(S, 1.0 / S)
+    near = -np.inf
+    for t, i, eps, target in ((t, i, eps, target) for t in range(1, min(horizon, 2) + 1) for i in range(len(B))
+                              for eps in (0.5, 0.1) for target in (u, *np.eye(S)[:3])):
+        b = B[i]
+        c = (1 - eps) * b + eps * target
+        if np.allclose(c, b):
+            continue
+        pts = np.vstack([b, c, (b + c) / 2])
+        bd = run.q_values(pts, t, sets, "optimal", weight=1.0)
+        if bd is None:
+            return Hypothesis(name, "undecided", "the constructed policy's values were not bounded within the "
+                              "budget", "bounded", {"policies": "every policy"})
+        gap = float(np.max(bd.lower[2]) - 0.5 * (np.min(bd.upper[0]) + np.min(bd.upper[1])))
+        scale = float(np.max(np.abs(np.r_[bd.lower.ravel(), bd.upper.ravel()])))
+        st = setfun.decide_at_most(gap, 0.0, scale, tol=tol)
+        if st == "fails":
+            d = "the uniform belief" if target is u else f"the vertex {model.states[int(np.argmax(target))]}"
+            return Hypothesis(
+                name, "fails",
+                f"a policy that takes the best sensor set at b_m = (b{i} + c)/2 and the worst at b{i} and at "
+                f"c = {1 - eps:g} b{i} + {eps:g} d, d {d} (then optimal) has V^pi_{t}(b_m) at least {gap:.4g} "
+                f"above its chord (certified intervals over {len(sets)} of the {count} feasible sets)",
+                "bounded", {"policies": "a constructed belief policy",
+                            "beliefs": f"b{i} and c = {[fl(x, 6) for x in c]}", "t": str(t)})
+        near = max(near, gap)
+    return Hypothesis(name, "undecided",
+                      f"no constructed switching policy shows a gap beyond the intervals' widths (largest certified "
+                      f"gap {near:.3g}); 'for all pi' cannot be enumerated", "bounded", {"policies": "every policy"})

@@ -24,10 +24,12 @@ import numpy as np
 
 from apverify.bounds import chi, eps_greedy_bound, eps_greedy_bound_derived, eps_prime
 from apverify.claims import Claim
+from apverify.errors import UsageError
 from proofs_checks._approx import approximate, eta_for
 from apverify import setfun
 from proofs_checks._common import (Record, beliefs_and_policies, case_witness, conclusion_of, fl, lattice_check,
-                                   lattice_status, per_case_verdict, q_cases, reject_options, shift_amount, shift_weight)
+                                   lattice_status, per_case_verdict, q_cases, reject_options, reward_floor, shift_amount,
+                                   shift_weight)
 from proofs_checks.thm3_nemhauser import greedy_vs_optimum
 
 __all__ = ["Lemma9EpsGreedy", "HYPOTHESES", "approx_or_model"]
@@ -57,7 +59,8 @@ class Lemma9EpsGreedy(Claim):
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eps="measured",
               eta="horizon", shift="corrected", policies="all", n_open_loop=2, n_adaptive=2, tol=None,
-              terminal=None, assume=(), inject=None, method="auto", **options):
+              terminal=None, assume=(), inject=None, method="auto", budget_seconds=None, quiet=False, k_prime=None,
+              **options):
         """Measure Lemma 9 on every case of the approximated model.
 
         Parameters
@@ -70,15 +73,20 @@ class Lemma9EpsGreedy(Claim):
             As in the other checks (``inject(name, t, policy, Q) -> Q``, name ``"Qtilde"``).
         """
         reject_options(options)
-        from proofs_checks._bounded import choose_method, without_bounds
+        from proofs_checks._bounded import choose_method
 
-        if choose_method(model, horizon, method) == "bounds":
-            return without_bounds(self, model, horizon, seed, method)
+        chosen_method = choose_method(model, horizon, method)
+        if chosen_method == "bounds" and inject is not None:
+            raise UsageError("option inject: only with method=tree")
         approx, eta_rho, desc = approx_or_model(model, tangents, seed)
         c = shift_amount(approx, shift)
         g, K = float(model.discount), max(model.budget, 1)
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
+        if chosen_method == "bounds":
+            return bounded_check(self, model, approx, B, specs, horizon=horizon, seed=seed, c=c, eps=eps, eta=eta,
+                                 eta_rho=eta_rho, desc=desc, tol=tol, terminal=terminal, assume=assume,
+                                 budget_seconds=budget_seconds, quiet=quiet, k_prime=k_prime)
         cases = q_cases(approx, B, horizon, specs, terminal=terminal, inject=inject, name="Qtilde")
         records, derived_ok, ratios = [], True, []
         for case in cases:
@@ -113,3 +121,95 @@ class Lemma9EpsGreedy(Claim):
                  "derived_bound_held: the bound the proof's steps give, [1-(1-1/K)^K] Q(a*) - chi_K eps"]
         return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures,
                            witness=witness, notes=notes, beliefs=len(B), belief_set=B)
+
+
+def bounded_check(claim, model, approx, B, specs, *, horizon, seed, c, eps, eta, eta_rho, desc, tol, terminal, assume,
+                  budget_seconds, quiet, k_prime):
+    r"""Lemma 9 on certified intervals of :math:`\tilde Q^\pi_t + c` over the sets of at most K′ sensors
+    (:func:`proofs_checks._bounded.lattice_family`).
+
+    Hypotheses per case: non-negative exactly from ρ̃'s range when ρ̃ + c ≥ 0 (then every Q̃ ≥ 0),
+    else from the intervals; monotone from the intervals; ε-submodular with ε the upper end of
+    :func:`apverify.interval_setfun.epsilon_intervals` (``eps="measured"``: the function is
+    ε-submodular for every ε at least its own, so the lemma applies with that ε — a weaker but valid
+    instance) or ε' (``eps="lemma"``). On a family smaller than the lattice a property can be
+    refuted there, not established. Conclusion: every set greedy can return on some function
+    inside the intervals (:func:`apverify.interval_setfun.greedy_sets`, any tie rule) has its lower
+    end above (1 − 1/e) U(a*) − 4χ_K ε_lo (true), or every one has its upper end below
+    (1 − 1/e) L(a*) − 4χ_K ε_hi (false); the bound decreases in ε, so these hold for the true ε. With a
+    measured ε on a partial family a failure is left undecided (the lattice's ε may be larger)."""
+    from apverify.conventions import TIE_RTOL, feasible_sizes
+    from apverify.interval_setfun import IntervalLattice, decide_intervals, epsilon_intervals, greedy_sets
+    from proofs_checks._bounded import (BoundedRun, interval_cases, lattice_family, on_family,
+                                        require_one_level)
+
+    g, K = float(model.discount), max(model.budget, 1)
+    sets, kp, full = lattice_family(model, k_prime)
+    run = BoundedRun(approx, terminal=terminal, budget_seconds=budget_seconds, quiet=quiet,
+                     n_tasks=horizon * len(specs) * len(B))
+    require_one_level(run, approx, len(B), kp, f"Q~_t on every set of at most {kp} sensors")
+    lat = IntervalLattice(sets)
+    sizes = set(feasible_sizes(model.budget, getattr(model, "budget_mode", "at_most")))
+    feas = np.array([len(a) in sizes for a in sets])
+    index = {a: i for i, a in enumerate(sets)}
+    floor = reward_floor(approx.belief_reward, approx.n_states) + c
+    cases, missing = interval_cases(run, B, horizon, specs, sets)
+    records, ratios, derived_ok = [], [], True
+    for cs in cases:
+        s = c * shift_weight(model, cs.t, terminal)
+        L, U = cs.lower + s, cs.upper + s
+        sc = max(1.0, float(np.max(np.abs(np.r_[L, U]))))
+        if floor >= -1e-12:
+            nonneg = "holds"
+        else:
+            st = setfun.decide_at_most(-float(np.min(U)), 0.0, sc, tol=tol)
+            nonneg = "fails" if st == "fails" else on_family(setfun.decide_at_most(-float(np.min(L)), 0.0, sc, tol=tol), full)
+        mono = on_family(decide_intervals(lat, L, U, "monotone", tol=tol)["status"], full)
+        er = epsilon_intervals(lat, L, U)
+        if eps == "measured":   # the strongest instance: the function's own ε, somewhere in [eps_lower, eps_upper]
+            e_hold, e_fail, eps_status = er["eps_lower"], er["eps_upper"], ("holds" if full else "undecided")
+        else:
+            e_hold = e_fail = eps_prime(g, eta_for(eta, eta_rho, g, cs.t))
+            eps_status = ("fails" if setfun.decide_at_most(er["eps_lower"], e_hold, sc, tol=tol) == "fails" else
+                          on_family(setfun.decide_at_most(er["eps_upper"], e_hold, sc, tol=tol), full))
+        tau = 2 * TIE_RTOL * max(1.0, run.engine._scale(cs.t) + abs(s), sc)
+        G = greedy_sets(lat, L, U, model.budget, tau)
+        gi = np.array([index[a] for a in G])
+        g_lo, g_hi = float(np.min(L[gi])), float(np.max(U[gi]))
+        o_lo, o_hi = float(np.max(L[feas])), float(np.max(U[feas]))
+        # the bound decreases in ε: it holds for the true ε if it holds at the smallest ε possible, fails if
+        # it fails at the largest (known only on the whole lattice when ε is measured)
+        b_lo, b_hi = eps_greedy_bound(o_lo, e_fail, K), eps_greedy_bound(o_hi, e_hold, K)
+        if setfun.decide_at_most(b_hi, g_lo, sc, tol=tol) == "holds":
+            ok = True
+        elif setfun.decide_at_most(b_lo, g_hi, sc, tol=tol) == "fails" and (eps == "lemma" or full):
+            ok = False
+        else:
+            ok = None
+        derived_ok &= bool(g_lo >= eps_greedy_bound_derived(o_hi, e_hold, K) - 1e-10 * sc) or o_hi < 0
+        if o_hi > 0:
+            ratios.append(g_lo / o_hi)
+        w = {"t": cs.t, "belief_index": cs.index, "belief": [fl(x) for x in cs.belief], "q": f"Q~{cs.policy.q_label[1:]}",
+             "policy": cs.policy.description, "greedy_sets": [list(a) for a in G[:10]], "n_greedy_sets": len(G),
+             "greedy_value": [fl(g_lo), fl(g_hi)], "optimal_value": [fl(o_lo), fl(o_hi)], "eps": [fl(e_hold), fl(e_fail)],
+             "eps_found": [fl(er["eps_lower"]), fl(er["eps_upper"])], "bound": [fl(b_lo), fl(b_hi)],
+             "chi_K": fl(chi(K)), "shift": fl(c), "depth": cs.depth}
+        hyp = {"non-negative": nonneg, "monotone": mono, "eps-submodular": eps_status}
+        records.append(Record(hyp, ok, g_lo - b_hi, w, cs.policy.family))
+    for _ in missing:   # not bounded within the budget: nothing is decided there
+        records.append(Record({k: "undecided" for k in HYPOTHESES}, None, float("inf"), {}, "not bounded"))
+    hyps, conclusion, witness, figs = per_case_verdict(
+        records, HYPOTHESES, assume=assume, methods={k: "bounded" for k in HYPOTHESES},
+        scope={"sets": f"|a| <= {kp}" + (" (every subset)" if full else "")})
+    meta = run.close()
+    decided = sum(r.conclusion is not None for r in records)
+    figures = {"method": "bounded", "worst_ratio_lower": fl(min(ratios)) if ratios else None,
+               "derived_bound_held": bool(derived_ok), "chi_K": fl(chi(K)), "eps_mode": eps, "eta_reward": fl(eta_rho),
+               "shift": fl(c), "n_cases": len(records), "n_cases_not_bounded": len(missing),
+               "fraction_conclusion_decided": fl(decided / len(records)) if records else None, "k_prime": kp,
+               "checked_sets": f"every set of at most {kp} sensors ({len(sets)} sets)" + (", the whole lattice" if full else ""),
+               **figs, "bounds": meta, "beliefs": len(B), "policies": [s.name for s in specs]}
+    notes = [f"Q~ from {desc}, shifted by {c:.6g}; greedy takes K = {model.budget} steps; Q~_t bounded by "
+             f"solvers.value_bounds on every set of at most {kp} sensors"] + meta["notes"]
+    return claim.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures, witness=witness,
+                        notes=notes, beliefs=len(B), belief_set=B)

@@ -38,6 +38,7 @@ import numpy as np
 
 from apverify.bounds import eps_prime
 from apverify.claims import Claim
+from apverify.errors import UsageError
 from proofs_checks._approx import ETA_MODES, approximate, eta_for
 from apverify import setfun
 from proofs_checks._common import (Case, Record, beliefs_and_policies, case_witness, conclusion_of, fl, lattice_check,
@@ -80,7 +81,7 @@ class LemmaEpsSubmodular(Claim):
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eta="reward",
               policies="all", n_open_loop=2, n_adaptive=2, tol=None, terminal=None, assume=(), inject=None,
-              method="auto", **options):
+              method="auto", budget_seconds=None, quiet=False, k_prime=None, **options):
         """Measure ε of Q̃^π_t against ε' = 4(γ+1)η on every case.
 
         Parameters
@@ -95,15 +96,21 @@ class LemmaEpsSubmodular(Claim):
             ``inject(name, t, policy, table) -> table`` for ``"Q"`` and ``"Qtilde"`` (negative controls).
         """
         reject_options(options)
-        from proofs_checks._bounded import choose_method, without_bounds
+        from proofs_checks._bounded import choose_method
 
-        if choose_method(model, horizon, method) == "bounds":
-            return without_bounds(self, model, horizon, seed, method)
+        chosen_method = choose_method(model, horizon, method)
+        if chosen_method == "bounds" and inject is not None:
+            raise UsageError("option inject: only with method=tree")
         approx, gamma, eres = approximate(model, tangents, seed)
         eta_rho = float(eres.bound)
         g = float(model.discount)
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
+        if chosen_method == "bounds":
+            return bounded_check(self, model, approx, B, specs, horizon=horizon, seed=seed, eta=eta, eta_rho=eta_rho,
+                                 tangents=tangents, n_tangents=int(np.asarray(gamma.vectors).shape[0]), tol=tol,
+                                 terminal=terminal, assume=assume, budget_seconds=budget_seconds, quiet=quiet,
+                                 k_prime=k_prime)
         reward_ok = True
         records, by_t, by_mode, greedy_err = [], {}, {m: {"violations": 0, "value_hypothesis_refuted": 0}
                                                       for m in ETA_MODES}, {}
@@ -161,3 +168,92 @@ class LemmaEpsSubmodular(Claim):
                  "b^{a,z} (where the proof uses it), a lower bound on the sup norm"]
         return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures,
                            witness=witness, notes=notes, beliefs=len(B), belief_set=B)
+
+
+def bounded_check(claim, model, approx, B, specs, *, horizon, seed, eta, eta_rho, tangents, n_tangents, tol, terminal,
+                  assume, budget_seconds, quiet, k_prime):
+    r"""Lemma 8 on certified intervals of :math:`Q^\pi_t` (the model) and :math:`\tilde Q^\pi_t` (the
+    tangent approximation) over the sets of at most K′ sensors (:func:`proofs_checks._bounded.lattice_family`;
+    by default every subset when the 2^N sets fit).
+
+    Per case: "Q^π_t submodular" from the intervals (refuted on the family is refuted; holds only on
+    the whole lattice); the value hypothesis certified as on the tree for a fixed policy or V* with
+    η ≥ η_ρ Σ_{k<t} γ^k, otherwise refuted when the smallest possible :math:`|E_z[V - \tilde V]|`
+    at the posteriors exceeds η; the conclusion from :func:`apverify.interval_setfun.epsilon_intervals`:
+    false when ε of Q̃ exceeds ε' for every value inside the intervals, true when it stays below
+    ε' for every value, on the whole lattice."""
+    from apverify.interval_setfun import IntervalLattice, decide_intervals, epsilon_intervals
+    from proofs_checks._bounded import (BoundedRun, interval_cases, lattice_family, on_family,
+                                        require_one_level)
+
+    g = float(model.discount)
+    sets, kp, full = lattice_family(model, k_prime)
+    half = None if budget_seconds is None else budget_seconds / 2
+    n_tasks = horizon * len(specs) * len(B)
+    run = BoundedRun(model, terminal=terminal, budget_seconds=half, quiet=quiet, n_tasks=n_tasks)
+    run_t = BoundedRun(approx, terminal=terminal, budget_seconds=half, quiet=quiet, n_tasks=n_tasks)
+    require_one_level(run, model, len(B), kp, f"Q_t on every set of at most {kp} sensors")
+    lat = IntervalLattice(sets)
+    drho = (np.asarray(model.belief_reward.value(B), float) - np.asarray(approx.belief_reward.value(B), float))
+    cases, missing = interval_cases(run, B, horizon, specs, sets)
+    cases_t, missing_t = interval_cases(run_t, B, horizon, specs, sets)
+    tilde = {(c.t, c.policy.name, c.index): c for c in cases_t}
+    records, by_t, widest = [], {}, 0.0
+    open_cases = len(missing) + sum(1 for c in cases if (c.t, c.policy.name, c.index) not in tilde)
+    for cq in cases:
+        ct = tilde.get((cq.t, cq.policy.name, cq.index))
+        if ct is None:
+            continue
+        t, i, spec = cq.t, cq.index, cq.policy
+        e = eta_for(eta, eta_rho, g, t)
+        allowed = eps_prime(g, e)
+        sub = decide_intervals(lat, cq.lower, cq.upper, "submodular", tol=tol)
+        er = epsilon_intervals(lat, ct.lower, ct.upper)
+        sc = max(1.0, float(np.max(np.abs(np.r_[ct.lower, ct.upper]))))
+        if setfun.decide_at_most(er["eps_lower"], allowed, sc, tol=tol) == "fails":
+            concl = False
+        elif full and setfun.decide_at_most(er["eps_upper"], allowed, sc, tol=tol) == "holds":
+            concl = True
+        else:
+            concl = None
+        # the smallest |E_z[V - V~]| the intervals allow at the posteriors of the family's sets
+        dlo = cq.lower - ct.upper - drho[i]
+        dhi = cq.upper - ct.lower - drho[i]
+        post_lower = float(np.max(np.maximum(0.0, np.maximum(dlo, -dhi)))) / g
+        proven = spec.kind != "greedy" and e >= eta_for("horizon", eta_rho, g, t) * (1 - 1e-12)
+        measured = setfun.decide_at_most(post_lower, e, max(abs(e), 1.0))
+        value_status = "fails" if measured == "fails" else ("holds" if proven else "undecided")
+        hyp = {HYPOTHESES[0]: on_family(sub["status"], full), HYPOTHESES[1]: value_status}
+        widest = max(widest, float(np.max(ct.upper - ct.lower)), float(np.max(cq.upper - cq.lower)))
+        w = {"t": t, "belief_index": i, "belief": [fl(x) for x in cq.belief], "q": f"Q~{spec.q_label[1:]}",
+             "policy": spec.description, "eps_found": [fl(er["eps_lower"]), fl(er["eps_upper"])],
+             "eps_allowed": fl(allowed), "eta": fl(e), "eta_reward": fl(eta_rho),
+             "value_error_at_posteriors_at_least": fl(post_lower), "Q_submodular": sub["status"],
+             "depth": [cq.depth, ct.depth], **({"witness": er["witness"]} if "witness" in er else {})}
+        records.append(Record(hyp, concl, allowed - er["eps_upper"], w, spec.family))
+        row = by_t.setdefault(str(t), {"eps_found_lower": 0.0, "eps_found_upper": 0.0, "eps_allowed": fl(allowed)})
+        row["eps_found_lower"] = fl(max(row["eps_found_lower"], er["eps_lower"]))
+        row["eps_found_upper"] = fl(max(row["eps_found_upper"], er["eps_upper"]))
+    for _ in range(open_cases):   # not bounded within the budget: nothing is decided there
+        records.append(Record({k: "undecided" for k in HYPOTHESES}, None, float("inf"), {}, "not bounded"))
+    hyps, conclusion, witness, figs = per_case_verdict(
+        records, HYPOTHESES, assume=assume, methods={HYPOTHESES[0]: "bounded", HYPOTHESES[1]: "certified"},
+        scope={"sets": f"|a| <= {kp}" + (" (every subset)" if full else "")},
+        reasons={HYPOTHESES[0]: "decided from certified intervals" + ("" if full else
+                                f"; on the sets of at most {kp} sensors it can be refuted, not established"),
+                 HYPOTHESES[1]: "certified where eta >= eta_rho sum_{k<t} gamma^k for a fixed policy or V*; otherwise "
+                                "refuted when the smallest error the intervals allow at the posteriors exceeds eta"})
+    meta = {"model": run.close(), "approximation": run_t.close()}
+    decided = sum(r.conclusion is not None for r in records)
+    figures = {"method": "bounded", "eps_by_t": by_t, "eta_reward": fl(eta_rho), "eta_mode": eta,
+               "n_tangents": n_tangents, "n_cases": len(records), "n_cases_not_bounded": open_cases,
+               "fraction_conclusion_decided": fl(decided / len(records)) if records else None,
+               "widest_interval": fl(widest), "k_prime": kp,
+               "checked_sets": f"every set of at most {kp} sensors ({len(sets)} sets)" + (", the whole lattice" if full else ""),
+               **figs, "bounds": meta, "beliefs": len(B), "policies": [s.name for s in specs]}
+    notes = [f"rho~ = max of {n_tangents} tangents ({tangents}); eta_rho = sup|rho - rho~| = {eta_rho:.6g} certified",
+             f"Q_t and Q~_t bounded by solvers.value_bounds on every set of at most {kp} sensors"
+             + ("" if full else "; a property established there is not established on the whole lattice")]
+    notes += meta["model"]["notes"] + meta["approximation"]["notes"]
+    return claim.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures, witness=witness,
+                        notes=notes, beliefs=len(B), belief_set=B)

@@ -261,6 +261,49 @@ def _bounded_held(lo_rhs, hi_rhs, lo_g, hi_g, scale):
 _VALUE_WEIGHT = 8.0
 
 
+def bounded_value_table(run, B, horizon: int, weight: float = None) -> dict:
+    """``{t: (Bounds of V*_t, Bounds of V^G_t)}`` at the beliefs (either None when not bounded in time)."""
+    w = _VALUE_WEIGHT if weight is None else weight
+    return {t: (run.values(B, t, "optimal", weight=w), run.values(B, t, "greedy", weight=w))
+            for t in range(1, horizon + 1)}
+
+
+def bounded_comparison(model, B, vals: dict, c: float, terminal, bound_of_t) -> dict:
+    r"""``V^G_t ≥ r_t V*_t − d_t`` (``bound_of_t(t) = (r_t, d_t)``, r_t ≥ 0) for ρ + ``c``, decided at
+    every belief from the intervals of :func:`bounded_value_table`: true where it holds at the ends
+    least favourable to it (:math:`L_G \ge r U_* - d`), false where it fails at the ends most
+    favourable (:math:`U_G < r L_* - d`), else undecided; V^G ≤ V* tightens both intervals.
+    Returns ``held_by_t``, ``held``, the certified ratio interval ends per t and the worst belief."""
+    held_by_t, ratio_lo, ratio_hi, worst = {}, {}, {}, None
+    for t, (vs, vg) in vals.items():
+        bound, offset = bound_of_t(t)
+        if vs is None or vg is None:
+            held_by_t[str(t)] = None
+            continue
+        s = c * shift_weight(model, t, terminal)
+        a_lo, a_hi, g_lo, g_hi = vs.lower + s, vs.upper + s, vg.lower + s, vg.upper + s
+        # V^G <= V* always: the upper end of V^G is at most that of V*
+        g_hi = np.minimum(g_hi, a_hi)
+        a_lo = np.maximum(a_lo, g_lo)
+        st = [_bounded_held(bound * a_lo[i] - offset, bound * a_hi[i] - offset, g_lo[i], g_hi[i],
+                            max(abs(a_hi[i]), abs(a_lo[i]))) for i in range(len(B))]
+        held_by_t[str(t)] = _all_of(st)
+        pos = a_hi > 0
+        if pos.any():
+            ratio_lo[str(t)] = fl(float(np.min(np.where(pos, g_lo / np.where(pos, a_hi, 1), np.inf))))
+        if (a_lo > 0).any():
+            ok = a_lo > 0
+            ratio_hi[str(t)] = fl(float(np.min(np.where(ok, g_hi / np.where(ok, a_lo, 1), np.inf))))
+        margin = g_lo - (bound * a_hi - offset)
+        i = int(np.argmin(margin))
+        if worst is None or margin[i] < worst["margin_lower"]:
+            worst = {"t": t, "belief_index": i, "belief": [fl(x) for x in B[i]], "V*": [fl(a_lo[i]), fl(a_hi[i])],
+                     "VG": [fl(g_lo[i]), fl(g_hi[i])], "bound": fl(bound), "offset": fl(offset),
+                     "margin_lower": fl(margin[i]), "depth": [vs.depth, vg.depth], "shift": fl(c)}
+    return {"held_by_t": held_by_t, "held": _all_of(held_by_t.values()), "ratio_lo": ratio_lo, "ratio_hi": ratio_hi,
+            "worst": worst}
+
+
 def bounded_check(claim, model, B, specs, *, horizon, seed, shift, c, tol, terminal, assume, budget_seconds,
                   quiet, k_prime):
     """Theorem 4 on certified intervals of V*_t, V^G_t (and of Q*_t, Q^G_t for the hypotheses)."""
@@ -273,36 +316,9 @@ def bounded_check(claim, model, B, specs, *, horizon, seed, shift, c, tol, termi
     require_one_level(run, model, len(B), model.budget, "V*_t over every feasible sensor set",
                       sizes=list(feasible_sizes(model.budget, getattr(model, "budget_mode", "at_most"))))
     sets, kp = checked_family(model, model.budget if k_prime is None else k_prime)
-    vals = {}
-    for t in range(1, horizon + 1):
-        vals[t] = (run.values(B, t, "optimal", weight=_VALUE_WEIGHT), run.values(B, t, "greedy", weight=_VALUE_WEIGHT))
-    held_by_t, ratio_lo, ratio_hi, worst = {}, {}, {}, None
-    for t, (vs, vg) in vals.items():
-        bound = greedy_bellman_ratio(t)
-        if vs is None or vg is None:
-            held_by_t[str(t)] = None
-            continue
-        s = c * shift_weight(model, t, terminal)
-        a_lo, a_hi, g_lo, g_hi = vs.lower + s, vs.upper + s, vg.lower + s, vg.upper + s
-        # V^G <= V* always: the upper end of V^G is at most that of V*
-        g_hi = np.minimum(g_hi, a_hi)
-        a_lo = np.maximum(a_lo, g_lo)
-        st = [_bounded_held(bound * a_lo[i], bound * a_hi[i], g_lo[i], g_hi[i], max(abs(a_hi[i]), abs(a_lo[i])))
-              for i in range(len(B))]
-        held_by_t[str(t)] = _all_of(st)
-        pos = a_hi > 0
-        if pos.any():
-            ratio_lo[str(t)] = fl(float(np.min(np.where(pos, g_lo / np.where(pos, a_hi, 1), np.inf))))
-        if (a_lo > 0).any():
-            ok = a_lo > 0
-            ratio_hi[str(t)] = fl(float(np.min(np.where(ok, g_hi / np.where(ok, a_lo, 1), np.inf))))
-        margin = g_lo - bound * a_hi
-        i = int(np.argmin(margin))
-        if worst is None or margin[i] < worst["margin_lower"]:
-            worst = {"t": t, "belief_index": i, "belief": [fl(x) for x in B[i]], "V*": [fl(a_lo[i]), fl(a_hi[i])],
-                     "VG": [fl(g_lo[i]), fl(g_hi[i])], "bound": fl(bound), "margin_lower": fl(margin[i]),
-                     "depth": [vs.depth, vg.depth], "shift": fl(c)}
-    held = _all_of(held_by_t.values())
+    vals = bounded_value_table(run, B, horizon)
+    cmp = bounded_comparison(model, B, vals, c, terminal, lambda t: (greedy_bellman_ratio(t), 0.0))
+    held_by_t, ratio_lo, ratio_hi, worst, held = (cmp[k] for k in ("held_by_t", "ratio_lo", "ratio_hi", "worst", "held"))
     # hypotheses: non-negativity exactly; monotone / submodular of Q*, Q^G refuted by intervals or undecided
     floor = reward_floor(model.belief_reward, model.n_states) + c
     hyps = [Hypothesis("non-negative", floor >= -1e-12,

@@ -34,11 +34,15 @@ import numpy as np
 
 from apverify.bounds import entropy_shift, nonnegativity_shift
 from apverify.claims import Claim
+from apverify.errors import UsageError
 from apverify.independence import decide_multistep_ci, reading_steps
 from proofs_checks._common import (SHIFTS, assumed, beliefs_and_policies, convexity_for_all_policies, fl,
                                    policy_set, proof_class_convexity, reject_options, shift_amount,
                                    held_word, paper_shift_hypothesis)
-from proofs_checks.thm4_greedy_bound import greedy_bound_table, plot_ratios, q_hypotheses, shifted_comparison
+from proofs_checks.thm4_greedy_bound import (bounded_comparison, bounded_value_table, greedy_bound_table, plot_ratios,
+                                             q_hypotheses, shifted_comparison)
+from apverify.bounds import greedy_bellman_ratio
+from proofs_checks._common import reward_floor
 
 __all__ = ["Theorem6Nonnegative"]
 
@@ -59,7 +63,8 @@ class Theorem6Nonnegative(Claim):
         return ["ring:cells=3,k=1", "ring:cells=4,k=2"]
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, shift="paper", policies="proof", n_open_loop=2,
-              n_adaptive=2, n_pairs=40, tol=None, terminal=None, assume=(), inject=None, method="auto", **options):
+              n_adaptive=2, n_pairs=40, tol=None, terminal=None, assume=(), inject=None, method="auto",
+              budget_seconds=None, quiet=False, **options):
         """Measure Theorem 6's conclusion under ``shift`` (default: the paper's log(1/|S|)).
 
         Parameters
@@ -74,14 +79,22 @@ class Theorem6Nonnegative(Claim):
             Hypotheses taken as given (e.g. ``["V^pi_t convex"]``).
         inject : callable, optional
             ``inject(name, t, kind, array) -> array`` (``"V"`` and ``"Q"``), for negative controls.
+        method : {"auto", "tree", "bounds"}
+            ``bounds``: V*_t and V^G_t from certified intervals (:func:`bounded_check`).
+        budget_seconds, quiet
+            Bounds only: the time budget and no progress bar.
         """
         reject_options(options)
-        from proofs_checks._bounded import choose_method, without_bounds
+        from proofs_checks._bounded import choose_method
 
-        if choose_method(model, horizon, method) == "bounds":
-            return without_bounds(self, model, horizon, seed, method)
+        chosen_method = choose_method(model, horizon, method)
+        if chosen_method == "bounds" and inject is not None:
+            raise UsageError("option inject: only with method=tree")
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
+        if chosen_method == "bounds":
+            return bounded_check(self, model, B, horizon=horizon, seed=seed, shift=shift, terminal=terminal,
+                                 assume=assume, budget_seconds=budget_seconds, quiet=quiet)
         conv = convexity_for_all_policies(model, B, horizon, terminal=terminal)
         conv_details = proof_class_convexity(model, B, horizon, specs, n_pairs=n_pairs, seed=seed, terminal=terminal)
         c = shift_amount(model, shift)
@@ -129,3 +142,53 @@ class Theorem6Nonnegative(Claim):
 
     tolerance = {"value": 1e-10, "kind": "relative",
                  "applies_to": "V^G_t(b) - (1-1/e)^{2t} V*_t(b) >= -1e-10 max(1, |V*_t(b)|)"}
+
+
+def bounded_check(claim, model, B, *, horizon, seed, shift, terminal, assume, budget_seconds, quiet):
+    """Theorem 6 on certified intervals of V*_t and V^G_t (:func:`proofs_checks.thm4_greedy_bound.bounded_comparison`).
+
+    The hypotheses are decided as on the tree: multi-step independence and the shift exactly, "V^π_t
+    convex for all t, π" by structure or by a constructed switching policy on certified intervals
+    (:func:`proofs_checks._bounded.convexity_for_all_policies`). The proof step "Q^G non-negative" is
+    reported from ρ's range only (``proof_steps``); the sampled convexity of the proof's value
+    functions (``convexity``) is a tree-only figure."""
+    from proofs_checks._bounded import BoundedRun, convexity_for_all_policies as bounded_convexity
+
+    run = BoundedRun(model, terminal=terminal, budget_seconds=budget_seconds, quiet=quiet,
+                     n_tasks=2 * horizon * 8.0 + 8)
+    c = shift_amount(model, shift)
+    conv = bounded_convexity(run, model, B, horizon)
+    hyps = assumed([decide_multistep_ci(model, B, reading_steps(horizon, terminal)), conv,
+                    paper_shift_hypothesis(model, c, shift)], assume)
+    vals = bounded_value_table(run, B, horizon)
+    ratio = lambda t: (greedy_bellman_ratio(t), 0.0)  # noqa: E731
+    chosen = bounded_comparison(model, B, vals, c, terminal, ratio)
+    by_shift = {m: bounded_comparison(model, B, vals, shift_amount(model, m), terminal, ratio)
+                for m in SHIFTS if m != "none"}
+    meta = run.close()
+    S = model.n_states
+    floors = {m: reward_floor(model.belief_reward, S) + shift_amount(model, m) for m in ("paper", "corrected")}
+    steps = {m: {"non-negative": bool(f >= -1e-12), "min_rho_shifted": fl(f)} for m, f in floors.items()}
+    held = chosen["held"]
+    figures = {"method": "bounded", "held_by_t": chosen["held_by_t"],
+               "certified_ratio_lower_by_t": by_shift["corrected"]["ratio_lo"], "ratio_by_t_shift": "corrected",
+               "shift": fl(c), "paper_shift": fl(entropy_shift(S)), "corrected_shift": fl(nonnegativity_shift(S)),
+               "rho_range_paper_shift": [fl(-2 * np.log(S)), fl(-np.log(S))],
+               "proof_steps": steps, "proof_step_nonnegative": {m: steps[m]["non-negative"] for m in steps},
+               "by_shift": {m: {"held": v["held"], "held_by_t": v["held_by_t"], "ratio_lower_by_t": v["ratio_lo"]}
+                            for m, v in by_shift.items()},
+               "width_by_t": {str(t): [None if v is None else fl(float(np.max(v.width))) for v in vals[t]]
+                              for t in vals},
+               "convexity": "not measured with method=bounds (the sampled chords need the tree)",
+               "bounds": meta, "beliefs": len(B)}
+    w = chosen["worst"] or {}
+    witness = None
+    if held is False:
+        witness = dict(w, why="V^G <= V* < 0 under this shift, so (1-1/e)^{2t} V* > V* >= V^G" if w["V*"][1] < 0
+                       else "V^G below the bound for every value inside the intervals")
+    text = (f"certified V^G_t vs (1-1/e)^(2t) V*_t per t: {chosen['held_by_t']} (shift {c:.4g}); "
+            f"corrected shift: min V^G/V* >= {by_shift['corrected']['ratio_lo']}")
+    notes = [f"V*_t and V^G_t bounded by solvers.value_bounds at {len(B)} beliefs, t = 1..{horizon}; decided only "
+             "where the intervals decide it", f"verdict for shift={shift!r} ({c:.6g} added to rho)"] + meta["notes"]
+    return claim.result(model, hyps, held, horizon=horizon, seed=seed, figures=figures, witness=witness,
+                        notes=notes, conclusion_text=text, beliefs=len(B), belief_set=B)

@@ -31,7 +31,7 @@ from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy
 from proofs_checks._approx import approximate, eta_for
-from proofs_checks._common import (assumed, beliefs_and_policies, fl, lattice_check, policy_set, q_cases,
+from proofs_checks._common import (assumed, belief_set, beliefs_and_policies, fl, lattice_check, policy_set, q_cases,
                                    reject_options, reward_floor, shift_amount, shift_weight)
 from proofs_checks.thm4_greedy_bound import _all_at_most, _all_of, greedy_bound_table
 from apverify.independence import decide_multistep_ci, reading_steps
@@ -79,7 +79,7 @@ class Theorem7ApproxBound(Claim):
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eps="lemma", eta="paper",
               shift="corrected", policies="proof", n_open_loop=2, n_adaptive=2, n_pairs=40, tol=None,
-              terminal=None, assume=(), inject=None, method="auto", **options):
+              terminal=None, assume=(), inject=None, method="auto", budget_seconds=None, quiet=False, **options):
         """Measure the explicit Theorem 7 bound at every belief of the set, t = 1..horizon.
 
         Parameters
@@ -94,16 +94,23 @@ class Theorem7ApproxBound(Claim):
             ``inject(name, t, kind, array) -> array`` for ``"V"`` (Ṽ*, Ṽ^G) and ``"Qtilde"``.
         """
         reject_options(options)
-        from proofs_checks._bounded import choose_method, without_bounds
+        from proofs_checks._bounded import choose_method
 
-        if choose_method(model, horizon, method) == "bounds":
-            return without_bounds(self, model, horizon, seed, method)
         if eps not in EPS_MODES:
             raise UsageError(f"option eps: expected one of {', '.join(EPS_MODES)}, found {eps!r}")
+        chosen_method = choose_method(model, horizon, method)
+        if chosen_method == "bounds" and (inject is not None or eps == "measured"):
+            raise UsageError(f"option {'inject' if inject is not None else 'eps=measured'}: only with method=tree "
+                             "(the bounded method takes eps' of Lemma 8, eps=lemma)")
         rho = model.belief_reward
         approx, gamma, eres = approximate(model, tangents, seed)
         eta_rho, g, K = float(eres.bound), float(model.discount), max(model.budget, 1)
         c = shift_amount(approx, shift)
+        if chosen_method == "bounds":
+            B = belief_set(model, beliefs, horizon, seed)   # the tree's beliefs (drawn before the policies)
+            return bounded_check(self, model, approx, B, horizon=horizon, seed=seed, c=c, eta=eta, eta_rho=eta_rho,
+                                 n_tangents=int(np.asarray(gamma.vectors).shape[0]), tangents=tangents,
+                                 terminal=terminal, assume=assume, budget_seconds=budget_seconds, quiet=quiet)
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive, policy_model=approx)
         conv = convexity_for_all_policies(approx, B, horizon, terminal=terminal)
@@ -145,3 +152,45 @@ class Theorem7ApproxBound(Claim):
                  f"{held_word(by_mode['lemma']['held'])} with eps' of Lemma 8"]
         return self.result(model, hyps, held, horizon=horizon, seed=seed, figures=figures,
                            witness=None if held else chosen["worst"], notes=notes, beliefs=len(B), belief_set=B)
+
+
+def bounded_check(claim, model, approx, B, *, horizon, seed, c, eta, eta_rho, n_tangents, tangents, terminal, assume,
+                  budget_seconds, quiet):
+    """Theorem 7's explicit bound with ε' of Lemma 8 (``eps="lemma"``) on certified intervals of Ṽ*_t
+    and Ṽ^G_t of the tangent-approximated model (:func:`proofs_checks.thm4_greedy_bound.bounded_comparison`
+    with r_t = c_t, d_t of :func:`apverify.bounds.theorem7_bound`). Hypotheses as on the tree, the
+    convexity for all π on certified intervals (:func:`proofs_checks._bounded.convexity_for_all_policies`)."""
+    from proofs_checks._bounded import BoundedRun, convexity_for_all_policies as bounded_convexity
+    from proofs_checks.thm4_greedy_bound import bounded_comparison, bounded_value_table
+
+    g, K = float(model.discount), max(model.budget, 1)
+    run = BoundedRun(approx, terminal=terminal, budget_seconds=budget_seconds, quiet=quiet,
+                     n_tasks=2 * horizon * 8.0 + 8)
+    hyps = [Hypothesis("rho = -H (approximated by tangents)", isinstance(model.belief_reward, NegativeEntropy),
+                       f"belief reward is {model.belief_reward!r}", "exact", {"beliefs": "every belief"}),
+            bounded_convexity(run, approx, B, horizon), decide_multistep_ci(model, B, reading_steps(horizon, terminal))]
+    hyps = assumed(hyps, assume)
+    eps_t = {t: max(eps_prime(g, eta_for(eta, eta_rho, g, s)) for s in range(1, t + 1)) for t in range(1, horizon + 1)}
+
+    def bound_of_t(t):
+        bnd = theorem7_bound(t, eps_t[t], K, g)
+        return bnd.ratio, bnd.offset
+
+    vals = bounded_value_table(run, B, horizon)
+    cmp = bounded_comparison(approx, B, vals, c, terminal, bound_of_t)
+    meta = run.close()
+    held = cmp["held"]
+    per_t = {str(t): {"c": fl(bound_of_t(t)[0]), "d": fl(bound_of_t(t)[1]), "eps": fl(eps_t[t]),
+                      "held": cmp["held_by_t"][str(t)]} for t in vals}
+    figures = {"method": "bounded", "bound_held": {"lemma": held}, "bound_by_t": per_t, "eps_mode": "lemma",
+               "eta_mode": eta, "eta_reward": fl(eta_rho), "shift": fl(c),
+               "certified_ratio_lower_by_t": cmp["ratio_lo"],
+               "width_by_t": {str(t): [None if v is None else fl(float(np.max(v.width))) for v in vals[t]]
+                              for t in vals},
+               "convexity": "not measured with method=bounds (the sampled chords need the tree)",
+               "bounds": meta, "beliefs": len(B), "n_tangents": n_tangents}
+    notes = [f"rho~ = max of {n_tangents} tangents ({tangents}); eta_rho = {eta_rho:.6g} (certified); rho~ shifted by "
+             f"{c:.6g}", f"V~*_t and V~G_t bounded by solvers.value_bounds at {len(B)} beliefs, t = 1..{horizon}; "
+             "decided only where the intervals decide it"] + meta["notes"]
+    return claim.result(model, hyps, held, horizon=horizon, seed=seed, figures=figures,
+                        witness=None if held is not False else cmp["worst"], notes=notes, beliefs=len(B), belief_set=B)

@@ -16,7 +16,7 @@ from apverify.cli import main
 from apverify.convexity import NotConvexError, check_convexity
 from apverify.rewards import (ExpressionReward, NegativeEntropy, PWLCReward, max_belief_reward,
                               quadratic_reward, renyi_reward)
-from apverify.tangent_error import (approximation_error, eta_certified, eta_exact_2state, eta_sampled,
+from apverify.tangent_error import (approximation_error, eta_certified, eta_exact_2state, eta_sampled, eta_simplicial,
                                     lemma7_epsilon)
 from apverify.tangents import (STRATEGIES, BoundaryTangentError, corners_centre_points, greedy_points,
                                grid_points, per_state_points, prediction_actions, reachable_points,
@@ -430,3 +430,30 @@ def test_a_tangent_whose_expansion_is_huge_is_kept_unexpanded_and_exact():
     small = symbolic_tangent(ExpressionReward("(b1+b2+b3)**2", 3), check=False)   # control: still expanded
     assert not has_power_of_sum(small.alpha[0])
     np.testing.assert_allclose(small.vectors(C), np.ones((3, 3)), rtol=1e-12)
+
+
+@settings(max_examples=20, deadline=None)
+@given(n=st.integers(3, 5), k=st.integers(1, 3), seed=st.integers(0, 1000))
+def test_simplicial_eta_bound_contains_the_certified_eta_and_every_sample(n, k, seed):
+    # the branch and bound must never give a bound below the true sup |rho - rho~| (vertices of the cells)
+    rng = np.random.default_rng(seed)
+    pts = rng.dirichlet(np.ones(n), size=k * n) * 0.98 + 0.02 / n
+    rho = NegativeEntropy()
+    gamma = PWLCReward(np.log(pts))          # tangents of -H at pts: alpha = log p
+    cert = eta_certified(rho, gamma)
+    simp = eta_simplicial(rho, gamma, budget_seconds=1.0)
+    samp = eta_sampled(rho, gamma, n_samples=4000, seed=seed)
+    assert simp.bound >= cert.value - 1e-9 and simp.bound >= samp.value - 1e-12
+    assert simp.value <= cert.bound + 1e-9          # the attained gap is a real gap
+
+
+def test_simplicial_eta_is_tight_where_the_cells_are_cheap_and_auto_switches_above_their_limit():
+    from apverify.tangent_error import CELLS_MAX_STATES
+
+    rho = NegativeEntropy()
+    gamma = PWLCReward(np.log(np.full((1, 4), 0.25)))
+    simp = eta_simplicial(rho, gamma, budget_seconds=2.0)
+    assert simp.bound == pytest.approx(math.log(4), abs=1e-9)    # one tangent at the centre: eta = log |S|
+    big = CELLS_MAX_STATES + 2
+    res = approximation_error(NegativeEntropy(), PWLCReward(np.log(np.full((1, big), 1.0 / big))), budget_seconds=1.0)
+    assert res.method == "simplicial" and res.bound >= math.log(big) - 1e-9
