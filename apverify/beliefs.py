@@ -22,7 +22,7 @@ import numpy as np
 
 __all__ = [
     "predict",
-    "unnormalized_posteriors",
+    "unnormalized_posteriors", "posteriors_from_prediction",
     "observation_probabilities",
     "update",
     "update_one",
@@ -68,17 +68,19 @@ def update(B, T, O) -> tuple[np.ndarray, np.ndarray]:
     probs : ndarray, shape ``B.shape[:-1] + (Z,)``
         Pr(z | b, a).
     """
-    B = np.asarray(B)
-    U = unnormalized_posteriors(B, T, O)
+    return posteriors_from_prediction(predict(np.asarray(B), T), O)
+
+
+def posteriors_from_prediction(P, O) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`update` from the prediction ``P = b T`` (shared by every sensor set of one movement)."""
+    U = P[..., None, :] * O.T
     probs = U.sum(axis=-1)
     if U.dtype == object:
-        P = predict(B, T)
         post = np.empty_like(U)
         for idx in np.ndindex(probs.shape):
             p = probs[idx]
             post[idx] = U[idx] / p if p != 0 else P[idx[:-1]]
         return post, probs
-    P = predict(B, T)
     safe = np.where(probs > 0, probs, 1.0)
     post = np.where((probs > 0)[..., None], U / safe[..., None], P[..., None, :])
     return post, probs

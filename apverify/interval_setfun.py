@@ -67,8 +67,16 @@ class IntervalLattice:
 
 
 def decide_intervals(lattice: IntervalLattice, L, U, prop: str, *, tol: float | None = None,
-                     band: float | None = None) -> dict:
+                     band: float | None = None, rounding_only: bool = False) -> dict:
     """Decide ``prop`` ("submodular" or "monotone") for one set function given by intervals.
+
+    ``rounding_only``: the intervals are the exact expansion to the horizon, their widths only the
+    floating-point allowance of :mod:`solvers.value_bounds` (``Bounds.complete``). Their midpoints
+    are then the float values the exhaustive tree computes, up to rounding, and an inequality
+    *holds* by the tree's own rule on them (violation at the midpoints within ``tol``/band, the band
+    being there for exactly this rounding); a failure still needs every value inside the intervals
+    to fail. Without it, an inequality that holds with equality (common: sensors that do not
+    interact) could never be decided, its allowance being the sum of four widths.
 
     Returns ``status`` (holds / fails / undecided), ``min_violation`` (the largest violation that
     every f inside the intervals has: > band ⇒ fails), ``max_violation`` (the largest any f could
@@ -100,6 +108,9 @@ def decide_intervals(lattice: IntervalLattice, L, U, prop: str, *, tol: float | 
         width = (U - L)[p[:, :2]].max(axis=1)
     else:
         raise ValueError(f"prop: expected 'submodular' or 'monotone', found {prop!r}")
+    if rounding_only:
+        M = 0.5 * (L + U)
+        hi = (M[i12] + M[iX] - M[i1] - M[i2]) if prop == "submodular" else (M[iX] - M[iY])
     k_fail = int(np.argmax(lo))
     fails = lo[k_fail] > abs_tol * band
     holds = bool(np.all(hi <= abs_tol / band))

@@ -126,6 +126,8 @@ class IntervalCase:
     lower: np.ndarray
     upper: np.ndarray
     depth: int
+    #: the exact expansion reached the horizon: the widths are rounding allowances only
+    complete: bool = False
 
     @property
     def label(self) -> str:
@@ -230,7 +232,8 @@ def interval_cases(run: BoundedRun, beliefs, horizon: int, specs, sets) -> tuple
             if bd is None:
                 missing.extend((t, spec.name, i) for i in range(len(B)))
                 continue
-            cases.extend(IntervalCase(t, i, b, spec, bd.lower[i], bd.upper[i], bd.depth) for i, b in enumerate(B))
+            cases.extend(IntervalCase(t, i, b, spec, bd.lower[i], bd.upper[i], bd.depth, bool(bd.complete))
+                         for i, b in enumerate(B))
     return cases, missing
 
 

@@ -32,7 +32,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from apverify import setfun
-from apverify.beliefs import as_rng, sample_reachable, update
+from apverify.beliefs import as_rng, posteriors_from_prediction, predict, sample_reachable, update
 from apverify.claims import Hypothesis
 from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy, PWLCReward
@@ -151,9 +151,12 @@ class MyopicPolicy:
         B = np.asarray(B, float)
         best = np.full(len(B), -np.inf)
         arg = np.zeros(len(B), dtype=np.intp)
+        T_prev, P = None, None
         for j, a in enumerate(self.actions):
-            post, probs = update(B, np.asarray(self.model.transition(a), float),
-                                 np.asarray(self.model.observation(a), float))
+            T = np.asarray(self.model.transition(a), float)
+            if T_prev is None or not np.array_equal(T, T_prev):   # b T once per distinct transition matrix
+                T_prev, P = T, predict(B, T)
+            post, probs = posteriors_from_prediction(P, np.asarray(self.model.observation(a), float))
             v = (probs * np.asarray(self.model.belief_reward.value(post), float)).sum(axis=1)
             better = v > best + 1e-12
             best = np.where(better, v, best)

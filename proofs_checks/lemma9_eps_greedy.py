@@ -164,7 +164,7 @@ def bounded_check(claim, model, approx, B, specs, *, horizon, seed, c, eps, eta,
         else:
             st = setfun.decide_at_most(-float(np.min(U)), 0.0, sc, tol=tol)
             nonneg = "fails" if st == "fails" else on_family(setfun.decide_at_most(-float(np.min(L)), 0.0, sc, tol=tol), full)
-        mono = on_family(decide_intervals(lat, L, U, "monotone", tol=tol)["status"], full)
+        mono = on_family(decide_intervals(lat, L, U, "monotone", tol=tol, rounding_only=cs.complete)["status"], full)
         er = epsilon_intervals(lat, L, U)
         if eps == "measured":   # the strongest instance: the function's own ε, somewhere in [eps_lower, eps_upper]
             e_hold, e_fail, eps_status = er["eps_lower"], er["eps_upper"], ("holds" if full else "undecided")

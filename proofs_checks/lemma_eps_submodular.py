@@ -181,7 +181,8 @@ def bounded_check(claim, model, approx, B, specs, *, horizon, seed, eta, eta_rho
     η ≥ η_ρ Σ_{k<t} γ^k, otherwise refuted when the smallest possible :math:`|E_z[V - \tilde V]|`
     at the posteriors exceeds η; the conclusion from :func:`apverify.interval_setfun.epsilon_intervals`:
     false when ε of Q̃ exceeds ε' for every value inside the intervals, true when it stays below
-    ε' for every value, on the whole lattice."""
+    ε' for every value — like Theorem 5's bounded conclusion, on the checked sets, which the result
+    states (``checked_sets``; the whole lattice by default up to 10 sensors)."""
     from apverify.interval_setfun import IntervalLattice, decide_intervals, epsilon_intervals
     from proofs_checks._bounded import (BoundedRun, interval_cases, lattice_family, on_family,
                                         require_one_level)
@@ -207,12 +208,12 @@ def bounded_check(claim, model, approx, B, specs, *, horizon, seed, eta, eta_rho
         t, i, spec = cq.t, cq.index, cq.policy
         e = eta_for(eta, eta_rho, g, t)
         allowed = eps_prime(g, e)
-        sub = decide_intervals(lat, cq.lower, cq.upper, "submodular", tol=tol)
+        sub = decide_intervals(lat, cq.lower, cq.upper, "submodular", tol=tol, rounding_only=cq.complete)
         er = epsilon_intervals(lat, ct.lower, ct.upper)
         sc = max(1.0, float(np.max(np.abs(np.r_[ct.lower, ct.upper]))))
         if setfun.decide_at_most(er["eps_lower"], allowed, sc, tol=tol) == "fails":
             concl = False
-        elif full and setfun.decide_at_most(er["eps_upper"], allowed, sc, tol=tol) == "holds":
+        elif setfun.decide_at_most(er["eps_upper"], allowed, sc, tol=tol) == "holds":   # on the checked sets
             concl = True
         else:
             concl = None

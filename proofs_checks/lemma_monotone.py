@@ -183,7 +183,7 @@ def bounded_check(claim, model, B, specs, *, horizon, seed, n_pairs, tol, termin
                     missing += 1
                     near += 1
                     continue
-                r = decide_intervals(lat, bd.lower[0], bd.upper[0], "monotone", tol=tol)
+                r = decide_intervals(lat, bd.lower[0], bd.upper[0], "monotone", tol=tol, rounding_only=bool(bd.complete))
                 if r["status"] == "fails" and r["min_violation"] > worst:
                     worst, wcase, wres = r["min_violation"], (i, b, bd.depth), r
                 near += r["status"] == "undecided"

@@ -328,7 +328,7 @@ def bounded_check(claim, model, B, specs, *, horizon, seed, shift, c, tol, termi
     lat = IntervalLattice(sets)
     cases, missing = interval_cases(run, B, horizon, specs, sets)
     for prop in ("monotone", "submodular"):
-        bad = [(decide_intervals(lat, cs.lower, cs.upper, prop, tol=tol), cs) for cs in cases]
+        bad = [(decide_intervals(lat, cs.lower, cs.upper, prop, tol=tol, rounding_only=cs.complete), cs) for cs in cases]
         refuted = [(r, cs) for r, cs in bad if r["status"] == "fails"]
         scope = {"policies": ", ".join(s.v_label for s in specs), "beliefs": f"the check's {len(B)} beliefs",
                  "t": f"1..{horizon}", "sets": f"|a| <= {kp}"}

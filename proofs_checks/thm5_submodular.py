@@ -215,7 +215,7 @@ def bounded_check(claim, model, B, specs, hyps, *, horizon, seed, tol, terminal,
     lat = IntervalLattice(sets)
     cases, missing = interval_cases(run, B, horizon, specs, sets)
     meta = run.close()
-    results = [(decide_intervals(lat, c.lower, c.upper, "submodular", tol=tol), c) for c in cases]
+    results = [(decide_intervals(lat, c.lower, c.upper, "submodular", tol=tol, rounding_only=c.complete), c) for c in cases]
     bad = [(r, c) for r, c in results if r["status"] == "fails"]
     und = [(r, c) for r, c in results if r["status"] == "undecided"]
     n_total = len(cases) + len(missing)

@@ -154,3 +154,17 @@ def test_tree_only_options_are_refused_in_one_line_with_method_bounds(opt):
                           "--horizon", "2", "-o", "method=bounds", "-o", opt], capture_output=True, text=True)
     lines = out.stderr.strip().splitlines()
     assert out.returncode == 2 and len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+
+
+def test_complete_intervals_decide_an_exact_equality_as_the_tree_does_and_still_refute_only_certainly():
+    from apverify.interval_setfun import decide_intervals
+
+    sets, lat = _lattice(3)
+    modular = np.array([float(len(s)) for s in sets])     # every local inequality holds with equality
+    w = 5e-12                                              # a rounding allowance, 4 widths > the band
+    assert decide_intervals(lat, modular - w, modular + w, "submodular")["status"] == "undecided"
+    assert decide_intervals(lat, modular - w, modular + w, "submodular", rounding_only=True)["status"] == "holds"
+    # negative control: a real violation stays a violation, and a wide interval is not a rounding allowance
+    sup = np.array([len(s) ** 2 for s in sets], float)
+    assert decide_intervals(lat, sup - w, sup + w, "submodular", rounding_only=True)["status"] == "fails"
+    assert decide_intervals(lat, modular - 0.5, modular + 0.5, "submodular", rounding_only=False)["status"] == "undecided"

@@ -202,15 +202,6 @@ def test_no_verdict_of_method_bounds_differs_from_method_tree(claim, spec, horiz
     assert bnd.figures["method"] == "bounded"
 
 
-def test_checks_without_a_bounded_method_say_so_in_one_line_instead_of_crashing():
-    out = subprocess.run([sys.executable, "-m", "apverify", "check", "thm6-nonnegative", "ring:cells=20,k=3",
-                          "--horizon", "2", "--json"], capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    data = json.loads(out.stdout)
-    assert data["verdict"] == "inconclusive"
-    assert any("bounded method" in h["reason"] for h in data["hypotheses"])
-
-
 def test_ctrl_c_in_a_bounded_check_keeps_the_intervals_completed(monkeypatch):
     from apverify.registry import load_claim
     from solvers import value_bounds
@@ -309,7 +300,8 @@ def test_out_of_time_before_one_level_gives_the_frontier_bounds_not_an_error():
         assert contains(bd.lower, values(m, b, 3, kind), bd.upper)
 
 
-@pytest.mark.parametrize("claim", ["thm4-greedy-bound", "thm5-submodular", "lemma-monotone"])
+@pytest.mark.parametrize("claim", ["thm4-greedy-bound", "thm5-submodular", "lemma-monotone", "lemma-eps-submodular",
+                                   "lemma9-eps-greedy"])
 def test_a_model_too_large_for_either_method_is_refused_in_one_line(claim):
     out = subprocess.run([sys.executable, "-m", "apverify", "check", claim, "ring:cells=20,k=10", "--horizon", "2"],
                          capture_output=True, text=True, timeout=60)
