@@ -19,7 +19,11 @@ belief reward is refused there (a one-line ``UsageError``), so every solver refu
 Budget
 ------
 An active-perception action has |𝔞 ∩ sensors| ≤ K (``budget_mode="at_most"``, the paper's
-A = {𝔞 : |𝔞| ≤ K}) or = K (``"exactly"``): :func:`feasible_sizes` lists the sizes allowed.
+A = {𝔞 : |𝔞| ≤ K}) or = K (``"exactly"``): :func:`feasible_sizes` lists the sizes allowed and
+:func:`feasible_set_count` counts the sets. With movements (Section 6.4) an action holds one movement
+besides its sensors; greedy maximization then works under the partition matroid "≤ K sensors, ≤ 1
+movement" (:func:`within_budget`): :func:`greedy_rank` steps, each adding an element that
+:func:`admissible_elements` admits. These three functions are the one statement of that rule.
 
 Tie-breaking
 ------------
@@ -32,15 +36,34 @@ symmetric ring at the uniform belief) differ by rounding noise; they count as ti
 and then the lowest index among the tied wins. ``TIE_RTOL = 1e-9`` sits far above the rounding noise
 of the sums apverify forms (a few ulps times the number of terms, ~1e-13 relative for the trees and
 backups here) and far below the gaps that decide anything reported (the checks' tolerances are 1e-7 or
-larger). In exact (Fraction) arithmetic the tolerance is zero.
+larger). In exact (Fraction) arithmetic the tolerance is zero. :class:`TieRule` is this rule as an
+object: every maximizer (:mod:`apverify.maximize`, the tree's, PBVI's batched kernels) owns one and
+calls nothing else to break a tie.
+
+Experiment sizes
+----------------
+The Section 7 experiments run at one of :data:`EXPERIMENT_SIZES`; the parameters named in
+:data:`POSITIVE_COUNTS` count something of which at least one is needed (the command line and
+:mod:`proofs_checks.experiments` refuse 0 alike).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from math import comb
+
 import numpy as np
 
-__all__ = ["ConventionError", "TIE_RTOL", "tie_tolerance", "first_max", "TERMINALS", "resolve_terminal", "BUDGET_MODES",
-           "feasible_sizes", "check_horizon", "as_horizons"]
+__all__ = ["ConventionError", "TIE_RTOL", "tie_tolerance", "first_max", "TieRule", "TIE_RULE", "TERMINALS",
+           "resolve_terminal", "BUDGET_MODES", "feasible_sizes", "feasible_set_count", "within_budget", "greedy_rank",
+           "admissible_elements", "check_horizon", "as_horizons", "EXPERIMENT_SIZES", "POSITIVE_COUNTS"]
+
+#: The sizes of the Section 7 experiments (``apverify experiment --size``).
+EXPERIMENT_SIZES = ("tiny", "quick", "full")
+
+#: Experiment parameters that count something of which at least one is needed (checked by the command
+#: line before an experiment is loaded, and again by ``Experiment.params``).
+POSITIVE_COUNTS = frozenset({"episodes", "steps", "beliefs", "repeats", "n_beliefs", "horizon"})
 
 class ConventionError(ValueError):
     """A request that breaks a convention (e.g. V_0 = ρ without a belief reward): bad input, exit 2
@@ -73,6 +96,41 @@ def feasible_sizes(budget: int, mode: str = "at_most") -> range:
         raise ValueError(f"budget_mode: expected one of {', '.join(map(repr, BUDGET_MODES))}, found {mode!r}")
     K = int(budget)
     return range(K, K + 1) if mode == "exactly" else range(K + 1)
+
+
+def feasible_set_count(n: int, budget: int, mode: str = "at_most") -> int:
+    """|{𝔞 ⊆ {0..n−1} : |𝔞| ∈ feasible_sizes(budget, mode)}| = Σ_j C(n, j), exactly (never listed)."""
+    return sum(comb(int(n), j) for j in feasible_sizes(budget, mode) if j <= n)
+
+
+def within_budget(n_sensors, n_movements, budget: int):
+    """The partition matroid of Section 6.4: a set is independent iff it holds at most ``budget``
+    sensors and at most one movement (element-wise on arrays of counts)."""
+    return (np.asarray(n_sensors) <= budget) & (np.asarray(n_movements) <= 1)
+
+
+def greedy_rank(budget: int, has_movements: bool) -> int:
+    """Steps of greedy maximization (Algorithm 1): K sensors, plus one movement with movements (the
+    rank of the partition matroid, Section 6.4)."""
+    return int(budget) + (1 if has_movements else 0)
+
+
+def admissible_elements(chosen, n_sensors: int, budget: int, sensors_chosen=None, moved=None) -> np.ndarray:
+    """Which elements greedy may add to each row's set: not chosen yet, and the set stays independent
+    (:func:`within_budget`). ``chosen`` is a boolean (rows, elements) membership matrix, elements
+    ``< n_sensors`` sensors and the rest movements; ``sensors_chosen`` / ``moved`` are the counts a
+    caller already keeps (derived from ``chosen`` otherwise)."""
+    chosen = np.asarray(chosen, bool)
+    N = int(n_sensors)
+    if sensors_chosen is None:
+        sensors_chosen = chosen[:, :N].sum(axis=1)
+    if moved is None:
+        moved = chosen[:, N:].any(axis=1)
+    ok = ~chosen
+    ok[:, :N] &= within_budget(np.asarray(sensors_chosen) + 1, 0, budget)[:, None]
+    if chosen.shape[1] > N:
+        ok[:, N:] &= within_budget(0, np.asarray(moved).astype(np.int64) + 1, budget)[:, None]
+    return ok
 
 
 def check_horizon(h, name: str = "horizon") -> int:
@@ -125,3 +183,24 @@ def first_max(scores, axis: int = -1, rtol: float = TIE_RTOL, scale=None) -> np.
         top = q.max(axis=axis, keepdims=True)
     tol = tie_tolerance(top if scale is None else scale, rtol)
     return (q >= top - tol).argmax(axis=axis)
+
+
+@dataclass(frozen=True)
+class TieRule:
+    """The tie-breaking convention (module docstring) as the object a maximizer owns: scores within
+    ``rtol · max(1, |scale|)`` of the best tie, ``scale`` defaulting to the best score itself, and the
+    lowest index among them wins; exact scores tie only when equal."""
+
+    rtol: float = TIE_RTOL
+
+    def first(self, scores, axis: int = -1, scale=None) -> np.ndarray:
+        """Index of the winning score along ``axis`` (:func:`first_max` with this rule's ``rtol``)."""
+        return first_max(scores, axis=axis, rtol=self.rtol, scale=scale)
+
+    def tolerance(self, top) -> np.ndarray:
+        """The absolute tolerance at the scale ``top`` (:func:`tie_tolerance`)."""
+        return tie_tolerance(top, self.rtol)
+
+
+#: The convention's rule (``TIE_RTOL``).
+TIE_RULE = TieRule()

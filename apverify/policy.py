@@ -33,6 +33,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from apverify.conventions import TIE_RULE
+
 __all__ = ["Policy", "FunctionPolicy", "SequencePolicy", "AlphaVectorPolicy", "Decision", "as_policy", "belief_policy",
            "history_policy", "belief_history_policy", "table_policy", "random_history_policy",
            "random_belief_policy", "load_policy", "save_alpha_vectors", "load_alpha_vectors",
@@ -149,8 +151,8 @@ class AlphaVectorPolicy(Policy):
         return float(self.values(np.asarray(b, float)[None])[0])
 
     def best(self, B) -> np.ndarray:
-        """Index of the maximising vector at each belief (ties to the lowest index)."""
-        return np.argmax(np.asarray(B) @ self.vectors.T, axis=-1)
+        """Index of the maximising vector at each belief (ties: :class:`apverify.conventions.TieRule`)."""
+        return TIE_RULE.first(np.asarray(B) @ self.vectors.T, axis=-1)
 
     def action(self, b, t=None, history=()):
         """The action of the maximising vector at belief ``b``."""

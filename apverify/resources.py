@@ -32,6 +32,7 @@ import numpy as np
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+from apverify.conventions import feasible_set_count, feasible_sizes
 from apverify.errors import ResourceLimitExceeded
 
 
@@ -192,26 +193,37 @@ def require(what: str, *, memory: float = 0, nodes: float = 0, work: float = 0,
 # -- counting ---------------------------------------------------------------------------------
 
 def sensor_set_count(n: int, k: int, mode: str = "at_most") -> int:
-    """|{𝔞 ⊆ N : |𝔞| ≤ K}| = Σ_{j≤K} C(N, j) (``at_most``) or C(N, K) (``exactly``), exactly."""
-    if mode == "exactly":
-        return math.comb(n, k)
-    return sum(math.comb(n, j) for j in range(min(k, n) + 1))
+    """|{𝔞 ⊆ N : |𝔞| ≤ K}| = Σ_{j≤K} C(N, j) (``at_most``) or C(N, K) (``exactly``), exactly
+    (:func:`apverify.conventions.feasible_set_count`)."""
+    return feasible_set_count(n, k, mode)
 
 
 def observation_columns(n: int, k: int, readings: int, mode: str = "at_most") -> int:
     """Σ_𝔞 |Z_𝔞| over the feasible sets, with ``readings`` outcomes per sensor (the largest one
-    when they differ): Σ_j C(N, j)·r^j."""
-    sizes = [k] if mode == "exactly" else range(min(k, n) + 1)
-    return sum(math.comb(n, j) * readings ** j for j in sizes)
+    when they differ): Σ_j C(N, j)·r^j over the sizes j of :func:`apverify.conventions.feasible_sizes`."""
+    return sum(math.comb(n, j) * readings ** j for j in feasible_sizes(k, mode) if j <= n)
 
 
-def maximizer_sets(n: int, k: int, mode: str, maximizer: str, movements: int = 0) -> int:
-    """Sensor sets a maximiser evaluates per belief: all feasible sets (``exhaustive``), or the
-    greedy chain's ≤ (K + [movements])·(N + movements) candidates (``greedy``, ``lazy``)."""
-    if maximizer in ("greedy", "lazy"):
-        steps = k + (1 if movements else 0)
-        return max(1, steps * (n + movements))
-    return sensor_set_count(n, k, mode) * max(movements, 1)
+def maximizer_sets(n: int, k: int, mode: str, maximizer, movements: int = 0) -> int:
+    """Sensor sets a maximiser evaluates per belief: the maximizer's own estimate
+    (:meth:`apverify.maximize.SetMaximizer.set_evaluations`; ``maximizer`` a name or an object)."""
+    return _set_maximizer(maximizer).set_evaluations(n, k, mode, movements)
+
+
+def _set_maximizer(maximizer):
+    """The protocol object of ``maximizer``; a user's object without an estimate (or an unknown
+    name) is counted as the exhaustive one, the largest count."""
+    from apverify.maximize import Exhaustive, as_set_maximizer
+
+    try:
+        return as_set_maximizer(maximizer)
+    except ValueError:
+        return Exhaustive()
+
+
+def _elementwise(maximizer) -> bool:
+    """Whether the maximizer builds its set element by element (greedy, lazy) or enumerates."""
+    return bool(_set_maximizer(maximizer).elementwise)
 
 
 # -- model arrays -----------------------------------------------------------------------------
@@ -500,7 +512,7 @@ def pbvi_estimate(model, horizon: int, beliefs: int, maximizer: str, *, reward_v
         k = min(k, n)
         zmax = r ** k
         expansion = B * d * (S * S + k * zmax * S)
-        if maximizer in ("greedy", "lazy"):
+        if _elementwise(maximizer):
             evals = B * maximizer_sets(n, k, sh["mode"], maximizer, sh["movements"])
             cand = evals // B
             if S >= LOW_RANK_MIN_STATES and _low_rank_readings(model):

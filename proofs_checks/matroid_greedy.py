@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from apverify import maximize, setfun
+from apverify.conventions import within_budget
 from apverify.bounds import partition_matroid_ratio
 from apverify.claims import Claim
 from proofs_checks._common import (Record, beliefs_and_policies, conclusion_of, element_names, fl, lattice_check,
@@ -42,7 +43,7 @@ def matroid_blocks(model) -> tuple[list[int], list[int], np.ndarray]:
     masks = np.arange(1 << (N + M))
     n_sens = setfun.popcounts(N)[masks & ((1 << N) - 1)]
     n_move = setfun.popcounts(M)[masks >> N] if M else np.zeros_like(masks)
-    return blocks, caps, (n_sens <= model.budget) & (n_move <= 1)
+    return blocks, caps, within_budget(n_sens, n_move, model.budget)
 
 
 class MatroidGreedy(Claim):
@@ -76,6 +77,7 @@ class MatroidGreedy(Claim):
         blocks, caps, indep = matroid_blocks(model)
         names = element_names(model, full=True)
         ratio = partition_matroid_ratio()
+        greedy = maximize.PartitionMatroidGreedy(blocks, caps)
         B, specs = beliefs_and_policies(model, horizon, seed, beliefs=beliefs, policies=policies,
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         records, ratios = [], []
@@ -89,7 +91,7 @@ class MatroidGreedy(Claim):
                     mono = lattice_check(vals, "monotone", tol=tol, family=fam)
                     sub = lattice_check(vals, "submodular", tol=tol, family=fam)
                     f = setfun.SetFunction(np.where(fam, vals, 0.0))
-                    g = maximize.greedy_argmax_partition_matroid(f, blocks, caps)
+                    g = greedy.maximize(f)
                     best = int(np.flatnonzero(fam)[int(np.argmax(vals[fam]))])
                     gval, oval = float(g.value), float(vals[best])
                     margin = gval - ratio * oval

@@ -26,11 +26,13 @@ from fractions import Fraction
 
 import numpy as np
 
-from apverify.conventions import TIE_RTOL, first_max, resolve_terminal
+from apverify.conventions import TIE_RTOL, TieRule, admissible_elements, first_max, resolve_terminal, greedy_rank
 from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge
+from apverify.resources import DEFAULT_MAX_NODES
 from apverify.frameworks import POMDPIR, RhoPOMDP
 from apverify.model import POMDP, ActivePerceptionPOMDP
+from apverify.maximize import greedy_chain
 from apverify.policy import Decision
 
 __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "build_levels",
@@ -355,7 +357,7 @@ class GreedyMaximizer:
         self.n_elements = m.n_elements
         self.n_sensors, self.budget = m.n_sensors, m.budget
         self.has_movements = m.has_movements
-        self.steps = m.budget + (1 if m.has_movements else 0)
+        self.steps = greedy_rank(m.budget, m.has_movements)
         self.tie_tol = 0 if view.exact else float(tie_tol)
         sensors, moves = range(m.n_sensors), range(m.n_sensors, m.n_elements)
         sets = [c for k in range(m.budget + 1) for c in itertools.combinations(sensors, k)]
@@ -371,34 +373,23 @@ class GreedyMaximizer:
         return self._order[np.searchsorted(self._sorted, Y)]
 
     def __call__(self, Q) -> tuple[np.ndarray, np.ndarray]:
-        """Greedy values Q(b, 𝔞^G) and the columns of 𝔞^G, for each row of ``Q``."""
+        """Greedy values Q(b, 𝔞^G) and the columns of 𝔞^G, for each row of ``Q``
+        (:func:`apverify.maximize.greedy_chain` over the columns, at the scale max_𝔞 |Q(b, 𝔞)|)."""
         n = len(Q)
         rows = np.arange(n)
-        Y = np.zeros(n, dtype=np.int64)
-        n_sens = np.zeros(n, dtype=np.int64)
-        moved = np.zeros(n, dtype=bool)
         exact = Q.dtype == object
-        if not exact:
-            scale = np.abs(Q).max(axis=1)[:, None]
-        for _ in range(self.steps):
-            base = Q[rows, self.column(Y)]
-            G = np.full((n, self.n_elements), -np.inf, dtype=Q.dtype)
-            for e in range(self.n_elements):
-                ok = (Y >> e) & 1 == 0
-                ok &= (n_sens < self.budget) if e < self.n_sensors else ~moved
-                if ok.any():
-                    r = rows[ok]
-                    G[r, e] = Q[r, self.column(Y[r] | (1 << e))] - base[r]
-            if exact or not self.tie_tol:
-                best = G.max(axis=1)
-                choice = np.argmax(G == best[:, None], axis=1)
-            else:
-                choice = first_max(G, axis=1, rtol=self.tie_tol, scale=scale)
-            Y |= np.int64(1) << choice.astype(np.int64)
-            is_sensor = choice < self.n_sensors
-            n_sens += is_sensor
-            moved |= ~is_sensor
-        cols = self.column(Y)
+        ties = TieRule(0.0 if exact else self.tie_tol)
+        scale = None if exact else np.abs(Q).max(axis=1)[:, None]
+
+        def value(rr, ee, st):
+            return Q[rr, self.column(st.masks[rr] | (np.int64(1) << ee.astype(np.int64)))]
+
+        def admissible(st):
+            return admissible_elements(st.chosen, self.n_sensors, self.budget)
+
+        st = greedy_chain(value, n, self.n_elements, self.steps, admissible=admissible, ties=ties,
+                          scale=scale, dtype=Q.dtype)
+        cols = self.column(st.masks)
         return Q[rows, cols], cols
 
 
@@ -479,7 +470,7 @@ def _expand(view: ModelView, B, actions, max_nodes: int, depth: int = 0):
     return kids, out
 
 
-def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = 5_000_000) -> list[Level]:
+def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = DEFAULT_MAX_NODES) -> list[Level]:
     """Levels ``0..depth-1`` of the belief tree below ``roots`` under ``actions``."""
     levels: list[Level] = []
     B = roots
@@ -627,7 +618,7 @@ def _policy_backward(view, levels, t: int):
     return V
 
 
-def policy_values(view: ModelView, roots, horizons, policy, max_nodes: int = 5_000_000,
+def policy_values(view: ModelView, roots, horizons, policy, max_nodes: int = DEFAULT_MAX_NODES,
                   record: list | None = None) -> dict:
     """V^π_t at each root for every t of ``horizons``: ``{t: values}``.
 

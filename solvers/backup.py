@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.ma  # noqa: F401  (np.unique imports it on first use, ~60 ms: at import time, not in a timed solve)
 
+from apverify import maximize
 from apverify.conventions import TIE_RTOL, first_max
 from apverify.errors import ResourceLimitExceeded
 from solvers.backup_context import BackupContext, Maximizer, Selection
@@ -112,8 +113,10 @@ def unit_sums(Q: np.ndarray, units) -> np.ndarray:
     return np.add.reduceat(Q, np.searchsorted(units, np.arange(units[-1] + 1)), axis=0)
 
 
-class Exhaustive:
-    """The max over every feasible action (``model.action_list()`` order; ties to the first).
+class Exhaustive(maximize.Exhaustive):
+    """The max over every feasible action (``model.action_list()`` order; ties to the first): the
+    batched implementation of :class:`apverify.maximize.Exhaustive` (its tie rule, cost estimate and
+    ``maximize`` over set-function tables; ``select(ctx)`` the backup's batched form).
 
     Candidates are compiled and evaluated block by block (:meth:`BackupModel.blocks`); the
     table of Q values, |B| × candidates floats, is refused with
@@ -239,7 +242,7 @@ def _new_stats() -> dict:
 
 
 def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed: bool = True,
-                discount: float | None = None, units=None, tie_tol: float = TIE_RTOL,
+                discount: float | None = None, units=None, tie_tol: float | None = None,
                 candidates=None) -> BackupResult:
     r"""One backup Γ_t = {α_b : b ∈ B} from Γ_{t−1} = ``Gamma`` (eqs. ``pbvistep``–``pbvifinstep``).
 
@@ -259,9 +262,10 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed
         γ (the model's by default).
     units : array (nB,), optional
         Sorted unit ids: beliefs of a unit share one action chosen for the sum of their Q.
-    tie_tol : float
+    tie_tol : float, optional
         Relative tie tolerance (:func:`apverify.conventions.first_max`): values within
         ``tie_tol · max(1, |best|)`` of the best go to the lowest element index / the first action.
+        By default the maximizer's own rule (``maximizer.ties``, the convention's ``TIE_RTOL``).
     candidates : array of int, optional
         Exhaustive only (by name): restrict the max to these action indices (for timing a subset).
     """
@@ -273,6 +277,7 @@ def pbvi_backup(bm: BackupModel, B, Gamma, *, maximizer="exhaustive", decomposed
         if not isinstance(mx, Exhaustive):
             raise ValueError("candidates: only the exhaustive maximizer takes a candidate subset")
         mx = Exhaustive(mx.max_floats, candidates)
+    tie_tol = getattr(mx, "ties", maximize.TIE_RULE).rtol if tie_tol is None else float(tie_tol)
     gamma = bm.discount if discount is None else float(discount)
     B = np.atleast_2d(np.asarray(B, float))
     Gamma = np.atleast_2d(np.asarray(Gamma, float))

@@ -25,7 +25,8 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from apverify.beliefs import as_rng, update
-from apverify.conventions import TIE_RTOL, first_max
+from apverify.conventions import TIE_RTOL, admissible_elements, first_max, greedy_rank
+from apverify.maximize import greedy_chain
 from apverify.policy import Policy
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP, POMDP
@@ -194,29 +195,28 @@ class LookaheadPolicy(_Policy):
             return super().batch(B)
         X, P = _as_batch(B)
         n = X.shape[0] // P
-        chosen = [() for _ in range(n)]
         m = self.model
-        rank = m.budget + (1 if m.has_movements else 0)
         V = self._value_fn()
-        for _ in range(rank):
+
+        def value(rr, ee, st):
+            # one update per (current set, element), over the rows holding that set (as the batch
+            # of every row with that set: the same products, hence the same numbers, as before)
+            out = np.empty(len(rr))
+            sets = [tuple(np.flatnonzero(st.chosen[r]).tolist()) for r in rr.tolist()]
             groups: dict[tuple, list[int]] = {}
-            for i, g in enumerate(chosen):
-                groups.setdefault(g, []).append(i)
-            for g, rows in groups.items():
-                sensors = sum(1 for e in g if e < m.n_sensors)
-                has_move = any(e >= m.n_sensors for e in g)
-                cands = [e for e in range(m.n_elements) if e not in g
-                         and (e >= m.n_sensors and not has_move
-                              or e < m.n_sensors and sensors < m.budget)]
-                if not cands:
-                    continue
-                idx = (np.asarray(rows)[:, None] * P + np.arange(P)).reshape(-1)
-                Xg = X[idx]
-                gains = np.stack([self._set_value(Xg, tuple(sorted(g + (e,))), V)
-                                  .reshape(-1, P).sum(axis=1) for e in cands], axis=-1)
-                best = first_max(gains)
-                for r, b in zip(rows, best):
-                    chosen[r] = tuple(sorted(g + (cands[b],)))
+            for j, (g, e) in enumerate(zip(sets, ee.tolist())):
+                groups.setdefault((g, e), []).append(j)
+            for (g, e), js in groups.items():
+                rows = rr[js]
+                idx = (rows[:, None] * P + np.arange(P)).reshape(-1)
+                out[js] = self._set_value(X[idx], tuple(sorted(g + (e,))), V).reshape(-1, P).sum(axis=1)
+            return out
+
+        def admissible(st):
+            return admissible_elements(st.chosen, m.n_sensors, m.budget)
+
+        st = greedy_chain(value, n, m.n_elements, greedy_rank(m.budget, m.has_movements), admissible=admissible)
+        chosen = st.sets()
         if m.has_movements:  # a set without a movement uses the default one
             chosen = [g if any(e >= m.n_sensors for e in g) else g + (m.n_sensors + m.default_movement,)
                       for g in chosen]

@@ -46,7 +46,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from apverify.conventions import first_max, tie_tolerance
+from apverify import maximize
+from apverify.conventions import TieRule, admissible_elements, greedy_rank
 from solvers.backup_context import BackupContext, Selection
 from solvers.backup_kernels import grid_rows, pair_rows, row_values
 from solvers.backup_model import _BLOCK_FLOATS
@@ -494,8 +495,13 @@ class _Units:
         return q if pair is None else np.bincount(pair, weights=q, minlength=n_pairs)
 
 
-def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=None) -> np.ndarray:
+def greedy_select(bm, post, q_fn, units, lazy: bool, ties, stats, q_all=None) -> np.ndarray:
     """Run Algorithm 1 (``lazy=False``) or lazy greedy on every unit; commits into ``post``.
+
+    The batched kernel of the maximizer protocol (:mod:`apverify.maximize`): the sets of
+    :func:`apverify.maximize.greedy_chain` on Q(b, ·) (``tests/solvers/test_maximizer_protocol.py``),
+    without a table of Q. ``ties`` is the maximizer's :class:`~apverify.conventions.TieRule` (or its
+    relative tolerance); admissible elements are :func:`apverify.conventions.admissible_elements`'s.
 
     ``q_fn(b, e)`` returns Q(b, 𝔞_b ∪ {e}) for belief-level pairs; ``q_all()``, if given, the same
     for every belief and element at once (shape (nB, elements), used when every pair is feasible
@@ -505,9 +511,10 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
     whose bound reaches the best fresh value minus the tie tolerance. No third round is needed: the best
     fresh value only grows, so a candidate left out stays below the threshold.
     """
+    ties = ties if isinstance(ties, TieRule) else TieRule(float(ties))
     nB = len(post.idx)
     U = _Units(units, nB)
-    steps = bm.K + (1 if bm.M else 0)
+    steps = greedy_rank(bm.K, bool(bm.M))
     n_el = bm.n_elements
     rows = np.arange(U.n)
     if lazy:       # Q(b, ∅): the baseline of the first marginal gains
@@ -527,10 +534,8 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
 
     for _ in range(steps):
         first = U.start
-        feas = ~post.chosen[first]
-        feas[:, :bm.N] &= (post.n_sensors[first] < bm.K)[:, None]
-        if bm.M:
-            feas[:, bm.N:] &= ~post.has_move[first][:, None]
+        feas = admissible_elements(post.chosen[first], bm.N, bm.K, post.n_sensors[first],
+                                   post.has_move[first] if bm.M else None)
         live = feas.any(axis=1)
         if not live.any():
             break
@@ -555,14 +560,14 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, rtol: float, stats, q_all=N
             ee = top[uu]
             evaluate(uu, ee)
             top = Qf.max(axis=1, keepdims=True)
-            take = feas & (key >= top - tie_tolerance(top, rtol))
+            take = feas & (key >= top - ties.tolerance(top))
             take[uu, ee] = False
             u2, e2 = take.nonzero()
             if u2.size:
                 q2 = evaluate(u2, e2)
                 delta[u2, e2] = q2 - Qc[u2]
             delta[uu, ee] = Qf[uu, ee] - Qc[uu]
-        choice = first_max(Qf, axis=1, rtol=rtol)
+        choice = ties.first(Qf, axis=1)
         Qc = Qf[rows, choice]
         post.commit(choice[U.of_belief])
     stats["rounds"] = stats.get("rounds", 0) + rounds
@@ -594,8 +599,10 @@ def set_names(chosen: np.ndarray, cache: dict | None = None) -> list:
     return [names[j] for j in inv.reshape(-1)]
 
 
-class Greedy:
-    """Algorithm 1 (greedy-argmax) over the feasible sets, for every belief at once.
+class Greedy(maximize.Greedy):
+    """Algorithm 1 (greedy-argmax) over the feasible sets, for every belief at once: the batched
+    implementation of :class:`apverify.maximize.Greedy` (its tie rule, cost estimate and
+    ``maximize`` over set-function tables; ``select(ctx)`` the backup's batched form).
 
     The constraint is the budget rule (at most / exactly K sensors) and, with movements, the
     partition matroid of Section 6.4 (at most K sensors and exactly one movement): membership is
@@ -618,7 +625,7 @@ class Greedy:
         def q_all():
             return ctx.q(slice(None), lambda: post.future_all(ctx.Gamma, ctx.M, ctx.stats))
 
-        greedy_select(bm, post, q_fn, ctx.units, self.lazy, ctx.rtol, ctx.stats,
+        greedy_select(bm, post, q_fn, ctx.units, self.lazy, TieRule(ctx.rtol), ctx.stats,
                       q_all if hasattr(post, "future_all") else None)
         return Selection(post.groups(), set_names(post.chosen, bm.set_names), None, post.rows_sparse)
 
@@ -628,7 +635,10 @@ class Greedy:
 
 class LazyGreedy(Greedy):
     """Minoux's lazy greedy (module docstring): greedy's sets where Q(b, ·) is submodular, at
-    fewer evaluations."""
+    fewer evaluations (batched :class:`apverify.maximize.LazyGreedy`)."""
 
     name = "lazy"
     lazy = True
+
+    def maximize(self, f, K, *, mode="at_most", feasible=None):
+        return maximize.LazyGreedy.maximize(self, f, K, mode=mode, feasible=feasible)

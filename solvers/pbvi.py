@@ -109,16 +109,18 @@ class PBVISolver:
         self.max_expansion_actions = max_expansion_actions
 
     def _validate(self):
+        """Check the parameters; return the maximizer object (built once per solve)."""
         h = self.horizon
         if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
             raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
-        as_maximizer(self.maximizer)           # a name in MAXIMIZERS or an object with select()
+        mx = as_maximizer(self.maximizer)      # a name in MAXIMIZERS or an object with select()
         if self.expansion not in EXPANSIONS:
             raise ValueError(f"expansion: expected one of {', '.join(EXPANSIONS)}, found {self.expansion!r}")
         if self._prune_mode() not in PRUNES:
             raise ValueError(f"prune: expected True, False or one of {', '.join(PRUNES)}, found {self.prune!r}")
         if self.terminal is not None and not isinstance(self.terminal, np.ndarray) and self.terminal not in TERMINALS:
             raise ValueError(f"terminal: expected 'rho', 'zero', an (m, S) array or None, found {self.terminal!r}")
+        return mx
 
     def _prune_mode(self) -> str:
         return {True: "pointwise", False: "none"}[self.prune] if isinstance(self.prune, bool) else self.prune
@@ -154,10 +156,9 @@ class PBVISolver:
         """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h. A Ctrl-C during the
         backups raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt) carrying V_0..V_t
         of the horizons completed."""
-        self._validate()
+        mx = self._validate()
         start = time.perf_counter()
         bm = BackupModel(model, self.tangents, self.sparse)
-        mx = as_maximizer(self.maximizer)
         if not bm.active and mx.name != "exhaustive":
             raise ValueError(f"maximizer {mx.name!r} needs an active-perception model (sensor "
                              "sets); a plain POMDP is solved with maximizer='exhaustive'")

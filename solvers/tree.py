@@ -53,6 +53,7 @@ import time
 import numpy as np
 
 from apverify.conventions import TIE_RTOL, as_horizons, check_horizon
+from apverify.resources import DEFAULT_MAX_NODES
 from apverify.frameworks import POMDPIR
 from apverify.policy import as_policy
 from apverify.results import QTable, SolveResult, ValueTable
@@ -66,7 +67,6 @@ __all__ = ["TreeSolver", "TreeTooLarge", "optimal_value", "greedy_value", "polic
 KINDS = ("optimal", "greedy", "policy")
 #: Largest ground set for which a Q table over all 2^n subsets is built.
 MAX_QTABLE_ELEMENTS = 16
-DEFAULT_MAX_NODES = 5_000_000
 
 
 def _maximizer(view: ModelView, kind: str, tie_tol: float):

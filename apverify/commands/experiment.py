@@ -20,16 +20,13 @@ from pathlib import Path
 
 from apverify import registry
 from apverify.commands import add_json_flag, check_finite_options, emit, output_directory, progress
+from apverify.conventions import EXPERIMENT_SIZES, POSITIVE_COUNTS  # noqa: F401  (POSITIVE_COUNTS: --param)
 from apverify.errors import UsageError
 
 NAME = "experiment"
 HELP = "reproduce an experiment of the paper's Section 7: figure (PNG) and numbers (JSON)"
 
-SIZES = ("tiny", "quick", "full")
-
-#: Parameters that count something of which at least one is needed (checked before an
-#: experiment is even loaded, and again by ``Experiment.params``).
-POSITIVE_COUNTS = frozenset({"episodes", "steps", "beliefs", "repeats", "n_beliefs", "horizon"})
+SIZES = EXPERIMENT_SIZES       # (apverify.conventions; kept under this name for the command's users)
 
 
 def configure(parser) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from apverify import resources
+from apverify.conventions import feasible_sizes
 from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model
 from apverify.model import ActivePerceptionPOMDP
 
@@ -37,7 +38,7 @@ def describe(model) -> dict:
             "budget": model.budget, "budget_mode": model.budget_mode,
             "movements": model.n_movements, "actions": sets * moves,
             # the paper's A = {𝔞 : |𝔞| <= K} contains the empty set; this counts the others
-            "nonempty_actions": (sets - (1 if mode == "at_most" or K == 0 else 0)) * moves,
+            "nonempty_actions": (sets - (1 if 0 in feasible_sizes(K, mode) else 0)) * moves,
             "observations": flat_obs,
             "conditionally_independent": ci, "conditional_independence_reason": reason,
         })

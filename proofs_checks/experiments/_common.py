@@ -34,7 +34,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from apverify import __version__
-from apverify.commands.experiment import POSITIVE_COUNTS
+from apverify.conventions import EXPERIMENT_SIZES, POSITIVE_COUNTS
 from apverify.errors import UsageError
 from apverify.formats import save_figure, write_file
 
@@ -42,7 +42,7 @@ __all__ = ["SCHEMA", "SIZES", "Experiment", "Outcome", "Seeds", "derive_seed", "
            "cumulative_curve", "to_jsonable", "bar_panel", "curve_panel", "fmt_ms"]
 
 SCHEMA = "apverify/experiment@1"
-SIZES = ("tiny", "quick", "full")
+SIZES = EXPERIMENT_SIZES
 
 
 def derive_seed(seed: int, *keys) -> int:
