@@ -13,6 +13,7 @@ from typing import Callable
 import numpy as np
 
 from apverify.errors import UsageError
+from apverify.keyvalue import did_you_mean, parse_assignments
 from apverify.model import ActivePerceptionPOMDP
 
 __all__ = ["ring_tracking", "random_active_perception", "xor_sensors", "parity_dynamics", "GENERATORS",
@@ -208,11 +209,7 @@ def is_spec(text: str) -> bool:
     return text.split(":", 1)[0] in GENERATORS
 
 
-def _did_you_mean(word: str, choices) -> str:
-    import difflib
-
-    close = difflib.get_close_matches(word, list(choices), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+_did_you_mean = did_you_mean
 
 
 def _typed(name: str, key: str, default, raw: str):
@@ -253,26 +250,19 @@ def parse_spec(text: str) -> tuple[str, dict]:
                          f"known: {', '.join(sorted(GENERATORS))}")
     fn = GENERATORS[name]
     params = inspect.signature(fn).parameters
-    kwargs: dict = {}
-    for item in (x.strip() for x in rest.split(",")):
-        if not item:
-            if rest.strip():
-                raise UsageError(f"{name}: empty item in spec {text!r}")
-            continue
-        key, eq, raw = item.partition("=")
-        key = key.strip().replace("-", "_")
-        if not eq:
-            raise UsageError(f"{name}: expected key=value in spec, found {item!r}")
-        if key not in params or key == "self":
-            raise UsageError(f"{name}: unknown key {key!r}{_did_you_mean(key, params)}; known: {', '.join(params)}")
-        if key in kwargs:
-            raise UsageError(f"{name}: key {key!r} given twice in spec {text!r}")
-        default = params[key].default
-        value = _typed(name, key, default, raw)
+    items = [x.strip() for x in rest.split(",")]
+    if rest.strip() and not all(items):
+        raise UsageError(f"{name}: empty item in spec {text!r}")
+
+    def typed(key, raw):
+        value = _typed(name, key, params[key].default, raw)
         low = GENERATOR_MINIMUMS.get(name, {}).get(key, 0)
         if isinstance(value, int) and not isinstance(value, bool) and value < low and key not in _SIGNED_INTS:
             raise UsageError(f"{name}: {key} must be >= {low}, found {value}")
-        kwargs[key] = value
+        return value
+
+    kwargs = parse_assignments([x for x in items if x], name, value=typed,
+                               known=[k for k in params if k != "self"])
     return name, kwargs
 
 

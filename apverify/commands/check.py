@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from apverify.commands import add_json_flag, add_model_argument, check_finite_options, emit, load_cli_model
@@ -76,19 +75,10 @@ def _accepts(fn, name: str) -> bool:
 
 
 def parse_options(items: list[str]) -> dict:
-    """``["tol=1e-9", "exact=true"]`` → ``{"tol": 1e-9, "exact": True}``."""
-    out = {}
-    for item in items:
-        key, eq, raw = item.partition("=")
-        if not eq or not key:
-            raise UsageError(f"--option: expected KEY=VALUE, found {item!r}")
-        try:
-            out[key.replace("-", "_")] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key.replace("-", "_")] = raw
-    return out
+    """``["tol=1e-9", "exact=true"]`` → ``{"tol": 1e-9, "exact": True}`` (:mod:`apverify.keyvalue`)."""
+    from apverify.keyvalue import parse_assignments
 
-
+    return parse_assignments(items, "--option")
 
 
 def run(args) -> int:

@@ -20,7 +20,8 @@ from pathlib import Path
 
 from apverify import registry
 from apverify.commands import add_json_flag, check_finite_options, emit, output_directory, progress
-from apverify.conventions import EXPERIMENT_SIZES, POSITIVE_COUNTS  # noqa: F401  (POSITIVE_COUNTS: --param)
+from apverify.conventions import EXPERIMENT_SIZES, POSITIVE_COUNTS
+from apverify.keyvalue import parse_assignments
 from apverify.errors import UsageError
 
 NAME = "experiment"
@@ -46,20 +47,7 @@ def configure(parser) -> None:
 
 
 def _overrides(items) -> dict:
-    out = {}
-    for item in items:
-        key, eq, raw = item.partition("=")
-        if not eq or not key.strip():
-            raise UsageError(f"--param: expected KEY=VALUE, found {item!r}")
-        key = key.strip().replace("-", "_")
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-        value = out[key]
-        if key in POSITIVE_COUNTS and isinstance(value, (int, float)) and not isinstance(value, bool) and value < 1:
-            raise UsageError(f"--param {key}: must be >= 1, found {value!r}")
-    return check_finite_options(out, "--param")
+    return check_finite_options(parse_assignments(items, "--param", positive=POSITIVE_COUNTS), "--param")
 
 
 def _write_html(out) -> None:

@@ -16,6 +16,7 @@ import inspect
 
 from apverify import registry
 from apverify.commands import add_json_flag, add_model_argument, check_finite_options, emit, load_cli_model, progress
+from apverify.keyvalue import parse_assignments
 from apverify.errors import UsageError
 
 NAME = "simulate"
@@ -37,26 +38,8 @@ def configure(parser) -> None:
     add_json_flag(parser)
 
 
-def _parse_value(raw: str):
-    for kind in (int, float):
-        try:
-            return kind(raw)
-        except ValueError:
-            pass
-    low = raw.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    return raw
-
-
 def _solver_options(items) -> dict:
-    out = {}
-    for item in items:
-        key, eq, raw = item.partition("=")
-        if not eq or not key.strip():
-            raise UsageError(f"--solver-option: expected KEY=VALUE, found {item!r}")
-        out[key.strip().replace("-", "_")] = _parse_value(raw.strip())
-    return check_finite_options(out, "--solver-option")
+    return check_finite_options(parse_assignments(items, "--solver-option"), "--solver-option")
 
 
 def _accepts(fn, name: str) -> bool:
