@@ -84,13 +84,20 @@ def source_label(source: str) -> str:
 
 def source_of(claim_id: str) -> str:
     """``"paper"`` or ``"diagnostic"``: the ``source`` of the check registered as ``claim_id``; an object
-    without one, or an id that does not load, is a diagnostic (never counted with the paper's claims)."""
+    without one, or an id no longer registered (an old report's), is a diagnostic (never counted with the
+    paper's claims). A check that is registered but fails to load is an error, never filed as a
+    diagnostic: :class:`ImportError` naming the check, chained to the cause."""
     from apverify import registry
+    from apverify.errors import UsageError
 
     try:
-        source = getattr(registry.get("check", claim_id), "source", "diagnostic")
-    except Exception:  # noqa: BLE001 - an id that no longer loads is not counted with the paper's claims
+        obj = registry.get("check", claim_id)
+    except UsageError:         # not registered (any more): not counted with the paper's claims
         return "diagnostic"
+    except Exception as exc:   # registered, but its module does not load: loud
+        raise ImportError(f"check {claim_id!r} is registered but fails to load: "
+                          f"{type(exc).__name__}: {exc}") from exc
+    source = getattr(obj, "source", "diagnostic")
     return source if source in SOURCES else "diagnostic"
 #: The values of a hypothesis.
 STATUSES = ("holds", "fails", "undecided")
