@@ -34,6 +34,9 @@ one parametrized test::
 the model protocol (``n_states``, ``action_list()``, ``transition(a)`` and ``observation(a)``
 stochastic matrices of the right shapes, ``discount`` in (0, 1], ``initial_belief`` a distribution,
 ``belief_reward`` None or a reward of the right shape) and that the exact tree values it.
+:func:`check_maximizer` and :func:`check_policy` (:mod:`apverify.testing_protocols`) check the
+maximizer protocol (budget, ties toward the lowest index, cost estimate, determinism) and the policy
+protocol (feasible actions, batch = one at a time, determinism).
 """
 
 from __future__ import annotations
@@ -49,7 +52,9 @@ from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
 from apverify.rewards import PWLCReward
 
-__all__ = ["check_solver", "check_model", "solver_checks", "model_checks", "parametrize_with_checks", "Check",
+from apverify.testing_protocols import check_maximizer, check_policy  # noqa: E402  (the protocols' checks)
+
+__all__ = ["check_solver", "check_model", "check_maximizer", "check_policy", "solver_checks", "model_checks", "parametrize_with_checks", "Check",
            "default_models", "tiger", "tangent_reward", "mobile_line"]
 
 
