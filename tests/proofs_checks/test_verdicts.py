@@ -31,16 +31,17 @@ def test_pomdp_claims_give_a_verdict_on_a_plain_pomdp(capsys, claim):
                                    "thm7-approx-bound", "lemma-monotone", "ci-multistep"])
 def test_a_tree_too_large_is_inconclusive_with_the_reason(monkeypatch, claim):
     """The engine's TreeTooLarge (as solvers.tree raises it) becomes an inconclusive verdict."""
-    import proofs_checks._common as common
+    import proofs_checks._cases as cases
+    import proofs_checks._convexity as convexity
     from apverify.commands.check import load_claim
 
     def too_large(*a, **k):
         raise TreeTooLarge("belief tree: a level would hold 16719118 nodes before deduplication (max_nodes=5000000)",
                            nodes=16719118, max_nodes=5_000_000)
-    monkeypatch.setattr(common, "q_table", too_large)
-    monkeypatch.setattr(common, "tree_values", too_large)
+    for room, name in ((cases, "q_table"), (cases, "tree_values"), (convexity, "q_table")):
+        monkeypatch.setattr(room, name, too_large)      # the rooms of proofs_checks._common that build trees
     if claim == "ci-multistep":  # it builds no tree: make the belief sampler hit the limit instead
-        monkeypatch.setattr(common, "sample_reachable", too_large)
+        monkeypatch.setattr(cases, "sample_reachable", too_large)
     r = load_claim(claim).check(from_spec("ring:cells=3,k=2"), horizon=2)
     assert r.verdict == "inconclusive" and r.conclusion is None
     assert "tree too large" in r.reason and "16719118" in r.reason
