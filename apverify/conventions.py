@@ -54,7 +54,7 @@ from math import comb
 
 import numpy as np
 
-__all__ = ["ConventionError", "TIE_RTOL", "tie_tolerance", "first_max", "TieRule", "TIE_RULE", "TERMINALS",
+__all__ = ["ConventionError", "TIE_RTOL", "tie_tolerance", "first_max", "TieRule", "TIE_RULE", "EXACT_TIES", "TERMINALS",
            "resolve_terminal", "BUDGET_MODES", "feasible_sizes", "feasible_set_count", "within_budget", "greedy_rank",
            "admissible_elements", "check_horizon", "as_horizons", "EXPERIMENT_SIZES", "POSITIVE_COUNTS"]
 
@@ -202,5 +202,11 @@ class TieRule:
         return tie_tolerance(top, self.rtol)
 
 
-#: The convention's rule (``TIE_RTOL``).
+#: The convention's rule (``TIE_RTOL``): for a maximizer naming a set or an action, where rounding noise of
+#: a symmetric instance must not decide.
 TIE_RULE = TieRule()
+
+#: Ties only between exactly equal scores (the first wins, as ``numpy.argmax``): for a choice whose
+#: score is itself a term of a later value (the prediction a_p of a POMDP-IR, whose reward enters
+#: V^π), so that the value is the maximum, not a score within the tolerance of it.
+EXACT_TIES = TieRule(0.0)

@@ -34,7 +34,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from apverify.conventions import TIE_RULE
+from apverify.conventions import EXACT_TIES
 from apverify.dynamics_view import DynamicsView, to_fraction_array
 from apverify.model import POMDP, ActivePerceptionPOMDP, is_exact
 from apverify.rewards import BeliefReward, PWLCReward
@@ -284,8 +284,9 @@ class POMDPIR(DynamicsView):
         return np.asarray(B) @ self.prediction_rewards
 
     def best_prediction(self, B) -> np.ndarray:
-        """argmax_{a_p} Σ_s b(s) R(s, a_p) (ties: :class:`apverify.conventions.TieRule`)."""
-        return TIE_RULE.first(self.prediction_reward(B), axis=-1)
+        """argmax_{a_p} Σ_s b(s) R(s, a_p), the first of exactly equal maxima
+        (:data:`apverify.conventions.EXACT_TIES`: its reward enters the value, which must be the max)."""
+        return EXACT_TIES.first(self.prediction_reward(B), axis=-1)
 
     def prediction_value(self, B) -> np.ndarray:
         """max_{a_p} Σ_s b(s) R(s, a_p) — the terminal value V_0 of ``terminal="rho"``."""

@@ -44,7 +44,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from apverify.conventions import (TIE_RTOL, TIE_RULE, TieRule, feasible_set_count, feasible_sizes, first_max, greedy_rank,
+from apverify.conventions import (TIE_RTOL, TIE_RULE, TieRule, feasible_set_count, feasible_sizes, greedy_rank,
                                   tie_tolerance)
 from apverify.setfun import Feasible, SetFunction, _feasible_array, mask_to_set, popcounts
 

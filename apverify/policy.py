@@ -33,7 +33,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from apverify.conventions import TIE_RULE
+from apverify.conventions import EXACT_TIES
 
 __all__ = ["Policy", "FunctionPolicy", "SequencePolicy", "AlphaVectorPolicy", "Decision", "as_policy", "belief_policy",
            "history_policy", "belief_history_policy", "table_policy", "random_history_policy",
@@ -151,8 +151,10 @@ class AlphaVectorPolicy(Policy):
         return float(self.values(np.asarray(b, float)[None])[0])
 
     def best(self, B) -> np.ndarray:
-        """Index of the maximising vector at each belief (ties: :class:`apverify.conventions.TieRule`)."""
-        return TIE_RULE.first(np.asarray(B) @ self.vectors.T, axis=-1)
+        """Index of the maximising vector at each belief: the first of exactly equal maxima
+        (:data:`apverify.conventions.EXACT_TIES`: the chosen vector's b·α is V(b) itself, and the
+        solvers' own tie rule already decided which vectors exist)."""
+        return EXACT_TIES.first(np.asarray(B) @ self.vectors.T, axis=-1)
 
     def action(self, b, t=None, history=()):
         """The action of the maximising vector at belief ``b``."""

@@ -32,4 +32,5 @@ __all__ = [
     "midpoint_convexity", "jensen_chord", "element_names", "fl", "parse_choice", "FAMILIES", "PROOF_FAMILIES",
     "rho_convex", "convexity_for_all_policies", "proof_class_convexity", "paper_shift_hypothesis",
     "switching_policy_monotonicity", "refute_by_construction", "lemma4_structure", "decide_by_structure",
+    "held_word", "belief_stream_seed",
 ]

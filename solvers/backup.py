@@ -44,7 +44,7 @@ import numpy as np
 import numpy.ma  # noqa: F401  (np.unique imports it on first use, ~60 ms: at import time, not in a timed solve)
 
 from apverify import maximize
-from apverify.conventions import TIE_RTOL, first_max
+from apverify.conventions import first_max
 from apverify.errors import ResourceLimitExceeded
 from solvers.backup_context import BackupContext, Maximizer, Selection
 from solvers.backup_kernels import max_products, row_values

@@ -236,7 +236,64 @@ def simulate_multi(model, policy, people: int | None = None, episodes: int = 100
     return simulate(model, policy, episodes, steps, seed, b0=b0, record_beliefs=record_beliefs)
 
 
+class _Record:
+    """What a simulation records, per episode, step and person: states, actions, observations, the
+    belief and prediction rewards, whether the prediction was right, the belief's max, coverage and
+    (optionally) the beliefs; filled by :meth:`record` after every update."""
+
+    def __init__(self, model, E: int, steps: int, P: int, record_beliefs: bool):
+        S = model.n_states
+        self.feature = np.asarray(getattr(model, "feature_of_state", np.arange(S)), dtype=int)
+        self.onehot = np.zeros((S, self.feature.max() + 1))
+        self.onehot[np.arange(S), self.feature] = 1.0
+        self.rho = model.belief_reward
+        self.pwlc = np.asarray(self.rho.vectors, float) if isinstance(self.rho, PWLCReward) else None
+        self.C = _coverage(model)
+        self.states = np.zeros((E, steps + 1, P), dtype=int)
+        self.action_index = np.zeros((E, steps), dtype=int)
+        self.obs = np.zeros((E, steps, P), dtype=int)
+        self.belief_reward = np.zeros((E, steps))
+        self.prediction_reward = np.zeros((E, steps))
+        self.correct = np.zeros((E, steps, P), dtype=bool)
+        self.belief_max = np.zeros((E, steps + 1, P))
+        self.covered = None if self.C is None else np.zeros((E, steps, P), dtype=bool)
+        self.beliefs = np.zeros((E, steps + 1, P, S)) if record_beliefs else None
+        self.initial_reward = np.zeros(E)
+        self.zero_prob = 0
+
+    def value(self, B):
+        return np.zeros(B.shape[:-1]) if self.rho is None else np.asarray(self.rho.value(B), float)
+
+    def record(self, rows, t, B, s) -> None:
+        M = B @ self.onehot
+        self.belief_max[rows, t] = M.max(axis=-1)
+        if self.beliefs is not None:
+            self.beliefs[rows, t] = B
+        if t == 0:
+            self.initial_reward[rows] = self.value(B).sum(axis=1)
+            return
+        hit = M.argmax(axis=-1) == self.feature[s]
+        self.correct[rows, t - 1] = hit
+        self.belief_reward[rows, t - 1] = self.value(B).sum(axis=1)
+        if self.pwlc is None:
+            self.prediction_reward[rows, t - 1] = hit.sum(axis=1)
+        else:
+            best = (B @ self.pwlc.T).argmax(axis=-1)
+            self.prediction_reward[rows, t - 1] = self.pwlc[best, s].sum(axis=1)
+
+
+def _action_indices(model, chosen, index) -> np.ndarray:
+    """The index of each chosen action in ``model.action_list()``; a ValueError names a foreign one."""
+    try:
+        return np.array([index[_action_key(model, a)] for a in chosen], dtype=int)
+    except (KeyError, TypeError):
+        bad = next(a for a in chosen if _safe_key(model, a) not in index)
+        raise ValueError(f"policy returned {bad!r}, which is not an action of {model.name}") from None
+
+
 def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationResult:
+    """Episodes in lock step (or one at a time for a policy with ``reset``): states, readings and the
+    belief update per chosen action, recorded by :class:`_Record`."""
     t_start = time.perf_counter()
     multi = isinstance(model, MultiPersonModel)
     P = model.people if multi else 1
@@ -246,30 +303,14 @@ def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationRe
     b0 = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
     if b0.shape != (S,):
         raise ValueError(f"b0: expected {S} entries, found shape {b0.shape}")
-    feature = np.asarray(getattr(model, "feature_of_state", np.arange(S)), dtype=int)
-    onehot = np.zeros((S, feature.max() + 1))
-    onehot[np.arange(S), feature] = 1.0
-    rho = model.belief_reward
-    pwlc = np.asarray(rho.vectors, float) if isinstance(rho, PWLCReward) else None
-    C = _coverage(model)
+    rec = _Record(model, E, steps, P, record_beliefs)
+    C = rec.C
 
     ss, seed_used = _seed_sequence(seed)
     env_ss, pol_ss = ss.spawn(2)
     env = np.random.default_rng(env_ss)
     u0, ut, uz = env.random((E, P)), env.random((E, steps, P)), env.random((E, steps, P))
-
-    states = np.zeros((E, steps + 1, P), dtype=int)
-    action_index = np.zeros((E, steps), dtype=int)
-    obs = np.zeros((E, steps, P), dtype=int)
-    belief_reward = np.zeros((E, steps))
-    prediction_reward = np.zeros((E, steps))
-    correct = np.zeros((E, steps, P), dtype=bool)
-    belief_max = np.zeros((E, steps + 1, P))
-    covered = None if C is None else np.zeros((E, steps, P), dtype=bool)
-    beliefs = np.zeros((E, steps + 1, P, S)) if record_beliefs else None
-    initial_reward = np.zeros(E)
     tables: dict[int, tuple] = {}
-    zero_prob = 0
 
     def table(ai):
         if ai not in tables:
@@ -279,43 +320,16 @@ def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationRe
             tables[ai] = (T, O, np.cumsum(T, axis=1), np.cumsum(O, axis=1))
         return tables[ai]
 
-    def value(B):
-        return np.zeros(B.shape[:-1]) if rho is None else np.asarray(rho.value(B), float)
-
-    def record(rows, t, B, s):
-        M = B @ onehot
-        belief_max[rows, t] = M.max(axis=-1)
-        if beliefs is not None:
-            beliefs[rows, t] = B
-        if t == 0:
-            initial_reward[rows] = value(B).sum(axis=1)
-            return
-        hit = M.argmax(axis=-1) == feature[s]
-        correct[rows, t - 1] = hit
-        belief_reward[rows, t - 1] = value(B).sum(axis=1)
-        if pwlc is None:
-            prediction_reward[rows, t - 1] = hit.sum(axis=1)
-        else:
-            best = (B @ pwlc.T).argmax(axis=-1)
-            prediction_reward[rows, t - 1] = pwlc[best, s].sum(axis=1)
-
     def run(rows):
-        nonlocal zero_prob
         rows = np.asarray(rows)
         n = rows.size
         B = np.tile(b0, (n, P, 1))
         s = _inverse_cdf(np.broadcast_to(np.cumsum(b0), (n, P, S)), u0[rows])
-        states[rows, 0] = s
-        record(rows, 0, B, s)
+        rec.states[rows, 0] = s
+        rec.record(rows, 0, B, s)
         for t in range(steps):
-            view = B if multi else B[:, 0]
-            chosen = _choose(policy, view)
-            try:
-                ai = np.array([index[_action_key(model, a)] for a in chosen], dtype=int)
-            except (KeyError, TypeError):
-                bad = next(a for a in chosen if _safe_key(model, a) not in index)
-                raise ValueError(f"policy returned {bad!r}, which is not an action of {model.name}") from None
-            action_index[rows, t] = ai
+            ai = _action_indices(model, _choose(policy, B if multi else B[:, 0]), index)
+            rec.action_index[rows, t] = ai
             for a_idx in np.unique(ai):
                 sel = np.flatnonzero(ai == a_idx)
                 T, O, cT, cO = table(int(a_idx))
@@ -324,14 +338,14 @@ def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationRe
                 pred = B[sel] @ T
                 u = pred * O.T[z]
                 norm = u.sum(axis=-1, keepdims=True)
-                zero_prob += int((norm <= 0).sum())
+                rec.zero_prob += int((norm <= 0).sum())
                 B[sel] = np.where(norm > 0, u / np.where(norm > 0, norm, 1.0), pred)
                 s[sel] = s_next
-                obs[rows[sel], t] = z
-                if covered is not None:
-                    covered[rows[sel], t] = C[s_next, a_idx] >= 0.5
-            states[rows, t + 1] = s
-            record(rows, t + 1, B, s)
+                rec.obs[rows[sel], t] = z
+                if C is not None:
+                    rec.covered[rows[sel], t] = C[s_next, a_idx] >= 0.5
+            rec.states[rows, t + 1] = s
+            rec.record(rows, t + 1, B, s)
 
     if hasattr(policy, "reset"):
         for e, child in enumerate(pol_ss.spawn(E)):
@@ -344,11 +358,11 @@ def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationRe
     name = getattr(policy, "label", "") or type(policy).__name__
     return SimulationResult(
         model=model.name, policy=name, seed=seed_used, episodes=E, steps=steps, people=P,
-        multi=multi, action_list=acts, states=squeeze(states), action_index=action_index,
-        observations=squeeze(obs), belief_reward=belief_reward, prediction_reward=prediction_reward,
-        correct=squeeze(correct), belief_max=squeeze(belief_max), initial_reward=initial_reward,
-        covered=squeeze(covered), beliefs=squeeze(beliefs),
-        stats={"seconds": time.perf_counter() - t_start, "zero_probability_updates": zero_prob,
+        multi=multi, action_list=acts, states=squeeze(rec.states), action_index=rec.action_index,
+        observations=squeeze(rec.obs), belief_reward=rec.belief_reward, prediction_reward=rec.prediction_reward,
+        correct=squeeze(rec.correct), belief_max=squeeze(rec.belief_max), initial_reward=rec.initial_reward,
+        covered=squeeze(rec.covered), beliefs=squeeze(rec.beliefs),
+        stats={"seconds": time.perf_counter() - t_start, "zero_probability_updates": rec.zero_prob,
                "lockstep": not hasattr(policy, "reset")})
 
 
