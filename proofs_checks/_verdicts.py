@@ -118,34 +118,10 @@ def per_case_verdict(records: Sequence[Record], names: Sequence[str], *, assume:
                 if not refuted[i] and r.conclusion is not True and not (ok[i] and r.conclusion is False)]
     open_ = [records[i] for i in open_idx]
     counts = {k: sum(_status(r.hypotheses.get(k, True)) == "holds" for r in records) for k in names}
-    hyps = []
-    for j, k in enumerate(names):
-        extra = f"; {reasons[k]}" if k in reasons else ""
-        how = methods.get(k, "exact")
-        sc = dict(scope, cases=f"{counts[k]}/{n}")
-        if k in assume:
-            col = [_status(r.hypotheses.get(k, True)) for r in records]
-            measured = "fails" if "fails" in col else ("undecided" if "undecided" in col else "holds")
-            hyps.append(Hypothesis(k, True, f"assumed by the caller (measured: holds on {counts[k]}/{n} cases){extra}",
-                                   "assumed", dict(sc, measured=measured,
-                                                   measured_reason=f"holds on {counts[k]}/{n} cases")))
-            continue
-        if counter:
-            status = "holds"
-            note = f"; decided true on each of the {len(counter)} counterexample cases"
-        elif open_:
-            status = "undecided" if any(stats[i][j] == "undecided" for i in open_idx) else "holds"
-            note = "" if status == "holds" else f"; undecided on {sum(stats[i][j] == 'undecided' for i in open_idx)} " \
-                "case(s) whose conclusion is not decided true"
-        elif judged:
-            status = "holds"
-            note = "" if counts[k] == n else f"; the conclusion is judged on the {len(judged)} cases where every hypothesis holds"
-        else:
-            col = [row[j] for row in stats]
-            status = "fails" if "fails" in col else ("undecided" if "undecided" in col else "holds")
-            note = ""
-        hyps.append(Hypothesis(k, status, f"holds on {counts[k]}/{n} cases{note}{extra}", how,
-                               dict(sc, judged_cases=len(judged)) if status == "holds" else sc))
+    hyps = [_reported_hypothesis(k, [row[j] for row in stats], records, counts[k], k in assume,
+                                 f"; {reasons[k]}" if k in reasons else "", methods.get(k, "exact"), scope,
+                                 counter, open_idx, judged)
+            for j, k in enumerate(names)]
     if counter:
         conclusion = False
     elif open_:
@@ -157,7 +133,40 @@ def per_case_verdict(records: Sequence[Record], names: Sequence[str], *, assume:
     if not failing and not counter and not open_ and not judged:
         failing = [r for r in records if r.conclusion is False]
     witness = min(failing, key=lambda r: r.margin).witness if failing else None
-    figures = {"n_cases": n, "n_cases_hypotheses_hold": len(judged),
+    figures = _case_figures(records, ok, judged, counter, open_)
+    return hyps, conclusion, witness, figures
+
+
+def _reported_hypothesis(k, col, records, count, assumed_, extra, how, scope, counter, open_idx, judged) -> Hypothesis:
+    """How :func:`per_case_verdict` reports hypothesis ``k`` (its docstring): ``col`` its status on
+    each case, ``count`` the cases where it holds, ``extra`` the caller's reason ("; ..." or "")."""
+    n = len(records)
+    sc = dict(scope, cases=f"{count}/{n}")
+    if assumed_:
+        measured_col = [_status(r.hypotheses.get(k, True)) for r in records]
+        measured = "fails" if "fails" in measured_col else ("undecided" if "undecided" in measured_col else "holds")
+        return Hypothesis(k, True, f"assumed by the caller (measured: holds on {count}/{n} cases){extra}",
+                          "assumed", dict(sc, measured=measured, measured_reason=f"holds on {count}/{n} cases"))
+    if counter:
+        status = "holds"
+        note = f"; decided true on each of the {len(counter)} counterexample cases"
+    elif open_idx:
+        status = "undecided" if any(col[i] == "undecided" for i in open_idx) else "holds"
+        note = "" if status == "holds" else f"; undecided on {sum(col[i] == 'undecided' for i in open_idx)} " \
+            "case(s) whose conclusion is not decided true"
+    elif judged:
+        status = "holds"
+        note = "" if count == n else f"; the conclusion is judged on the {len(judged)} cases where every hypothesis holds"
+    else:
+        status = "fails" if "fails" in col else ("undecided" if "undecided" in col else "holds")
+        note = ""
+    return Hypothesis(k, status, f"holds on {count}/{n} cases{note}{extra}", how,
+                      dict(sc, judged_cases=len(judged)) if status == "holds" else sc)
+
+
+def _case_figures(records, ok, judged, counter, open_) -> dict:
+    """The counts and margins :func:`per_case_verdict` reports."""
+    figures = {"n_cases": len(records), "n_cases_hypotheses_hold": len(judged),
                "n_counterexample_cases": len(counter),
                "n_cases_undecided_and_conclusion_fails": sum(r.conclusion is False for r in open_),
                "n_cases_conclusion_undecided": sum(r.conclusion is None for r in records),
@@ -168,7 +177,7 @@ def per_case_verdict(records: Sequence[Record], names: Sequence[str], *, assume:
     fails_outside = [r for r, o in zip(records, ok) if not o and r.conclusion is False]
     if fails_outside:
         figures["failure_where_hypotheses_fail"] = min(fails_outside, key=lambda r: r.margin).witness
-    return hyps, conclusion, witness, figures
+    return figures
 
 
 def case_witness(model, case: Case, lattice=None, **numbers) -> dict:

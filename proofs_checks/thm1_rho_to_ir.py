@@ -51,6 +51,29 @@ class Theorem1(Claim):
     reference = "Section 5, Theorem 1 and its proof in the appendix (eqs. base-case1, ind-step1)"
     requires_sensors = False
 
+    def _pwlc_reward(self, rp, tangents, exact, hyps, notes):
+        """(ρPOMDP with a PWLC ρ, the entropy model or None): ρ itself when PWLC, else its tangent set
+        ``tangents`` (default per-state:1); appends the ``rho-pwlc`` hypothesis and notes."""
+        if rp.is_pwlc:
+            if tangents:
+                notes.append(f"tangents={tangents!r} ignored: rho is already PWLC")
+            m = rp.gamma_rho.shape[0]
+            hyps.append(Hypothesis("rho-pwlc", True, f"rho is PWLC with |Gamma_rho| = {m} vectors"))
+            return rp, None
+        spec = tangents or "per-state:1"
+        try:
+            gamma = tangent_set_from_spec(spec, rp.n_states, exact=exact)
+        except ValueError as exc:
+            raise UsageError(f"{self.id}: {exc}") from None
+        if tangents:
+            hyps.append(Hypothesis("rho-pwlc", True, f"rho = {rp.rho!r} is not PWLC; replaced by the "
+                                   f"tangent set {spec}, PWLC with {gamma.n_vectors} vectors"))
+        else:
+            hyps.append(Hypothesis("rho-pwlc", False, f"rho = {rp.rho!r} is not PWLC (no finite Gamma_rho); "
+                                   f"measured against the POMDP-IR of the tangent set {spec} "
+                                   "(give -o tangents=per-state:K to check the tangent approximation)"))
+        return rp.with_reward(gamma), rp
+
     def check(self, model, *, horizon: int = 2, seed: int | None = 0, exact: bool = False,
               policies: int = 3, beliefs: int = 0, tol: float = 1e-9, tangents: str | None = None,
               terminal: str = "rho", max_nodes: int = 200_000, reduction=None,
@@ -82,55 +105,15 @@ class Theorem1(Claim):
         reduction = reduction or reduce_rho_to_ir
         policy_reduction = policy_reduction or reduce_policy_rho_to_ir
         notes, hyps = [], []
-        entropy = None
-        if rp.is_pwlc:
-            if tangents:
-                notes.append(f"tangents={tangents!r} ignored: rho is already PWLC")
-            m = rp.gamma_rho.shape[0]
-            hyps.append(Hypothesis("rho-pwlc", True, f"rho is PWLC with |Gamma_rho| = {m} vectors"))
-            rt = rp
-        else:
-            spec = tangents or "per-state:1"
-            try:
-                gamma = tangent_set_from_spec(spec, rp.n_states, exact=exact)
-            except ValueError as exc:
-                raise UsageError(f"{self.id}: {exc}") from None
-            rt = rp.with_reward(gamma)
-            entropy = rp
-            if tangents:
-                hyps.append(Hypothesis("rho-pwlc", True, f"rho = {rp.rho!r} is not PWLC; replaced by the "
-                                       f"tangent set {spec}, PWLC with {gamma.n_vectors} vectors"))
-            else:
-                hyps.append(Hypothesis("rho-pwlc", False, f"rho = {rp.rho!r} is not PWLC (no finite Gamma_rho); "
-                                       f"measured against the POMDP-IR of the tangent set {spec} "
-                                       "(give -o tangents=per-state:K to check the tangent approximation)"))
+        rt, entropy = self._pwlc_reward(rp, tangents, exact, hyps, notes)
         rt = _numeric_view(rt, exact, self.id)
         ir = reduction(rt)
         horizons = list(range(1, int(horizon) + 1))
         roots = root_beliefs(rt, beliefs, seed, exact)
         pols = random_policies(rt.action_list(), policies, seed)
-
-        left, right, reached = {}, {}, horizon
-        left["optimal"], r1 = values_up_to(optimal_values, rt, horizons, roots, terminal, max_nodes)
-        right["optimal"], r2 = values_up_to(optimal_values, ir, horizons, roots, terminal, max_nodes,
-                                            method="naive")
-        reached = min(reached, r1, r2)
-        decisions = []
-        for pi_rho in pols:
-            pi_ir = policy_reduction(pi_rho, ir)
-            left[pi_rho.description], r1 = values_up_to(policy_values, rt, horizons, roots, terminal,
-                                                         max_nodes, policy=pi_rho)
-            rec: list = []
-            right[pi_rho.description], r2 = values_up_to(policy_values, ir, horizons, roots, terminal,
-                                                          max_nodes, policy=pi_ir, record=rec)
-            decisions += [(pi_rho, d) for d in rec]
-            reached = min(reached, r1, r2)
-        bad = [(pi, d) for pi, d in decisions
-               if d.action[0] != pi(d.belief, d.history) or not attains_max(ir.prediction_reward(d.belief), d.action[1], tol)]
-        hyps.append(Hypothesis("policy-translation", not bad,
-                               f"pi_IR(b) = <pi_rho(b), argmax_a_p b.R(., a_p)> at all {len(decisions)} decision nodes"
-                               if not bad else f"pi_IR differs from the translation of pi_rho at {len(bad)} of "
-                               f"{len(decisions)} decision nodes, e.g. history {bad[0][1].history}"))
+        left, right, reached, decisions = _measure(rt, ir, pols, policy_reduction, horizons, roots, terminal,
+                                                   max_nodes, horizon)
+        hyps.append(_translation_hypothesis(ir, decisions, tol))
         rows = compare(left, right, roots, ("rho", "ir"))
         figures, worst = summarize(rows, rt.exact, tol)
         figures.update(_structure(rt, ir), policies=[p.description for p in pols], terminal=terminal)
@@ -158,6 +141,37 @@ class Theorem1(Claim):
                            witness=witness, notes=notes, exact=rt.exact, terminal=terminal, rho=repr(rt.rho),
                            tangents=tangents if entropy is not None else None,
                            prediction_actions=ir.n_predictions, beliefs=len(roots))
+
+
+def _measure(rt, ir, pols, policy_reduction, horizons, roots, terminal, max_nodes, horizon):
+    """V* and V^π of each random history policy on both sides (the ρPOMDP ``rt`` and its POMDP-IR
+    ``ir``, π_IR the reduction of π_ρ), the horizon every value reached, and the IR's decision nodes."""
+    left, right, reached = {}, {}, horizon
+    left["optimal"], r1 = values_up_to(optimal_values, rt, horizons, roots, terminal, max_nodes)
+    right["optimal"], r2 = values_up_to(optimal_values, ir, horizons, roots, terminal, max_nodes,
+                                        method="naive")
+    reached = min(reached, r1, r2)
+    decisions = []
+    for pi_rho in pols:
+        pi_ir = policy_reduction(pi_rho, ir)
+        left[pi_rho.description], r1 = values_up_to(policy_values, rt, horizons, roots, terminal,
+                                                     max_nodes, policy=pi_rho)
+        rec: list = []
+        right[pi_rho.description], r2 = values_up_to(policy_values, ir, horizons, roots, terminal,
+                                                      max_nodes, policy=pi_ir, record=rec)
+        decisions += [(pi_rho, d) for d in rec]
+        reached = min(reached, r1, r2)
+    return left, right, reached, decisions
+
+
+def _translation_hypothesis(ir, decisions, tol) -> Hypothesis:
+    """π_IR(b) = ⟨π_ρ(b), argmax_{a_p} b·R(·, a_p)⟩ at every decision node the evaluation visited."""
+    bad = [(pi, d) for pi, d in decisions
+           if d.action[0] != pi(d.belief, d.history) or not attains_max(ir.prediction_reward(d.belief), d.action[1], tol)]
+    return Hypothesis("policy-translation", not bad,
+                      f"pi_IR(b) = <pi_rho(b), argmax_a_p b.R(., a_p)> at all {len(decisions)} decision nodes"
+                      if not bad else f"pi_IR differs from the translation of pi_rho at {len(bad)} of "
+                      f"{len(decisions)} decision nodes, e.g. history {bad[0][1].history}")
 
 
 def _numeric_view(prob, exact, claim_id):
