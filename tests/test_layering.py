@@ -131,3 +131,40 @@ def test_negative_control_a_deferred_import_cycle_is_found(tmp_path):
     assert cycles(graph) == [["apverify.a", "apverify.b"]]
     (pkg / "b.py").write_text("def g():\n    return 1\n")
     assert cycles(import_graph(tmp_path, ("apverify",))) == []
+
+
+# -- the command line is a leaf -------------------------------------------------------------------------
+
+#: The command line's own modules, the only ones that may import ``apverify.commands`` (the core, the
+#: solvers and the checks take their constants from core modules such as ``apverify.conventions``).
+COMMAND_LINE = ("apverify/cli.py", "apverify/__main__.py", "apverify/commands/")
+
+
+def commands_imports(path: Path):
+    """(line, what) of every import of ``apverify.commands`` in ``path`` (deferred ones included)."""
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == "apverify.commands" or a.name.startswith("apverify.commands."):
+                    yield node.lineno, a.name
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            if node.module == "apverify.commands" or node.module.startswith("apverify.commands."):
+                yield node.lineno, node.module
+            elif node.module == "apverify" and any(a.name == "commands" for a in node.names):
+                yield node.lineno, "apverify.commands"
+
+
+def test_only_the_command_line_imports_commands():
+    bad = [f"{rel}:{line} imports {what}"
+           for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))
+           if not (rel := p.relative_to(ROOT).as_posix()).startswith(COMMAND_LINE)
+           for line, what in commands_imports(p)]
+    assert not bad, "\n".join(bad)
+
+
+def test_negative_control_detects_a_commands_import(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("from apverify.commands.experiment import POSITIVE_COUNTS\n"
+                 "def g():\n    from apverify import commands\n    import apverify.commands.check\n")
+    assert list(commands_imports(f)) == [(1, "apverify.commands.experiment"), (3, "apverify.commands"),
+                                         (4, "apverify.commands.check")]
