@@ -95,3 +95,46 @@ def test_qtable_command_names_cam0(capsys):
     assert main(["qtable", "ring:cells=4,k=1", "--horizon", "3", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["best_feasible"]["subset"] == ["cam0"]
+
+
+# -- the budget rule, stated once (issue 23) ------------------------------------------------------------
+
+from math import comb  # noqa: E402
+
+from hypothesis import given, strategies as st  # noqa: E402
+
+from apverify.conventions import (EXACT_TIES, TIE_RULE, admissible_elements, feasible_set_count,  # noqa: E402
+                                  greedy_rank, within_budget)
+
+
+@given(st.integers(0, 8), st.integers(0, 9), st.sampled_from(["at_most", "exactly"]))
+def test_feasible_set_count_counts_the_sets(n, k, mode):
+    brute = sum(1 for m in range(1 << n) if bin(m).count("1") in feasible_sizes(k, mode))
+    assert feasible_set_count(n, k, mode) == brute
+
+
+@given(st.integers(1, 5), st.integers(0, 3), st.integers(0, 4), st.data())
+def test_admissible_elements_is_the_partition_matroid(N, M, K, data):
+    """To an independent set, an element may be added iff the set with it holds <= K sensors and
+    <= 1 movement (brute force over the set with it)."""
+    rows = data.draw(st.lists(st.lists(st.booleans(), min_size=N + M, max_size=N + M), min_size=1, max_size=4))
+    chosen = np.array(rows, bool).reshape(len(rows), N + M)
+    chosen = chosen[(chosen[:, :N].sum(axis=1) <= K) & (chosen[:, N:].sum(axis=1) <= 1)]
+    if not len(chosen):
+        return
+    ok = admissible_elements(chosen, N, K)
+    for r, row in enumerate(chosen):
+        for e in range(N + M):
+            bigger = row.copy()
+            bigger[e] = True
+            want = not row[e] and bigger[:N].sum() <= K and bigger[N:].sum() <= 1
+            assert ok[r, e] == want
+    assert list(within_budget([0, K, K + 1], [0, 1, 2], K)) == [True, True, False]
+    assert greedy_rank(K, False) == K and greedy_rank(K, True) == K + 1
+
+
+def test_tie_rules():
+    q = np.array([1.0, 1.0 + 1e-12, 0.5])
+    assert int(TIE_RULE.first(q)) == 0            # within the tolerance: the lowest index
+    assert int(EXACT_TIES.first(q)) == 1          # exact: the true maximum
+    assert int(EXACT_TIES.first(np.array([2.0, 3.0, 3.0]))) == 1 == int(np.argmax([2.0, 3.0, 3.0]))
