@@ -104,7 +104,8 @@ def _is_feasible(feasible, mask: int) -> bool:
 class ChainState:
     """Greedy's sets during :func:`greedy_chain`, one row per set function: ``chosen`` (rows,
     elements) booleans, ``masks`` their bitmasks (int64; None above 62 elements), ``values`` f(Y) of
-    the current sets once a step has run (None before), ``order`` the elements added (−1 padded)."""
+    the current sets once a step has run (None before), ``order`` the elements added (−1 padded),
+    ``step`` the step under way."""
 
     def __init__(self, n_rows: int, n_elements: int, steps: int):
         self.chosen = np.zeros((n_rows, n_elements), dtype=bool)
@@ -112,6 +113,7 @@ class ChainState:
         self.order = np.full((n_rows, max(int(steps), 0)), -1, dtype=np.intp)
         self.values = None
         self.evaluations = 0
+        self.step = 0
         self.steps: list = []
 
     def sets(self) -> list[tuple[int, ...]]:
@@ -120,7 +122,8 @@ class ChainState:
 
 
 def greedy_chain(value: Callable, n_rows: int, n_elements: int, steps: int, *, admissible: Callable,
-                 ties: TieRule = TIE_RULE, scale=None, dtype=float, record: bool = False) -> ChainState:
+                 ties: TieRule = TIE_RULE, scale=None, dtype=float, record: bool = False,
+                 dense: bool = False) -> ChainState:
     r"""**The** greedy loop (Algorithm 1 of the paper, ``greedy-argmax``), batched over set functions.
 
     From :math:`Y = \emptyset`, ``steps`` times, for every row :math:`i` add
@@ -145,18 +148,27 @@ def greedy_chain(value: Callable, n_rows: int, n_elements: int, steps: int, *, a
     record : bool
         Keep ``(values, admissible)`` of every step in ``state.steps`` (for the gains of every
         candidate, :func:`online_upper_bound`).
+    dense : bool
+        Call ``value`` once on the whole (rows, elements) grid of pairs (2-D ``rows`` and
+        ``elements``), inadmissible pairs included (their values are discarded): one gather instead
+        of index lists, for a ``value`` that can read any pair (the tree's Q table).
     """
     st = ChainState(n_rows, n_elements, steps)
     rows_all = np.arange(n_rows)
     for step in range(int(steps)):
+        st.step = step
         ok = admissible(st)
         live = ok.any(axis=1)
         if not live.any():
             break
-        rr, ee = ok.nonzero()
-        V = np.full((n_rows, n_elements), -np.inf, dtype=dtype)
-        V[rr, ee] = value(rr, ee, st)
-        st.evaluations += rr.size
+        if dense:
+            V = np.where(ok, value(rows_all[:, None], np.arange(n_elements)[None, :], st), -np.inf).astype(dtype, copy=False)
+            st.evaluations += int(ok.sum())
+        else:
+            rr, ee = ok.nonzero()
+            V = np.full((n_rows, n_elements), -np.inf, dtype=dtype)
+            V[rr, ee] = value(rr, ee, st)
+            st.evaluations += rr.size
         choice = ties.first(V, axis=1, scale=scale)
         lr = rows_all[live]
         ce = choice[lr]

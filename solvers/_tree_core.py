@@ -26,14 +26,14 @@ from fractions import Fraction
 
 import numpy as np
 
-from apverify.conventions import TIE_RTOL, TieRule, admissible_elements, first_max, resolve_terminal, greedy_rank
+from apverify.conventions import TIE_RTOL, TieRule, admissible_elements, first_max, greedy_rank, resolve_terminal
 from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge
-from apverify.resources import DEFAULT_MAX_NODES
 from apverify.frameworks import POMDPIR, RhoPOMDP
-from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.maximize import greedy_chain
+from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.policy import Decision
+from apverify.resources import DEFAULT_MAX_NODES
 
 __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "build_levels",
            "backward", "policy_values", "to_fraction", "METHODS"]
@@ -337,9 +337,11 @@ class GreedyMaximizer:
     """Algorithm 1 of the paper over the columns of a Q matrix, vectorised over beliefs.
 
     From Y = ∅, ``steps`` times add the element e ∉ Y of largest marginal gain
-    Δ(e | Y) = Q(b, Y ∪ {e}) − Q(b, Y); gains within ``tie_tol · max(1, max_𝔞 |Q(b, 𝔞)|)`` of
-    the largest count as ties and go to the lowest element index (the rule of
-    :mod:`apverify.conventions`, ``tie_tol = TIE_RTOL``; 0 in exact mode). Sensor models:
+    Δ(e | Y) = Q(b, Y ∪ {e}) − Q(b, Y); values Q(b, Y ∪ {e}) within
+    ``tie_tol · max(1, max_𝔞 |Q(b, 𝔞)|)`` of the largest count as ties and go to the lowest element
+    index (the rule of :mod:`apverify.conventions`, ``tie_tol = TIE_RTOL``; 0 in exact mode). The loop
+    is :func:`apverify.maximize.greedy_chain`, the elements it may add
+    :func:`apverify.conventions.admissible_elements`. Sensor models:
     ``steps = K`` and every step adds a sensor, so the result has exactly K sensors also when
     ``budget_mode == "at_most"`` (the paper's algorithm never stops early, and never returns ∅
     for K ≥ 1). Mobile-robot models (Section 6.4): the partition matroid "at most K sensors, at
@@ -381,14 +383,25 @@ class GreedyMaximizer:
         ties = TieRule(0.0 if exact else self.tie_tol)
         scale = None if exact else np.abs(Q).max(axis=1)[:, None]
 
-        def value(rr, ee, st):
-            return Q[rr, self.column(st.masks[rr] | (np.int64(1) << ee.astype(np.int64)))]
+        last = len(self._sorted) - 1
+        bits = np.int64(1) << np.arange(self.n_elements, dtype=np.int64)
 
-        def admissible(st):
-            return admissible_elements(st.chosen, self.n_sensors, self.budget)
+        def value(rr, ee, st):        # the whole grid: a set that is no candidate reads a column it discards
+            Y = st.masks[:, None] | bits[None, :]
+            return Q[rr, self._order[np.minimum(np.searchsorted(self._sorted, Y), last)]]
+
+        N = self.n_sensors
+        n_sens, moved = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
+
+        def admissible(st):           # the counts of the sets, kept up to date from the last step
+            if st.step:
+                e = st.order[:, st.step - 1]
+                n_sens[:] += (e >= 0) & (e < N)
+                moved[:] |= e >= N
+            return admissible_elements(st.chosen, N, self.budget, n_sens, moved)
 
         st = greedy_chain(value, n, self.n_elements, self.steps, admissible=admissible, ties=ties,
-                          scale=scale, dtype=Q.dtype)
+                          scale=scale, dtype=Q.dtype, dense=True)
         cols = self.column(st.masks)
         return Q[rows, cols], cols
 
