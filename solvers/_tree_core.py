@@ -26,12 +26,14 @@ from fractions import Fraction
 
 import numpy as np
 
-from apverify.conventions import TIE_RTOL, first_max, resolve_terminal
+from apverify.conventions import TIE_RTOL, TieRule, admissible_elements, first_max, greedy_rank, resolve_terminal
 from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge
 from apverify.frameworks import POMDPIR, RhoPOMDP
+from apverify.maximize import greedy_chain
 from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.policy import Decision
+from apverify.resources import DEFAULT_MAX_NODES
 
 __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "build_levels",
            "backward", "policy_values", "to_fraction", "METHODS"]
@@ -335,9 +337,11 @@ class GreedyMaximizer:
     """Algorithm 1 of the paper over the columns of a Q matrix, vectorised over beliefs.
 
     From Y = ∅, ``steps`` times add the element e ∉ Y of largest marginal gain
-    Δ(e | Y) = Q(b, Y ∪ {e}) − Q(b, Y); gains within ``tie_tol · max(1, max_𝔞 |Q(b, 𝔞)|)`` of
-    the largest count as ties and go to the lowest element index (the rule of
-    :mod:`apverify.conventions`, ``tie_tol = TIE_RTOL``; 0 in exact mode). Sensor models:
+    Δ(e | Y) = Q(b, Y ∪ {e}) − Q(b, Y); values Q(b, Y ∪ {e}) within
+    ``tie_tol · max(1, max_𝔞 |Q(b, 𝔞)|)`` of the largest count as ties and go to the lowest element
+    index (the rule of :mod:`apverify.conventions`, ``tie_tol = TIE_RTOL``; 0 in exact mode). The loop
+    is :func:`apverify.maximize.greedy_chain`, the elements it may add
+    :func:`apverify.conventions.admissible_elements`. Sensor models:
     ``steps = K`` and every step adds a sensor, so the result has exactly K sensors also when
     ``budget_mode == "at_most"`` (the paper's algorithm never stops early, and never returns ∅
     for K ≥ 1). Mobile-robot models (Section 6.4): the partition matroid "at most K sensors, at
@@ -355,7 +359,7 @@ class GreedyMaximizer:
         self.n_elements = m.n_elements
         self.n_sensors, self.budget = m.n_sensors, m.budget
         self.has_movements = m.has_movements
-        self.steps = m.budget + (1 if m.has_movements else 0)
+        self.steps = greedy_rank(m.budget, m.has_movements)
         self.tie_tol = 0 if view.exact else float(tie_tol)
         sensors, moves = range(m.n_sensors), range(m.n_sensors, m.n_elements)
         sets = [c for k in range(m.budget + 1) for c in itertools.combinations(sensors, k)]
@@ -371,34 +375,34 @@ class GreedyMaximizer:
         return self._order[np.searchsorted(self._sorted, Y)]
 
     def __call__(self, Q) -> tuple[np.ndarray, np.ndarray]:
-        """Greedy values Q(b, 𝔞^G) and the columns of 𝔞^G, for each row of ``Q``."""
+        """Greedy values Q(b, 𝔞^G) and the columns of 𝔞^G, for each row of ``Q``
+        (:func:`apverify.maximize.greedy_chain` over the columns, at the scale max_𝔞 |Q(b, 𝔞)|)."""
         n = len(Q)
         rows = np.arange(n)
-        Y = np.zeros(n, dtype=np.int64)
-        n_sens = np.zeros(n, dtype=np.int64)
-        moved = np.zeros(n, dtype=bool)
         exact = Q.dtype == object
-        if not exact:
-            scale = np.abs(Q).max(axis=1)[:, None]
-        for _ in range(self.steps):
-            base = Q[rows, self.column(Y)]
-            G = np.full((n, self.n_elements), -np.inf, dtype=Q.dtype)
-            for e in range(self.n_elements):
-                ok = (Y >> e) & 1 == 0
-                ok &= (n_sens < self.budget) if e < self.n_sensors else ~moved
-                if ok.any():
-                    r = rows[ok]
-                    G[r, e] = Q[r, self.column(Y[r] | (1 << e))] - base[r]
-            if exact or not self.tie_tol:
-                best = G.max(axis=1)
-                choice = np.argmax(G == best[:, None], axis=1)
-            else:
-                choice = first_max(G, axis=1, rtol=self.tie_tol, scale=scale)
-            Y |= np.int64(1) << choice.astype(np.int64)
-            is_sensor = choice < self.n_sensors
-            n_sens += is_sensor
-            moved |= ~is_sensor
-        cols = self.column(Y)
+        ties = TieRule(0.0 if exact else self.tie_tol)
+        scale = None if exact else np.abs(Q).max(axis=1)[:, None]
+
+        last = len(self._sorted) - 1
+        bits = np.int64(1) << np.arange(self.n_elements, dtype=np.int64)
+
+        def value(rr, ee, st):        # the whole grid: a set that is no candidate reads a column it discards
+            Y = st.masks[:, None] | bits[None, :]
+            return Q[rr, self._order[np.minimum(np.searchsorted(self._sorted, Y), last)]]
+
+        N = self.n_sensors
+        n_sens, moved = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
+
+        def admissible(st):           # the counts of the sets, kept up to date from the last step
+            if st.step:
+                e = st.order[:, st.step - 1]
+                n_sens[:] += (e >= 0) & (e < N)
+                moved[:] |= e >= N
+            return admissible_elements(st.chosen, N, self.budget, n_sens, moved)
+
+        st = greedy_chain(value, n, self.n_elements, self.steps, admissible=admissible, ties=ties,
+                          scale=scale, dtype=Q.dtype, dense=True)
+        cols = self.column(st.masks)
         return Q[rows, cols], cols
 
 
@@ -479,7 +483,7 @@ def _expand(view: ModelView, B, actions, max_nodes: int, depth: int = 0):
     return kids, out
 
 
-def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = 5_000_000) -> list[Level]:
+def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = DEFAULT_MAX_NODES) -> list[Level]:
     """Levels ``0..depth-1`` of the belief tree below ``roots`` under ``actions``."""
     levels: list[Level] = []
     B = roots
@@ -627,7 +631,7 @@ def _policy_backward(view, levels, t: int):
     return V
 
 
-def policy_values(view: ModelView, roots, horizons, policy, max_nodes: int = 5_000_000,
+def policy_values(view: ModelView, roots, horizons, policy, max_nodes: int = DEFAULT_MAX_NODES,
                   record: list | None = None) -> dict:
     """V^π_t at each root for every t of ``horizons``: ``{t: values}``.
 
