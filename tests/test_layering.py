@@ -1,6 +1,10 @@
 """The layers point one way: proofs_checks -> solvers -> apverify (DESIGN.md §1), and no module
 imports itself through others: the import graph of the three packages has no cycle (an import
-deferred into a function counts: it only hides the cycle from the interpreter)."""
+deferred into a function counts: it only hides the cycle from the interpreter).
+
+The command line is a plug-in layer on top (DESIGN.md §1: "the core never imports them"): no module
+outside ``apverify/commands/`` and ``apverify/cli.py`` (the command itself, which finds the
+subcommands) imports ``apverify.commands`` — not the core, not the solvers, not the checks."""
 
 import ast
 from pathlib import Path
@@ -30,6 +34,61 @@ def test_no_upward_imports(package):
            for p in sorted((ROOT / package).rglob("*.py"))
            for name, line in imported_packages(p) if name in FORBIDDEN[package]]
     assert not bad, "\n".join(bad)
+
+
+#: The command-line modules: the only ones that may import ``apverify.commands``.
+COMMAND_LAYER = ("apverify/commands/", "apverify/cli.py", "apverify/__main__.py")
+#: Known imports of ``apverify.commands`` from below, each to be removed by the room named (issue 23,
+#: deliverable 4: ``POSITIVE_COUNTS`` moves out of the command line); an entry may go stale, never grow.
+PENDING_COMMAND_IMPORTS = {"proofs_checks/experiments/_common.py"}
+
+
+def imports_of_commands(path: Path):
+    """Line numbers where ``path`` imports ``apverify.commands`` (``import apverify.commands…``,
+    ``from apverify.commands… import``, ``from apverify import commands``), deferred imports included."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            if any(a.name == "apverify.commands" or a.name.startswith("apverify.commands.") for a in node.names):
+                yield node.lineno
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            if node.module == "apverify.commands" or node.module.startswith("apverify.commands."):
+                yield node.lineno
+            elif node.module == "apverify" and any(a.name == "commands" for a in node.names):
+                yield node.lineno
+
+
+def command_imports_below(root: Path, packages=PACKAGES) -> list[str]:
+    """``path:line`` of every import of ``apverify.commands`` outside the command layer."""
+    out = []
+    for pkg in packages:
+        for p in sorted((root / pkg).rglob("*.py")):
+            rel = p.relative_to(root).as_posix()
+            if rel.startswith(COMMAND_LAYER):
+                continue
+            out.extend(f"{rel}:{line}" for line in imports_of_commands(p))
+    return out
+
+
+def test_no_core_module_imports_the_command_line():
+    bad = [x for x in command_imports_below(ROOT) if x.split(":")[0] not in PENDING_COMMAND_IMPORTS]
+    assert not bad, "imports of apverify.commands below the command line: " + ", ".join(bad)
+
+
+@pytest.mark.parametrize("source", ["from apverify.commands.experiment import POSITIVE_COUNTS\n",
+                                    "import apverify.commands.solve\n",
+                                    "def f():\n    from apverify import commands\n    return commands\n"])
+def test_negative_control_a_core_import_of_the_command_line_is_found(tmp_path, source):
+    pkg = tmp_path / "apverify"
+    (pkg / "commands").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "commands" / "__init__.py").write_text("from apverify.kernel import compile_model\n")
+    (pkg / "cli.py").write_text("from apverify import commands\n")     # the command layer may
+    (pkg / "kernel.py").write_text("import numpy\n")
+    assert command_imports_below(tmp_path, ("apverify",)) == []
+    (pkg / "kernel.py").write_text(source)
+    found = command_imports_below(tmp_path, ("apverify",))
+    assert len(found) == 1 and found[0].startswith("apverify/kernel.py:")
 
 
 def test_negative_control_detects_an_upward_import(tmp_path):
