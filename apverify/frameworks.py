@@ -80,6 +80,9 @@ class RhoPOMDP(DynamicsView):
         R(s, 𝐚) for hybrid tasks.
     """
 
+    #: What :mod:`apverify.kernel` reads: a ρPOMDP view (``rho``, ``state_reward``, ``gamma_rho``).
+    framework = "rho"
+
     def __init__(self, model, rho: BeliefReward | None = None, state_reward=None, *, numeric=None):
         super().__init__(model, numeric)
         self.rho = model.belief_reward if rho is None else rho
@@ -206,6 +209,9 @@ class POMDPIR(DynamicsView):
         R(s, 𝐚_n); ``model.R`` for a :class:`POMDP`, zero for an active-perception model.
     prediction_names : sequence of str, optional
     """
+
+    #: What :mod:`apverify.kernel` reads: a POMDP-IR view (``prediction_rewards``, ``normal_rewards``).
+    framework = "ir"
 
     def __init__(self, model, prediction_rewards, normal_rewards=None, *, prediction_names=None,
                  numeric=None):

@@ -26,11 +26,10 @@ from fractions import Fraction
 
 import numpy as np
 
-from apverify.conventions import TIE_RTOL, first_max, resolve_terminal
+from apverify.conventions import TIE_RTOL, first_max
 from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge
-from apverify.frameworks import POMDPIR, RhoPOMDP
-from apverify.model import POMDP, ActivePerceptionPOMDP
+from apverify.kernel import bayes_update, compile_model, framework_of, to_fraction
 from apverify.policy import Decision
 
 __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "build_levels",
@@ -40,60 +39,24 @@ __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "bu
 METHODS = ("decomposed", "naive")
 
 
-def to_fraction(x) -> Fraction:
-    """A number as a Fraction; floats are read as their shortest decimal (0.99 → 99/100)."""
-    if isinstance(x, Fraction):
-        return x
-    if isinstance(x, (int, np.integer)):
-        return Fraction(int(x))
-    return Fraction(repr(float(x)))
-
-
 def _fraction_array(a) -> np.ndarray:
     return to_fraction_array(a)
 
 
-def _update(B, T, O, cache: dict | None = None):
-    """:func:`apverify.beliefs.update` (posteriors and Pr(z | b, a), the same numbers) with b T
-    computed once per transition matrix: ``cache`` maps ``id(T)`` to ``B T`` for one ``B``
-    (sensor selections share one transition)."""
-    B = np.asarray(B)
-    if cache is None:
-        P = B @ T
-    else:
-        P = cache.get(id(T))
-        if P is None:
-            P = cache[id(T)] = B @ T
-    U = P[..., None, :] * O.T
-    probs = U.sum(axis=-1)
-    if U.dtype == object:
-        zero = np.vectorize(lambda p: p == 0, otypes=[bool])(probs) if probs.size else probs.astype(bool)
-        safe = probs.copy()
-        safe[zero] = 1
-        post = U / safe[..., None]
-        if zero.any():
-            post[zero] = np.broadcast_to(P[..., None, :], U.shape)[zero]
-        return post, probs
-    safe = np.where(probs > 0, probs, 1.0)
-    post = np.where((probs > 0)[..., None], U / safe[..., None], P[..., None, :])
-    return post, probs
-
-
-def _nonzero(R, exact) -> bool:
-    return any(v != 0 for v in R.reshape(-1)) if exact else bool(np.any(R != 0))
-
-
 class ModelView:
-    """What the tree needs of a problem: actions, kernels (T, O, R column), ρ, V_0, γ, arithmetic.
+    """What the tree needs of a problem, over its :class:`apverify.kernel.Kernel` (``compiled``: actions,
+    kernels (T, O, R column), ρ, V_0, γ, arithmetic), plus the tree's own concerns: how a
+    POMDP-IR's predictions are maximised, which beliefs are one node, subsets as bitmasks.
 
-    ``problem`` is a model or a framework view:
+    ``problem`` is anything :func:`apverify.kernel.compile_model` reads — a model, a protocol-only
+    object, or a framework view:
 
-    * :class:`~apverify.model.ActivePerceptionPOMDP` — the ground set is its elements (sensors,
-      then movements) and every set with at most one movement has a kernel; reward ρ(b).
-    * :class:`~apverify.model.POMDP` — the ground set is its actions, only singletons {a} are
-      actions; reward ρ(b) (its belief reward, if any) + Σ_s b(s) R(s, a).
-    * :class:`~apverify.frameworks.RhoPOMDP` — its ρ and state reward over its dynamics.
-    * :class:`~apverify.frameworks.POMDPIR` — prediction actions a_p with reward Σ_s b(s) R(s, a_p):
+    * a sensor-selection model — the ground set is its elements (sensors, then movements) and
+      every set with at most one movement has a kernel; reward ρ(b).
+    * a flat model — the ground set is its actions, only singletons {a} are actions; reward ρ(b)
+      (its belief reward, if any) + Σ_s b(s) R(s, a).
+    * a ρPOMDP view — its ρ and state reward over its dynamics.
+    * a POMDP-IR view — prediction actions a_p with reward Σ_s b(s) R(s, a_p):
       ``method="decomposed"`` takes max_{a_p} apart at each node (Section 6: the ρPOMDP with
       Γρ = {R(·, a_p)}), ``"naive"`` maximises jointly over A_n × A_p. Policies return pairs
       (normal action, prediction index). V_0 of ``terminal="rho"`` is max_{a_p} Σ_s b(s) R(s, a_p).
@@ -101,7 +64,7 @@ class ModelView:
     Parameters
     ----------
     terminal : {"rho", "zero"}, callable ``B -> values`` or None
-        V_0 (:func:`apverify.conventions.resolve_terminal`: ``None`` is "rho" with a belief reward).
+        V_0, resolved by the kernel (``None`` is "rho" with a belief reward).
     exact : bool or None
         ``None``: exact when every number is rational (a view: its own ``exact``; a model: Fraction
         entries and ρ absent or PWLC).
@@ -114,83 +77,43 @@ class ModelView:
     def __init__(self, problem, terminal=None, exact=None, decimals: int = 12, method: str = "decomposed"):
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, found {method!r}")
-        self.problem = problem
-        self.is_ir = isinstance(problem, POMDPIR)
-        self.joint = None                     # (S, P) prediction rewards maximised jointly (naive IR)
-        if isinstance(problem, (RhoPOMDP, POMDPIR)):
-            self.model = problem.unwrap()
-            if exact is None:
-                exact = problem.exact
-            view = problem.as_exact() if exact else problem.as_float()
-            if self.is_ir:
-                Rs, Rp = view.normal_rewards, view.prediction_rewards
-                rho_vectors = Rp.T
-                self._pred = Rp
-                if method == "naive":
-                    self.joint, rho_vectors = Rp, None
-            else:
-                Rs = view.state_reward
-                rho_vectors = view.gamma_rho if (problem.rho is not None and problem.rho.is_pwlc) else None
-            rho = problem.rho if not self.is_ir else None
-            has_rho = self.is_ir or rho is not None
-            self._dyn = view
-        elif isinstance(problem, (POMDP, ActivePerceptionPOMDP)):
-            self.model = problem
-            rho = problem.belief_reward
-            can_exact = rho is None or rho.is_pwlc
-            if exact is None:
-                exact = bool(problem.exact) and can_exact
-            elif exact and not can_exact:
+        if exact and framework_of(problem) is None:
+            rho = getattr(problem, "belief_reward", None)
+            if rho is not None and not rho.is_pwlc:
                 raise ValueError("exact=True needs a PWLC or state reward (floats are read as decimals); "
                                  f"this model has reward {rho!r}")
-            Rs = problem.R if isinstance(problem, POMDP) else None
-            rho_vectors = rho.vectors if (rho is not None and rho.is_pwlc) else None
-            has_rho = rho is not None
-            self._dyn = None
-        else:
-            raise TypeError("problem: expected a POMDP, ActivePerceptionPOMDP, RhoPOMDP or POMDPIR, "
-                            f"found {type(problem).__name__}")
-        self.exact = bool(exact)
-        self.is_ap = isinstance(self.model, ActivePerceptionPOMDP)
-        self.has_belief_reward = has_rho
-        if callable(terminal):
-            self._terminal_fn, self.terminal = terminal, "callable"
-        else:
-            self._terminal_fn, self.terminal = None, resolve_terminal(terminal, has_rho)
+        self.problem = problem
+        k = self.compiled = compile_model(problem, terminal, exact=exact, views=True)
+        self.model = k.base
+        self.is_ir = k.framework == "ir"
+        self.is_ap = k.is_sensor_model
+        self.exact = k.exact
+        self.has_belief_reward = k.has_belief_reward
+        self.terminal = k.terminal
         self.decimals = decimals
-        self.n_states = self.model.n_states
-        self.discount = to_fraction(self.model.discount) if self.exact else float(self.model.discount)
-        self._rho = rho
-        self._rho_vectors = None if rho_vectors is None else self.array(rho_vectors)
-        self._R = None if Rs is None else self.array(Rs)
-        if self._R is not None and not _nonzero(self._R, self.exact):
-            self._R = None
-        if self.is_ir:
-            self._pred = self.array(self._pred)
-            if self.joint is not None:
-                self.joint = self._pred
-        self.actions = list(self.model.action_list())
-        self._index = {a: i for i, a in enumerate(self.actions)}
-        self.n_elements = self.model.n_elements if self.is_ap else self.model.n_actions
-        self._kernels: dict = {}
-        self._transitions: dict = {}
-        if self.exact and not self.model.exact and isinstance(self.model, POMDP):
-            for name, arr in (("T", self.model.T), ("O", self.model.O)):
-                sums = self.array(arr).sum(axis=-1)
-                if any(v != 1 for v in sums.reshape(-1)):
-                    raise ValueError(f"{name}: a row does not sum to 1 exactly after reading floats as decimals")
+        self.n_states = k.n_states
+        self.discount = k.discount
+        self.joint = None                     # (S, P) prediction rewards maximised jointly (naive IR)
+        self._rho = k.belief_reward
+        self._rho_vectors = k.rho_vectors
+        self._pred = k.prediction_rewards
+        if self.is_ir and method == "naive":
+            self.joint, self._rho_vectors = self._pred, None
+        self.actions = k.action_list()
+        self.n_elements = k.n_elements
+
+    @property
+    def zero_terminal(self) -> bool:
+        """V_0 ≡ 0 (then E_z V_0(b^{a,z}) is never computed)."""
+        return self.compiled.zero_terminal
 
     # arithmetic ----------------------------------------------------------------------------
     def array(self, a) -> np.ndarray:
         """``a`` in this view's arithmetic (float64, or an object array of Fractions)."""
-        return _fraction_array(a) if self.exact else np.asarray(a, dtype=float)
+        return self.compiled.array(a)
 
     def zeros(self, shape) -> np.ndarray:
-        if self.exact:
-            out = np.empty(shape, dtype=object)
-            out.reshape(-1)[:] = [Fraction(0)] * out.size
-            return out
-        return np.zeros(shape)
+        return self.compiled.zeros(shape)
 
     def belief(self, b) -> np.ndarray:
         """Validate a belief (shape (S,), non-negative, sums to 1 within the model's ``atol``);
@@ -226,41 +149,23 @@ class ModelView:
         return B @ self._pred
 
     def terminal_values(self, B) -> np.ndarray:
-        """V_0 at each belief."""
-        if self._terminal_fn is not None:
-            return np.asarray(self._terminal_fn(B))
-        if self.terminal == "zero":
-            return self.zeros(B.shape[:-1])
+        """V_0 at each belief (the kernel's; V_0 = ρ is this view's ρ, the best prediction of a
+        POMDP-IR however its predictions are maximised)."""
+        if self.terminal != "rho":
+            return self.compiled.terminal_values(B)
         if self.joint is not None:
             return self.predictions(B).max(axis=-1)
         return self.rho(B)
 
     def immediate(self, B, rhoB, action) -> np.ndarray:
         """r(b, a) = ρ(b) + Σ_s b(s) R[s, a] at each belief."""
-        R = self.kernel(action)[2]
+        R = self.compiled.kernel(action)[2]
         return rhoB if R is None else rhoB + B @ R
 
     # actions -------------------------------------------------------------------------------
     def kernel(self, action):
-        """(T, O, R column or None) of an action (a sensor tuple, or a POMDP action index)."""
-        key = action if self.is_ap else int(action)
-        out = self._kernels.get(key)
-        if out is None:
-            m = self.model
-            R = None
-            if self._R is not None:
-                if key not in self._index:
-                    raise ValueError(f"{key!r} is not an action of the model, and the model has a state reward")
-                R = self._R[:, self._index[key]]
-            if self.is_ap:
-                T, O = self.array(m.transition(key)), self.array(m.observation_matrix(key))
-            else:
-                T, O = self.array(m.T[key]), self.array(m.O[key])
-            # equal transitions are one object, so that b T is computed once for all of them
-            tkey = tuple(T.ravel().tolist()) if self.exact else (T.shape, T.tobytes())
-            out = (self._transitions.setdefault(tkey, T), O, R)
-            self._kernels[key] = out
-        return out
+        """(T, O, R column or None) of an action (a sensor tuple, or an action index)."""
+        return self.compiled.kernel(action)
 
     def normalize_action(self, action):
         """A policy's action as (dynamics key, prediction index or None); raises ValueError when it
@@ -276,25 +181,27 @@ class ModelView:
             P = self._pred.shape[1]
             if not 0 <= pred < P:
                 raise ValueError(f"prediction action: expected an index in [0, {P}), found {pred}")
+        k = self.compiled
         if self.is_ap:
             try:
                 key = tuple(sorted(set(int(e) for e in action)))
             except TypeError:
                 raise ValueError(f"policy returned {action!r}; expected a set of element indices") from None
-            if not self.model.is_feasible(key):
+            if not k.is_feasible(key):
                 raise ValueError(f"policy returned {key}, which is not a feasible action of the model")
             return key, pred
-        if isinstance(action, (int, np.integer)) and 0 <= int(action) < self.model.n_actions:
+        if isinstance(action, (int, np.integer)) and 0 <= int(action) < k.n_actions:
             return int(action), pred
-        if isinstance(action, str) and action in self.model.actions:
-            return self.model.actions.index(action), pred
-        raise ValueError(f"policy returned {action!r}; expected an action index in [0, {self.model.n_actions})")
+        names = getattr(self.model, "actions", None)
+        if isinstance(action, str) and isinstance(names, (list, tuple)) and action in names:
+            return list(names).index(action), pred
+        raise ValueError(f"policy returned {action!r}; expected an action index in [0, {k.n_actions})")
 
     def mask_action(self, mask: int):
         """The action key of a subset bitmask, or None when the subset has no kernel."""
         elements = tuple(i for i in range(self.n_elements) if (mask >> i) & 1)
         if self.is_ap:
-            if sum(1 for e in elements if e >= self.model.n_sensors) > 1:
+            if sum(1 for e in elements if e >= self.compiled.n_sensors) > 1:
                 return None
             return elements
         return elements[0] if len(elements) == 1 else None
@@ -303,7 +210,7 @@ class ModelView:
         key = self.mask_action(mask)
         if key is None:
             return False
-        return self.model.is_feasible(key) if self.is_ap else True
+        return self.compiled.is_feasible(key) if self.is_ap else True
 
     # belief sets ---------------------------------------------------------------------------
     def unique(self, B) -> tuple[np.ndarray, np.ndarray]:
@@ -349,9 +256,9 @@ class GreedyMaximizer:
     """
 
     def __init__(self, view: ModelView, tie_tol: float = TIE_RTOL):
-        m = view.model
+        m = view.compiled
         if not view.is_ap:
-            raise ValueError("greedy maximisation needs an ActivePerceptionPOMDP (sets of sensors)")
+            raise ValueError("greedy maximisation needs a sensor-selection model (sets of sensors)")
         self.n_elements = m.n_elements
         self.n_sensors, self.budget = m.n_sensors, m.budget
         self.has_movements = m.has_movements
@@ -414,7 +321,7 @@ class Level:
 
 
 def _expected_terminal(view: ModelView, B, T, O, cache=None) -> np.ndarray:
-    post, probs = _update(B, T, O, cache)
+    post, probs = bayes_update(B, T, O, cache)
     vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
     return (probs * vals).sum(axis=1)
 
@@ -429,7 +336,7 @@ def _expected_terminals(view: ModelView, parts) -> list:
         return [_expected_terminal(view, B, *view.kernel(a)[:2], cache) for B, a in parts]
     posts, layout = [], []
     for B, a in parts:
-        post, probs = _update(B, *view.kernel(a)[:2], cache)
+        post, probs = bayes_update(B, *view.kernel(a)[:2], cache)
         live = (probs > 0).astype(bool)
         posts.append(post[live])
         layout.append((live, probs))
@@ -445,38 +352,12 @@ def _expected_terminals(view: ModelView, parts) -> list:
     return out
 
 
-def _too_large(what: str, depth: int, total: int, max_nodes: int) -> TreeTooLarge:
-    return TreeTooLarge(f"{what}: level {depth + 1} would hold {total} nodes before deduplication "
-                        f"(max_nodes={max_nodes}); use a shorter horizon or raise max_nodes",
-                        depth=depth, nodes=total, max_nodes=max_nodes)
-
-
 def _expand(view: ModelView, B, actions, max_nodes: int, depth: int = 0):
-    """Children of every belief under every action, deduplicated (one update per action).
+    """Children of every belief under every action, deduplicated (:meth:`apverify.kernel.Kernel.expand`).
 
     Raises :class:`TreeTooLarge` with ``depth`` = the levels that fit (horizons up to ``depth``
     need no larger level: the deepest level is valued on the fly)."""
-    parts, layout, cache, total = [], [], {}, 0
-    for a in actions:
-        T, O, _ = view.kernel(a)
-        post, probs = _update(B, T, O, cache)
-        live = (probs > 0).astype(bool)
-        parts.append(post[live])
-        layout.append((live, probs))
-        total += len(parts[-1])
-        if total > max_nodes:   # stop as soon as the level is known to be too large
-            break
-    if total > max_nodes:
-        raise _too_large("belief tree", depth, total, max_nodes)
-    kids, inv = view.unique(np.concatenate(parts) if parts else B[:0])
-    out, off = [], 0
-    for live, probs in layout:
-        idx = np.full(probs.shape, -1, dtype=np.intp)
-        cnt = int(live.sum())
-        idx[live] = inv[off:off + cnt]
-        off += cnt
-        out.append((idx, probs))
-    return kids, out
+    return view.compiled.expand(B, actions, max_nodes=max_nodes, unique=view.unique, depth=depth)
 
 
 def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = 5_000_000) -> list[Level]:
@@ -487,7 +368,7 @@ def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = 5
         L = Level(B=B, rho=view.rho(B))
         if d < depth - 1:
             B, L.children = _expand(view, B, actions, max_nodes, d + 1)
-        elif view.terminal != "zero":
+        elif not view.zero_terminal:
             L.terminal_next = _expected_terminals(view, [(B, a) for a in actions])
         levels.append(L)
     return levels
@@ -522,7 +403,7 @@ def backward(view: ModelView, levels: list[Level], t: int, actions, maximizer, r
             r = view.immediate(L.B, L.rho, a)
             if d < t - 1:
                 cont = _continuation(*L.children[k][::-1], V)
-            elif view.terminal == "zero":
+            elif view.zero_terminal:
                 cont = None
             elif t == depth:
                 cont = L.terminal_next[k]
@@ -573,40 +454,26 @@ def _policy_tree(view, roots, depth: int, policy, togo, max_nodes: int, merge: b
         entry = {"B": B, "r": r}
         if d == depth - 1:
             cont = view.zeros(len(B))
-            if view.terminal != "zero":
+            if not view.zero_terminal:
                 rows_of = [np.array(rows) for rows in groups.values()]
                 conts = _expected_terminals(view, [(B[rows], key) for (key, _), rows in zip(groups, rows_of)])
                 for rows, c in zip(rows_of, conts):
                     cont[rows] = c
             entry["cont"] = cont
         else:
-            parts, layout, nh, nroot = [], [], [], []
-            for (key, _), rows in groups.items():
-                rows = np.array(rows)
-                post, probs = _update(B[rows], *view.kernel(key)[:2])
-                live = (probs > 0).astype(bool)
-                parts.append(post[live])
-                layout.append((rows, live, probs))
-                if not merge:
-                    p_idx, z_idx = np.nonzero(live)
+            keys = [key for key, _ in groups]
+            rows_of = [np.array(rows) for rows in groups.values()]
+            B, kids = view.compiled.expand(B, keys, rows=rows_of, max_nodes=max_nodes,
+                                         unique=view.unique if merge else None, what="policy tree",
+                                         depth=d + 1, stop_early=False)
+            if not merge:
+                nh, nroot = [], []
+                for key, rows, (idx, _) in zip(keys, rows_of, kids):
+                    p_idx, z_idx = np.nonzero(idx >= 0)
                     nh.extend(hist[rows[i]] + ((key, int(z)),) for i, z in zip(p_idx, z_idx))
                     nroot.append(root[rows[p_idx]])
-            total = sum(len(p) for p in parts)
-            if total > max_nodes:
-                raise _too_large("policy tree", d + 1, total, max_nodes)
-            kids = np.concatenate(parts)
-            if merge:
-                B, inv = view.unique(kids)
-            else:
-                B, inv = kids, np.arange(len(kids))
                 hist, root = nh, np.concatenate(nroot)
-            entry["kids"], off = [], 0
-            for rows, live, probs in layout:
-                idx = np.full(probs.shape, -1, dtype=np.intp)
-                cnt = int(live.sum())
-                idx[live] = inv[off:off + cnt]
-                off += cnt
-                entry["kids"].append((rows, idx, probs))
+            entry["kids"] = [(rows, idx, probs) for rows, (idx, probs) in zip(rows_of, kids)]
         levels.append(entry)
     return levels
 

@@ -16,10 +16,11 @@ from functools import cached_property
 
 import numpy as np
 
-from apverify.frameworks import POMDPIR, RhoPOMDP, tangent_set_from_spec
+from apverify.frameworks import tangent_set_from_spec
 import apverify.tangents  # noqa: F401,E402  (tangent_points imports it lazily: here at import time, not in a timed solve)
 from apverify.conventions import first_max
-from apverify.model import POMDP, ActivePerceptionPOMDP, Model
+from apverify.kernel import compile_model
+from apverify.model import Model
 
 __all__ = ["BackupModel", "padded_sensors"]
 
@@ -40,12 +41,15 @@ def _as_vectors(tangents, S: int) -> np.ndarray:
     return V
 
 
-def padded_sensors(model) -> np.ndarray:
-    """O_i[s', z] of every sensor, zero-padded to the largest reading count, plus slot N: the
-    identity "sensor" of one certain reading; shape (N + 1, S, max readings)."""
-    N, S = model.n_sensors, model.n_states
-    OS = np.zeros((N + 1, S, max(o.shape[1] for o in model.sensors)))
-    for i, o in enumerate(model.sensors):
+def padded_sensors(sensors, n_states: int | None = None) -> np.ndarray:
+    """O_i[s', z] of every sensor (a list of matrices, or a model's ``sensors``), zero-padded to the
+    largest reading count, plus slot N: the identity "sensor" of one certain reading; shape
+    (N + 1, S, max readings)."""
+    if hasattr(sensors, "sensors"):
+        sensors, n_states = sensors.sensors, sensors.n_states
+    N, S = len(sensors), int(n_states)
+    OS = np.zeros((N + 1, S, max(o.shape[1] for o in sensors)))
+    for i, o in enumerate(sensors):
         OS[i, :, : o.shape[1]] = np.asarray(o, float)
     OS[N, :, 0] = 1.0
     return OS
@@ -95,51 +99,36 @@ class BackupModel:
         Evaluate single-state posteriors in closed form and skip impossible observations.
     """
 
-    def __init__(self, model, tangents=None, sparse: bool = True):
+    def __init__(self, model, tangents=None, sparse: bool = True, terminal=None):
         if not isinstance(model, Model):
             raise TypeError(f"model: expected a POMDP, ActivePerceptionPOMDP, RhoPOMDP or POMDPIR "
                             f"(the apverify.model.Model protocol), found {type(model).__name__}")
-        base, rho, state_R = model.unwrap(), None, None
-        if isinstance(model, POMDPIR):
-            rho = np.asarray(model.as_float().prediction_rewards, float).T
-            state_R = np.asarray(model.as_float().normal_rewards, float)
-        elif isinstance(model, RhoPOMDP):
-            rho = model.rho
-            state_R = np.asarray(model.as_float().state_reward, float)
-        elif isinstance(model, (POMDP, ActivePerceptionPOMDP)):
-            rho = model.belief_reward
-            if isinstance(model, POMDP):
-                state_R = np.asarray(model.R, float)
-        else:
-            raise TypeError(f"model: a {type(model).__name__} satisfies the Model protocol but PBVI "
-                            "compiles only POMDP, ActivePerceptionPOMDP and their RhoPOMDP/POMDPIR views")
-        self.model, self.sparse, self.S = base, bool(sparse), base.n_states
-        if tangents is not None:
-            self.rho = _as_vectors(tangents, self.S)
-        elif rho is None:
+        S = model.unwrap().n_states
+        gamma_rho = None if tangents is None else _as_vectors(tangents, S)
+        k = self.kernel = compile_model(model, terminal, gamma_rho=gamma_rho, views=True)
+        base = k.base
+        self.model, self.sparse, self.S = base, bool(sparse), S
+        if k.rho_vectors is not None:
+            self.rho = _as_vectors(k.rho_vectors, S)
+        elif k.belief_reward is None:
             self.rho = None
-        elif isinstance(rho, np.ndarray):
-            self.rho = _as_vectors(rho, self.S)
-        elif getattr(rho, "is_pwlc", False) and hasattr(rho, "vectors"):
-            self.rho = _as_vectors(rho.vectors, self.S)
         else:
-            raise ValueError(f"belief reward {rho!r} is not PWLC: PBVI needs a tangent set Γρ; pass "
+            raise ValueError(f"belief reward {k.belief_reward!r} is not PWLC: PBVI needs a tangent set Γρ; pass "
                              "tangents= (e.g. apverify.tangents.tangent_set(NegativeEntropy(), "
                              "per_state_points(S, 3)), an (m, S) array, or 'per-state:3')")
-        if state_R is not None and not np.any(state_R):
-            state_R = None
-        self.R = state_R
-        self.discount = float(base.discount)
-        self.active = isinstance(base, ActivePerceptionPOMDP)
+        self.R = k.state_reward
+        self.discount = float(k.discount)
+        self.active = k.is_sensor_model
         if self.active:
             if self.R is not None:
                 raise ValueError("state rewards on an active-perception model are not supported by PBVI; "
                                  "flatten it with model.to_pomdp()")
-            self.T = np.asarray(base.T, float)
-            self.N, self.M, self.K = base.n_sensors, base.n_movements, base.budget
-            self.factored = base.joint_observation is None
-            self.sizes = np.array(base.sensor_sizes)
-            OS = padded_sensors(base)
+            self.T = k.movement_transitions()
+            self.N, self.M, self.K = k.n_sensors, k.n_movements, k.budget
+            self.factored = k.joint_observation is None
+            sensors = k.sensor_matrices()
+            self.sizes = np.array([o.shape[1] for o in sensors])
+            OS = padded_sensors(sensors, S)
             nz = OS.shape[2]
             self.OS, self.OST = OS, np.ascontiguousarray(OS.transpose(0, 2, 1))
             real = np.zeros((self.N + 1, nz), bool)
@@ -148,15 +137,14 @@ class BackupModel:
             real[self.N, 0] = True
             self.real, self.n_real = real, real.sum(axis=1)
             # the feasible sets stay implicit: counted, unranked and walked in blocks, never listed
-            self.sets = base.sensor_set_space()
+            self.sets = k.sensor_set_space()
             self.n_sets = len(self.sets)
             self.n_candidates = self.n_sets * max(1, self.M)
-            self.default_movement = base.default_movement
+            self.default_movement = k.default_movement
         else:
-            self.T = np.asarray(base.T, float)
-            self.O = np.asarray(base.O, float)
+            self.T, self.O, _, _, _ = k.flat_arrays()
             self.N, self.M, self.K, self.factored = 0, 0, 0, False
-            self.n_candidates = base.n_actions
+            self.n_candidates = k.n_actions
         self.n_elements = self.N + self.M
         self._blocks = None
         self._belief_terms = None      # (B, its terms): the beliefs a solve backs up h times

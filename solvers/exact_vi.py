@@ -31,8 +31,10 @@ best at a belief is kept without an LP): the witnesses of the two sets of a cros
 those the same (action, stage) had in the previous epoch (``memo``), which is where most of the
 next epoch's vectors are best.
 
-Active-perception models are flattened with :meth:`ActivePerceptionPOMDP.to_pomdp`; the actions
-of the returned vectors are the model's sensor tuples. Negative entropy is not PWLC: it is
+Any model :func:`apverify.kernel.compile_model` reads is solved in its flat form
+(:meth:`~apverify.kernel.Kernel.flat_arrays`: a sensor-selection model has one action per feasible
+set, the form of :meth:`ActivePerceptionPOMDP.to_pomdp`); the actions of the returned vectors are
+the model's own (sensor tuples, action indices). Negative entropy is not PWLC: it is
 refused — approximate it with a tangent set (:class:`apverify.rewards.PWLCReward`) first.
 """
 
@@ -43,9 +45,8 @@ import time
 
 import numpy as np
 
-from apverify.conventions import resolve_terminal
 from apverify.errors import Interrupted, UsageError
-from apverify.model import ActivePerceptionPOMDP
+from apverify.kernel import compile_model
 from apverify.results import AlphaVectorPolicy, SolveResult
 from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune, prune_cross_sum
 
@@ -72,26 +73,15 @@ def cross_sum(A, B) -> np.ndarray:
     return (A[:, None, :] + B[None, :, :]).reshape(-1, A.shape[1])
 
 
-def _flat(model):
-    """(POMDP arrays as float, the model's action labels)."""
-    if isinstance(model, ActivePerceptionPOMDP):
-        actions = model.actions()
-        flat = model.to_pomdp()
-    else:
-        actions, flat = list(range(model.n_actions)), model
-    return (np.asarray(flat.T, float), np.asarray(flat.O, float), np.asarray(flat.R, float),
-            float(flat.discount), actions)
-
-
-def _rho_vectors(model):
-    rho = model.belief_reward
-    if rho is None:
-        return None
-    if not rho.is_pwlc:
+def _rho_vectors(kernel):
+    """Γρ of the compiled model as float vectors, None without a belief reward; a ρ that is not
+    PWLC is refused."""
+    rho = kernel.belief_reward
+    if kernel.rho_vectors is None and rho is not None:
         raise UsageError(f"exact value iteration needs a PWLC reward; {type(rho).__name__} is not "
                          "piecewise-linear (negative entropy has infinitely many tangents): approximate "
                          "it with a tangent set (a PWLCReward, e.g. from apverify tangents) first")
-    return np.asarray(rho.vectors, float)
+    return None if kernel.rho_vectors is None else np.asarray(kernel.rho_vectors, float)
 
 
 #: Rows whose sum is within ``ROW_FLOAT_ULPS`` ulps per entry of 1 count as exact (float rounding
@@ -313,37 +303,39 @@ class ExactVISolver:
         self.max_vectors = max_vectors
 
     def _setup(self, model):
+        """(the compiled model, Γρ or None): the terminal convention resolved by the kernel."""
         h = self.horizon
         if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
             raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
-        rho = _rho_vectors(model)
-        terminal = resolve_terminal(self.terminal, model.belief_reward is not None)
-        return rho, terminal
+        kernel = compile_model(model, self.terminal, views=True)
+        return kernel, _rho_vectors(kernel)
 
     def margin(self, model, horizon: int | None = None) -> tuple[float, str]:
         """(ε, its source) for a solve of ``model`` to ``horizon`` (default: the solver's):
         ``epsilon`` if given ("--epsilon"), else :func:`model_epsilon` ("model precision")."""
         if self.epsilon is not None:
             return self.epsilon, "--epsilon"
-        rho, terminal = self._setup(model)
-        T, O, R, discount, _ = _flat(model)
-        h = self.horizon if horizon is None else horizon
-        return model_epsilon(T, O, R, discount, h, rho, terminal), "model precision"
+        kernel, rho = self._setup(model)
+        return self._margin(kernel, rho, self.horizon if horizon is None else horizon)
+
+    def _margin(self, kernel, rho, h, flat=None):
+        if self.epsilon is not None:
+            return self.epsilon, "--epsilon"
+        T, O, R, discount, _ = kernel.flat_arrays() if flat is None else flat
+        return model_epsilon(T, O, R, discount, h, rho, kernel.terminal), "model precision"
 
     def iterate(self, model, horizon: int | None = None):
         """Yield ``(t, AlphaVectorPolicy V_t, stats_t)`` for t = 0, 1, ... up to ``horizon``.
 
         Lets a caller (a benchmark with a time budget) stop between horizons.
         """
-        rho, terminal = self._setup(model)
+        kernel, rho = self._setup(model)
         h = self.horizon if horizon is None else horizon
-        T, O, R, discount, labels = _flat(model)
-        eps, _ = self.margin(model, h)
-        S = T.shape[1]
-        if terminal == "rho" and rho is not None:
-            Gamma = rho[prune(rho, eps, final_check=True)]
-        else:
-            Gamma = np.zeros((1, S))
+        flat = kernel.flat_arrays()
+        T, O, R, discount, labels = flat
+        eps, _ = self._margin(kernel, rho, h, flat)
+        Gamma = np.asarray(kernel.terminal_vectors(), float)       # Γ_0: Γρ or {0}
+        Gamma = Gamma[prune(Gamma, eps, final_check=True)]
         yield 0, AlphaVectorPolicy(Gamma.copy(), [None] * len(Gamma), horizon=0), {"lps": 0, "time_s": 0.0}
         found: list = []
         memo: dict = {}
@@ -363,8 +355,9 @@ class ExactVISolver:
     def solve(self, model) -> SolveResult:
         """V_0..V_h. A Ctrl-C raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt)
         whose ``partial`` holds V_0..V_t of the horizons completed."""
-        _, terminal = self._setup(model)
-        margin = self.margin(model)
+        kernel, rho = self._setup(model)
+        terminal = kernel.terminal
+        margin = self._margin(kernel, rho, self.horizon)
         start = time.perf_counter()
         policies, stats = [], {"vectors": [], "lps": [], "lp_fallbacks": [], "lp_failures": [], "lp_exact": [],
                                "time_s": []}

@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from apverify.conventions import TERMINALS, TIE_RTOL, first_max, resolve_terminal
+from apverify.conventions import TERMINALS, TIE_RTOL, first_max
 from apverify.errors import Interrupted
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
 from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
@@ -117,8 +117,6 @@ class PBVISolver:
             raise ValueError(f"expansion: expected one of {', '.join(EXPANSIONS)}, found {self.expansion!r}")
         if self._prune_mode() not in PRUNES:
             raise ValueError(f"prune: expected True, False or one of {', '.join(PRUNES)}, found {self.prune!r}")
-        if self.terminal is not None and not isinstance(self.terminal, np.ndarray) and self.terminal not in TERMINALS:
-            raise ValueError(f"terminal: expected 'rho', 'zero', an (m, S) array or None, found {self.terminal!r}")
 
     def _prune_mode(self) -> str:
         return {True: "pointwise", False: "none"}[self.prune] if isinstance(self.prune, bool) else self.prune
@@ -137,18 +135,8 @@ class PBVISolver:
                           self.seed, fixed, self.max_expansion_actions, counts=counts)
 
     def terminal_vectors(self, bm: BackupModel) -> tuple[np.ndarray, str]:
-        term = self.terminal
-        if isinstance(term, np.ndarray):
-            V = np.atleast_2d(np.asarray(term, float))
-            if V.shape[1] != bm.S:
-                raise ValueError(f"terminal: expected vectors of shape (m, {bm.S}), found {V.shape}")
-            return V, "vectors"
-        term = resolve_terminal(term, bm.rho is not None)
-        if term == "rho":
-            if bm.rho is None:
-                raise ValueError("terminal='rho' needs a belief reward (Γρ); this model has none")
-            return bm.rho.copy(), "rho"
-        return np.zeros((1, bm.S)), "zero"
+        """(Γ_0, the convention's name): V_0 as the kernel resolved it (:mod:`apverify.kernel`)."""
+        return bm.kernel.terminal_vectors(), bm.kernel.terminal
 
     def solve(self, model) -> SolveResult:
         """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h. A Ctrl-C during the
@@ -156,7 +144,7 @@ class PBVISolver:
         of the horizons completed."""
         self._validate()
         start = time.perf_counter()
-        bm = BackupModel(model, self.tangents, self.sparse)
+        bm = BackupModel(model, self.tangents, self.sparse, terminal=self.terminal)
         mx = as_maximizer(self.maximizer)
         if not bm.active and mx.name != "exhaustive":
             raise ValueError(f"maximizer {mx.name!r} needs an active-perception model (sensor "

@@ -53,7 +53,7 @@ import time
 import numpy as np
 
 from apverify.conventions import TIE_RTOL, as_horizons, check_horizon
-from apverify.frameworks import POMDPIR
+from apverify.kernel import framework_of
 from apverify.policy import as_policy
 from apverify.results import QTable, SolveResult, ValueTable
 from solvers._tree_core import (GreedyMaximizer, ModelView, TreeTooLarge, backward, build_levels,
@@ -94,7 +94,7 @@ def _check_kind(kind):
 
 def _view(problem, kind, terminal, exact, decimals, method):
     # a POMDP-IR policy names its prediction: its rewards are the pairs', never max_{a_p}
-    naive = kind == "policy" and isinstance(problem, POMDPIR)
+    naive = kind == "policy" and framework_of(problem) == "ir"
     return ModelView(problem, terminal, exact, decimals, "naive" if naive else method)
 
 

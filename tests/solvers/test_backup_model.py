@@ -112,12 +112,15 @@ def test_views_are_told_apart_by_type_and_unwrapped_by_the_protocol():
     np.testing.assert_array_equal(BackupModel(ir, tangents=G).rho, G)
 
 
-def test_refuses_what_is_not_a_model_and_a_protocol_model_it_cannot_compile():
+def test_refuses_what_is_not_a_model_and_compiles_a_protocol_only_model():
     with pytest.raises(TypeError, match="Model protocol"):
         BackupModel(np.eye(3))
-
-    with pytest.raises(TypeError, match="compiles only"):
-        BackupModel(ForeignModel())
+    # a protocol-only object (no apverify type) is compiled from its accessors, not refused
+    f = ForeignModel()
+    bm = BackupModel(f)
+    assert not bm.active and bm.n_candidates == 1 and bm.rho is None and bm.R is None
+    np.testing.assert_array_equal(bm.T[0], f.transition(0))
+    np.testing.assert_array_equal(bm.O[0], f.observation(0))
 
 
 def test_entropy_without_tangents_is_refused_with_the_remedy():
