@@ -20,6 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import numpy as np
 
+from apverify.kernel import bayes_update, compile_model, normalize_posteriors
+
 __all__ = [
     "predict",
     "unnormalized_posteriors",
@@ -68,29 +70,16 @@ def update(B, T, O) -> tuple[np.ndarray, np.ndarray]:
     probs : ndarray, shape ``B.shape[:-1] + (Z,)``
         Pr(z | b, a).
     """
-    B = np.asarray(B)
-    U = unnormalized_posteriors(B, T, O)
-    probs = U.sum(axis=-1)
-    if U.dtype == object:
-        P = predict(B, T)
-        post = np.empty_like(U)
-        for idx in np.ndindex(probs.shape):
-            p = probs[idx]
-            post[idx] = U[idx] / p if p != 0 else P[idx[:-1]]
-        return post, probs
-    P = predict(B, T)
-    safe = np.where(probs > 0, probs, 1.0)
-    post = np.where((probs > 0)[..., None], U / safe[..., None], P[..., None, :])
-    return post, probs
+    return bayes_update(B, T, O)
 
 
 def update_one(b, T, O, z: int) -> np.ndarray:
     """b^{a,z} for one belief and one observation; raises if Pr(z | b, a) = 0."""
-    u = predict(b, T) * O[:, z]
-    p = u.sum()
+    pred = predict(b, T)
+    post, p = normalize_posteriors(pred * O[:, z], pred)
     if p == 0:
         raise ValueError(f"observation {z} has probability 0 under this belief and action")
-    return u / p
+    return post
 
 
 @dataclass
@@ -125,12 +114,14 @@ class BeliefTree:
         return np.concatenate(self.beliefs[: d + 1], axis=0)
 
 
-def belief_tree(model, depth: int, b0=None, actions=None, min_prob: float = 0.0) -> BeliefTree:
-    """Every belief reachable from ``b0`` in at most ``depth`` decisions.
+def belief_tree(model, depth: int, b0=None, actions=None, min_prob: float = 0.0,
+                max_nodes: int | None = None) -> BeliefTree:
+    """Every belief reachable from ``b0`` in at most ``depth`` decisions, node by node (no merging:
+    a node is a history).
 
     Parameters
     ----------
-    model : POMDP or ActivePerceptionPOMDP
+    model : any object :func:`apverify.kernel.compile_model` reads
     depth : int
         Number of decisions (levels ``0..depth``).
     b0 : array_like, optional
@@ -140,27 +131,30 @@ def belief_tree(model, depth: int, b0=None, actions=None, min_prob: float = 0.0)
     min_prob : float
         Branches with Pr(z | b, a) ≤ ``min_prob`` are not expanded (0 keeps every branch of
         positive probability).
+    max_nodes : int, optional
+        Largest level; beyond it :class:`apverify.errors.TreeTooLarge` is raised.
 
-    Each level is computed with one batched update per action.
+    Each level is one :meth:`apverify.kernel.Kernel.expand` (the levels of the exact engine,
+    without its merging of equal beliefs), in the model's own arithmetic.
     """
     if depth < 0:
         raise ValueError(f"depth: expected >= 0, found {depth}")
+    kernel = compile_model(model, exact=bool(getattr(model, "exact", False)), views=True)
     acts = list(model.action_list() if actions is None else actions)
+    keys = acts if kernel.is_sensor_model else [kernel.index_of(a) for a in acts]
     root = np.asarray(model.initial_belief if b0 is None else b0)[None, :]
     tree = BeliefTree(actions=acts, beliefs=[root], parent=[np.zeros(0, int)],
                       action=[np.zeros(0, int)], observation=[np.zeros(0, int)],
                       prob=[np.ones(1)], reach=[np.ones(1)])
-    for _ in range(depth):
+    for d in range(depth):
         cur = tree.beliefs[-1]
+        kids, children = kernel.expand(cur, keys, max_nodes=max_nodes, min_prob=min_prob, depth=d)
         levels = {k: [] for k in ("beliefs", "parent", "action", "observation", "prob", "reach")}
-        for ai, a in enumerate(acts):
-            post, probs = update(cur, model.transition(a), model.observation(a))
-            keep = np.argwhere(np.vectorize(lambda p: p > min_prob, otypes=[bool])(probs)
-                               if probs.dtype == object else probs > min_prob)
-            if keep.size == 0:
+        for ai, (idx, probs) in enumerate(children):
+            par, zz = np.nonzero(idx >= 0)
+            if par.size == 0:
                 continue
-            par, zz = keep[:, 0], keep[:, 1]
-            levels["beliefs"].append(post[par, zz])
+            levels["beliefs"].append(kids[idx[par, zz]])
             levels["parent"].append(par)
             levels["action"].append(np.full(len(par), ai))
             levels["observation"].append(zz)

@@ -176,7 +176,7 @@ def instance_info(model, **extra) -> dict:
     for attr in ("n_sensors", "budget", "budget_mode", "n_movements"):
         if hasattr(model, attr):
             info[attr.removeprefix("n_")] = getattr(model, attr)
-    info["actions"] = model.n_actions
+    info["actions"] = model.n_actions if hasattr(model, "n_actions") else len(model.action_list())
     if model.belief_reward is not None:
         info["belief_reward"] = model.belief_reward.to_json()
     info.update(extra)

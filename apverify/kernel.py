@@ -48,7 +48,7 @@ from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge, UsageError
 from apverify.sensor_sets import SensorSets
 
-__all__ = ["Kernel", "compile_model", "bayes_update", "framework_of", "is_sensor_model", "n_sets_up_to",
+__all__ = ["Kernel", "compile_model", "bayes_update", "normalize_posteriors", "framework_of", "is_sensor_model", "n_sets_up_to",
            "readings_sum", "sets_of_size", "sets_up_to", "to_fraction"]
 
 #: The framework views the kernel reads (``model.framework``).
@@ -115,13 +115,32 @@ def _positive(probs, min_prob=0):
     return probs > min_prob
 
 
+def normalize_posteriors(U, P, probs=None) -> tuple[np.ndarray, np.ndarray]:
+    """b^{a,z} = u_z / Pr(z | b, a) from unnormalised posteriors ``U[..., S]`` (float or Fraction):
+    ``(posteriors, probs)``, probs = Σ_s U (or ``probs`` as given, summed by the caller). Where
+    Pr(z | b, a) = 0 the posterior is undefined; it is the prediction ``P`` (broadcast against
+    ``U``), so that every row is a distribution. The one place the toolkit divides by Pr(z | b, a)."""
+    probs = np.asarray(U.sum(axis=-1) if probs is None else probs)
+    if U.dtype == object:
+        zero = np.vectorize(lambda p: p == 0, otypes=[bool])(probs) if probs.size else probs.astype(bool)
+        safe = probs.copy()
+        safe[zero] = 1
+        post = U / safe[..., None]
+        if zero.any():
+            post[zero] = np.broadcast_to(P, U.shape)[zero]
+        return post, probs
+    safe = np.where(probs > 0, probs, 1.0)
+    post = np.where((probs > 0)[..., None], U / safe[..., None], P)
+    return post, probs
+
+
 def bayes_update(B, T, O, cache: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The Bayes update of every belief of ``B[..., S]`` for every observation (float or Fraction).
 
     Returns ``(posteriors, probs)`` of shapes ``B.shape[:-1] + (Z, S)`` and ``B.shape[:-1] + (Z,)``:
-    b^{a,z} and Pr(z | b, a). Where Pr(z | b, a) = 0 the posterior is undefined; it is set to the
-    prediction ``b T``, so that every row is a distribution. ``cache`` maps ``id(T)`` to ``B T`` for
-    one ``B`` (actions that share a transition compute the prediction once).
+    b^{a,z} and Pr(z | b, a) (:func:`normalize_posteriors`: the prediction ``b T`` where
+    Pr(z | b, a) = 0). ``cache`` maps ``id(T)`` to ``B T`` for one ``B`` (actions that share a
+    transition compute the prediction once).
     """
     B = np.asarray(B)
     if cache is None:
@@ -130,19 +149,7 @@ def bayes_update(B, T, O, cache: dict | None = None) -> tuple[np.ndarray, np.nda
         P = cache.get(id(T))
         if P is None:
             P = cache[id(T)] = B @ T
-    U = P[..., None, :] * O.T
-    probs = U.sum(axis=-1)
-    if U.dtype == object:
-        zero = np.vectorize(lambda p: p == 0, otypes=[bool])(probs) if probs.size else probs.astype(bool)
-        safe = probs.copy()
-        safe[zero] = 1
-        post = U / safe[..., None]
-        if zero.any():
-            post[zero] = np.broadcast_to(P[..., None, :], U.shape)[zero]
-        return post, probs
-    safe = np.where(probs > 0, probs, 1.0)
-    post = np.where((probs > 0)[..., None], U / safe[..., None], P[..., None, :])
-    return post, probs
+    return normalize_posteriors(P[..., None, :] * O.T, P[..., None, :])
 
 
 def _nonzero(R, exact) -> bool:
@@ -287,6 +294,10 @@ class Kernel:
         if not self.is_sensor_model:
             return list(range(self.n_actions))
         return list(self.base.action_list())
+
+    def index_of(self, label) -> int:
+        """The index of a flat model's action as ``action_list()`` names it."""
+        return self._labels.index(label)
 
     def label(self, index: int):
         """A flat model's action ``index`` as ``action_list()`` of the model names it."""

@@ -33,6 +33,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 from apverify.errors import ResourceLimitExceeded
+from apverify.kernel import is_sensor_model
 
 
 #: The environment variables that size numpy's BLAS and OpenMP thread pools.
@@ -281,23 +282,32 @@ def check_shape(shape: dict, what: str, limits: Limits | None = None) -> None:
 
 
 def _ap_shape(model) -> dict:
-    return dict(states=model.n_states, sensors=model.n_sensors, readings=max(model.sensor_sizes),
-                budget=model.budget, mode=model.budget_mode, movements=model.n_movements)
+    sizes = getattr(model, "sensor_sizes", None) or [np.shape(o)[1] for o in model.sensors]
+    return dict(states=model.n_states, sensors=model.n_sensors, readings=max(sizes),
+                budget=model.budget, mode=getattr(model, "budget_mode", "at_most"),
+                movements=getattr(model, "n_movements", 0))
 
 
 # -- requests ---------------------------------------------------------------------------------
 
 def _actions_and_columns(model, maximizer: str = "exhaustive"):
     """(sets enumerated, Σ_𝔞 |Z_𝔞|) of ``model`` under ``maximizer``; flat POMDPs: (A, A·Z)."""
-    from apverify.model import ActivePerceptionPOMDP
-
-    if isinstance(model, ActivePerceptionPOMDP):
+    if is_sensor_model(model):
         sh = _ap_shape(model)
         m = max(sh["movements"], 1)
         sets = sensor_set_count(sh["sensors"], sh["budget"], sh["mode"]) * m
         cols = observation_columns(sh["sensors"], sh["budget"], sh["readings"], sh["mode"]) * m
         return sets, cols
-    return model.n_actions, model.n_actions * model.n_observations
+    A, Z = _flat_counts(model)
+    return A, A * Z
+
+
+def _flat_counts(model) -> tuple[int, int]:
+    """(actions, observations) of a flat model (a protocol-only one: from its accessors)."""
+    if hasattr(model, "n_actions") and hasattr(model, "n_observations"):
+        return model.n_actions, model.n_observations
+    acts = model.action_list()
+    return len(acts), max(np.shape(model.observation(a))[1] for a in acts)
 
 
 def check_model(model, what: str = "the model", limits: Limits | None = None) -> None:
@@ -394,14 +404,8 @@ def tree_estimate(model, horizon: int) -> dict:
 
 
 def _kernels(model):
-    from apverify.model import ActivePerceptionPOMDP
-
-    if isinstance(model, ActivePerceptionPOMDP):
-        for a in model.actions():
-            yield (np.asarray(model.transition(a), float), np.asarray(model.observation_matrix(a), float))
-    else:
-        for a in range(model.n_actions):
-            yield np.asarray(model.T[a], float), np.asarray(model.O[a], float)
+    for a in model.action_list():
+        yield np.asarray(model.transition(a), float), np.asarray(model.observation(a), float)
 
 
 def _second_level(model, stop: int, decimals: int = 12) -> int:
@@ -488,13 +492,11 @@ def pbvi_estimate(model, horizon: int, beliefs: int, maximizer: str, *, reward_v
     candidates in blocks of ``_BLOCK_FLOATS``-sized products, |B|·(candidates)·Z floats of values
     and the products' (|B|·Z, g) outputs.
     """
-    from apverify.model import ActivePerceptionPOMDP
-
     S, B, h = model.n_states, int(beliefs), int(horizon)
     g0 = _reward_vector_count(model, reward_vectors)
     gs = ([g0] + [B] * max(h - 1, 0))[:h]      # |Γ_{t-1}| of backups t = 1..h
     d = max(h - 1, 1)
-    if isinstance(model, ActivePerceptionPOMDP):
+    if is_sensor_model(model):
         sh = _ap_shape(model)
         n, k, r, mv = sh["sensors"], sh["budget"], sh["readings"], max(sh["movements"], 1)
         k = min(k, n)
@@ -513,7 +515,7 @@ def pbvi_estimate(model, horizon: int, beliefs: int, maximizer: str, *, reward_v
             cand = sensor_set_count(n, k, sh["mode"]) * mv
             work = [B * g * S * cand for g in gs]
     else:
-        zmax, cand = model.n_observations, model.n_actions
+        cand, zmax = _flat_counts(model)
         expansion = B * d * (S * S + zmax * S)
         work = [B * g * S * cand * zmax for g in gs]
     total = expansion + sum(work)
@@ -532,14 +534,12 @@ def pbvi_request(model, horizon: int, beliefs: int, maximizer: str, *, reward_ve
                  limits: Limits | None = None) -> None:
     """Refuse a point-based solve whose :func:`pbvi_estimate` exceeds the limits; ``exhaustive``
     enumerates C(N, ≤K) sets (``--max-nodes``), ``greedy``/``lazy`` about N·K."""
-    from apverify.model import ActivePerceptionPOMDP
-
     B = int(beliefs)
-    if isinstance(model, ActivePerceptionPOMDP):
+    if is_sensor_model(model):
         sh = _ap_shape(model)
         cand = maximizer_sets(sh["sensors"], sh["budget"], sh["mode"], maximizer, sh["movements"])
     else:
-        cand = model.n_actions
+        cand = _flat_counts(model)[0]
     require(f"{maximizer} backups: {_fmt_count(cand)} candidate sensor sets per belief", nodes=cand,
             limits=limits)
     est = pbvi_estimate(model, horizon, B, maximizer, reward_vectors=reward_vectors)

@@ -311,7 +311,7 @@ class Case:
 
 def element_names(model, full: bool = False) -> list[str]:
     """Names of the lattice elements: the sensors (and, with ``full``, the movements)."""
-    names = list(model.sensor_names)
+    names = list(getattr(model, "sensor_names", None) or [str(i) for i in range(model.n_sensors)])
     if full and getattr(model, "has_movements", False):
         names += [f"move:{m}" for m in model.movement_names]
     return names

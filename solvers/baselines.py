@@ -28,7 +28,8 @@ from apverify.beliefs import as_rng, update
 from apverify.conventions import TIE_RTOL, first_max
 from apverify.policy import Policy
 from apverify.errors import UsageError
-from apverify.model import ActivePerceptionPOMDP, POMDP
+from apverify.kernel import is_sensor_model
+from apverify.model import POMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
 
 __all__ = ["coverage_matrix", "coverage_pomdp", "LookaheadPolicy", "MyopicExhaustive",
@@ -72,7 +73,7 @@ def coverage_matrix(model, weights=None) -> np.ndarray:
     """
     if getattr(model, "coverage", None) is not None:
         C = np.asarray(model.coverage, dtype=float)
-    elif isinstance(model, ActivePerceptionPOMDP):
+    elif is_sensor_model(model):
         C = np.stack([_positive_reading_prob(model, model.split(a)[0]) for a in model.actions()], axis=1)
     else:
         raise UsageError("coverage: the model has no 'coverage' table and no sensors to derive it from")
@@ -92,7 +93,7 @@ def coverage_pomdp(model, weights=None) -> POMDP:
     C is :func:`coverage_matrix`. It has no belief reward, so a state-reward solver (V_0 = 0)
     can solve it; :class:`CoveragePolicy` is its one-step (h = 1) policy.
     """
-    flat = model.to_pomdp() if isinstance(model, ActivePerceptionPOMDP) else model
+    flat = model.to_pomdp() if is_sensor_model(model) else model
     C = coverage_matrix(model, weights)
     T = np.asarray(flat.T, float)
     R = np.einsum("ast,ta->sa", T, C)
@@ -190,7 +191,7 @@ class LookaheadPolicy(_Policy):
         return np.stack([self._set_value(X, a, V) for a in self.actions], axis=-1)
 
     def batch(self, B, t=None, histories=None) -> list:
-        if self.maximizer == "exhaustive" or not isinstance(self.model, ActivePerceptionPOMDP):
+        if self.maximizer == "exhaustive" or not is_sensor_model(self.model):
             return super().batch(B)
         X, P = _as_batch(B)
         n = X.shape[0] // P
@@ -271,7 +272,7 @@ class CoveragePolicy(_Policy):
             self._C = coverage_matrix(self.model, self.weights)
         C = self._C
         out = np.empty((X.shape[0], len(self.actions)))
-        ap = isinstance(self.model, ActivePerceptionPOMDP)
+        ap = is_sensor_model(self.model)
         cache: dict[int, np.ndarray] = {}
         for ai, a in enumerate(self.actions):
             key = self.model.split(a)[1] if ap else ai  # predictions depend on the movement only
@@ -302,7 +303,7 @@ class RotatePolicy:
 
     @staticmethod
     def _default_order(model) -> list:
-        if not isinstance(model, ActivePerceptionPOMDP):
+        if not is_sensor_model(model):
             return list(model.action_list())
         N, K = model.n_sensors, model.budget
         move = (N + model.default_movement,) if model.has_movements else ()

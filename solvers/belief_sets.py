@@ -15,7 +15,7 @@ import numpy as np
 import numpy.random  # noqa: F401  (numpy imports it lazily: at import time here, not inside a timed solve)
 
 from apverify.beliefs import as_rng, sample_reachable, update
-from apverify.model import ActivePerceptionPOMDP
+from apverify.kernel import compile_model, is_sensor_model, normalize_posteriors
 from solvers.backup_kernels import first_distinct_rows
 from solvers.backup_model import padded_sensors
 
@@ -51,9 +51,9 @@ def reachable_beliefs(model, n: int, depth: int, seed=0, b0=None, counts: dict |
 
 
 def _factored(model) -> bool:
-    """An active-perception model with conditionally independent sensors, in floats."""
-    return (isinstance(model, ActivePerceptionPOMDP) and model.joint_observation is None
-            and not model.exact)
+    """A sensor-selection model with conditionally independent sensors, in floats."""
+    return (is_sensor_model(model) and getattr(model, "joint_observation", None) is None
+            and not getattr(model, "exact", False))
 
 
 def _sample_factored(model, n: int, depth: int, seed=None, b0=None, counts: dict | None = None) -> np.ndarray:
@@ -70,10 +70,13 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None, counts: dict
     in-order sums over states run over long contiguous rows.
     """
     rng = as_rng(seed)
-    space, S = model.sensor_set_space(), model.n_states
-    n_sets, T = len(space), np.asarray(model.T, float)
-    sizes = np.array(model.sensor_sizes + [1])
-    OS = padded_sensors(model)
+    k = compile_model(model)
+    space, S = k.sensor_set_space(), k.n_states
+    n_sets, T = len(space), k.movement_transitions()
+    sensors = k.sensor_matrices()
+    sizes = np.array([o.shape[1] for o in sensors] + [1])
+    OS = padded_sensors(sensors, S)
+    n_actions = n_sets * max(1, k.n_movements)
     nz = OS.shape[2]
     OZ = np.ascontiguousarray(OS.transpose(2, 1, 0))    # OZ[z, s, slot]
     start = np.asarray(model.initial_belief if b0 is None else b0, dtype=float)
@@ -83,7 +86,7 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None, counts: dict
         live = np.flatnonzero(steps > t)
         if live.size == 0:
             break
-        choice = rng.integers(0, model.n_actions, size=live.size)
+        choice = rng.integers(0, n_actions, size=live.size)
         order = np.argsort(choice, kind="stable")       # sample_reachable's group order
         rows, acts = live[order], choice[order]
         m = rows.size
@@ -109,9 +112,7 @@ def _sample_factored(model, n: int, depth: int, seed=None, b0=None, counts: dict
         z = ((u * cum[-1])[None] >= cum).sum(axis=0)
         z = np.minimum(z, last)
         k = np.arange(m)
-        p = probs[z, k]
-        safe = np.where(p > 0, p, 1.0)
-        B[rows] = np.where((p > 0)[:, None], U[z, :, k] / safe[:, None], P)
+        B[rows] = normalize_posteriors(U[z, :, k], P, probs[z, k])[0]
     return B
 
 
@@ -154,7 +155,7 @@ def simulated_beliefs(model, n: int, seed=0, b0=None, max_actions: int = 64) -> 
     ``max_actions`` actions a seeded random subset of that size is tried per round.
     """
     rng = as_rng(seed)
-    n_acts = model.n_actions
+    n_acts = model.n_actions if hasattr(model, "n_actions") else len(model.action_list())
     action = model.action_at if hasattr(model, "action_at") else model.action_list().__getitem__
     B = np.asarray(model.initial_belief if b0 is None else b0, float)[None]
     while len(B) < n:

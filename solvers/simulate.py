@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apverify.model import ActivePerceptionPOMDP
+from apverify.kernel import is_sensor_model, normalize_posteriors
 from apverify.results import AlphaVectorPolicy, SolveResult
 from apverify.rewards import PWLCReward
 from apverify.variants import MultiPersonModel, multi_person
@@ -160,7 +160,7 @@ def _inverse_cdf(cum: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def _action_key(model, a):
-    if isinstance(model, ActivePerceptionPOMDP):
+    if is_sensor_model(model):
         key = tuple(sorted(int(e) for e in a))
         if model.has_movements and not any(e >= model.n_sensors for e in key):
             key = key + (model.n_sensors + model.default_movement,)
@@ -322,10 +322,8 @@ def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationRe
                 s_next = _inverse_cdf(cT[s[sel]], ut[rows[sel], t])
                 z = _inverse_cdf(cO[s_next], uz[rows[sel], t])
                 pred = B[sel] @ T
-                u = pred * O.T[z]
-                norm = u.sum(axis=-1, keepdims=True)
+                B[sel], norm = normalize_posteriors(pred * O.T[z], pred)
                 zero_prob += int((norm <= 0).sum())
-                B[sel] = np.where(norm > 0, u / np.where(norm > 0, norm, 1.0), pred)
                 s[sel] = s_next
                 obs[rows[sel], t] = z
                 if covered is not None:

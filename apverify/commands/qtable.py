@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 
 from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, parse_belief
-from apverify.conventions import resolve_terminal
+from apverify.conventions import TERMINALS
+from apverify.kernel import compile_model
 from apverify.errors import UsageError
 from apverify.model import ActivePerceptionPOMDP
 from apverify.results import subset_of
@@ -28,7 +29,7 @@ def configure(parser) -> None:
     parser.add_argument("--belief", metavar="b1,...,bn", help="the belief (default: the model's initial belief)")
     parser.add_argument("--kind", choices=("optimal", "greedy"), default="optimal",
                         help="continue with V* (optimal) or V^G (greedy)")
-    parser.add_argument("--terminal", choices=("rho", "zero"), default=None,
+    parser.add_argument("--terminal", choices=TERMINALS, default=None,
                         help="V_0 = rho or 0 (default: rho with a belief reward, else zero)")
     add_json_flag(parser)
 
@@ -68,7 +69,7 @@ def run(args) -> int:
         rows.append({"subset": [names[e] for e in subset_of(m)], "mask": m, "q": v,
                      "feasible": bool(table.feasible[m]), "gains": gains})
     best, best_q = table.best_feasible(0)
-    data = {"horizon": args.horizon, "kind": args.kind, "terminal": resolve_terminal(args.terminal, model.belief_reward is not None),
+    data = {"horizon": args.horizon, "kind": args.kind, "terminal": compile_model(model, args.terminal, views=True).terminal,
             "belief": [float(x) for x in table.beliefs[0]], "elements": names, "subsets": rows,
             "best_feasible": {"subset": [names[e] for e in best], "q": float(best_q)}, "model": model.name}
     width = max(len("+".join(r["subset"]) or "{}") for r in rows)

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from apverify.conventions import TERMINALS
 from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, progress, to_jsonable
 from apverify.errors import Interrupted, UsageError
 
@@ -49,7 +50,7 @@ def add_solver_options(parser, default_solver: str | None = None) -> None:
                         help="a registered solver, e.g. tree, exact-vi, pbvi"
                         + ("" if default_solver is None else f" (default {default_solver})"))
     parser.add_argument("--horizon", type=int, required=True, help="number of decisions h (>= 0)")
-    parser.add_argument("--terminal", choices=("rho", "zero"), default=None,
+    parser.add_argument("--terminal", choices=TERMINALS, default=None,
                         help="V_0 = rho (the paper) or V_0 = 0 (pomdp-solve); default: rho for "
                              "belief-reward models, zero for state-reward POMDPs")
     parser.add_argument("--maximizer", choices=("exhaustive", "greedy", "lazy"), default=None,

@@ -13,7 +13,7 @@ from fractions import Fraction
 
 from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_model, parse_belief
 from apverify.commands.solve import add_solver_options, build_solver
-from apverify.conventions import resolve_terminal
+from apverify.kernel import compile_model
 from apverify.errors import Interrupted, UsageError
 from apverify.commands.solve import solver_request
 from apverify.policy import load_policy
@@ -144,7 +144,7 @@ def _run_policy(args, model, b) -> int:
     except ValueError as exc:
         raise UsageError(f"--policy: {exc}") from None
     data = {"horizon": args.horizon, "solver": "tree", "policy": args.policy,
-            "terminal": resolve_terminal(args.terminal, model.belief_reward is not None),
+            "terminal": compile_model(model, args.terminal, views=True).terminal,
             "belief": [float(x) for x in b], "model": model.name, "solve_time_s": solve_time}
     return _emit_value(args, data, raw)
 
