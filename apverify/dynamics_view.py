@@ -1,7 +1,8 @@
 r"""One model's dynamics seen in one numeric mode: the base of the framework views.
 
 :class:`DynamicsView` wraps a :class:`~apverify.model.POMDP` (actions are indices or names) or an
-:class:`~apverify.model.ActivePerceptionPOMDP` (actions are sorted tuples of sensors) and answers
+:class:`~apverify.model.ActivePerceptionPOMDP` (actions are sorted tuples of sensors), or any object of
+the :class:`~apverify.model.Model` protocol, and answers
 ``action_list()``, ``transition(a)``, ``observation(a)``, ``discount`` and ``initial_belief`` like
 the model, as stored, as float64 or as exact :class:`~fractions.Fraction` arrays; no model is
 copied. :class:`~apverify.frameworks.RhoPOMDP` and :class:`~apverify.frameworks.POMDPIR` add the
@@ -16,42 +17,26 @@ from fractions import Fraction
 
 import numpy as np
 
-from apverify.model import POMDP, ActivePerceptionPOMDP, is_exact
+from apverify.kernel import is_sensor_model, to_fraction_array
+from apverify.model import Model, is_exact
 
 __all__ = ["DynamicsView", "to_fraction_array"]
-
-
-def to_fraction_array(arr, field: str = "array") -> np.ndarray:
-    """``arr`` as an object array of ``Fraction``; floats are read as the decimals they print as.
-
-    ``0.7`` becomes ``7/10`` (``Fraction(repr(x))``), not the binary value of the float, so that a
-    model written with decimals becomes the rational model its author meant.
-    """
-    a = np.asarray(arr)
-    if is_exact(a):
-        return a
-    if a.dtype.kind not in "biuf":
-        raise ValueError(f"{field}: expected numbers, found dtype {a.dtype}")
-    out = np.empty(a.shape, dtype=object)
-    for idx, v in np.ndenumerate(a):
-        if not math.isfinite(float(v)):
-            raise ValueError(f"{field}[{idx}]: expected a finite number, found {v}")
-        out[idx] = Fraction(repr(float(v))) if a.dtype.kind == "f" else Fraction(int(v))
-    return out
 
 
 class DynamicsView:
     """Dynamics of ``model`` in one numeric mode: as stored, float64, or exact Fractions."""
 
     def __init__(self, model, numeric: str | None = None):
-        if not isinstance(model, (POMDP, ActivePerceptionPOMDP)):
-            raise TypeError(f"model: expected a POMDP or ActivePerceptionPOMDP, found {type(model).__name__}")
+        if not isinstance(model, Model):
+            raise TypeError(f"model: expected a POMDP, an ActivePerceptionPOMDP or an object of the "
+                            f"apverify.model.Model protocol, found {type(model).__name__}")
         self.model = model
         self._numeric = numeric  # None (as stored), "float" or "exact"
         self._actions = list(model.action_list())
         self._index = {a: i for i, a in enumerate(self._actions)}
-        if isinstance(model, POMDP):  # a POMDP's actions may also be given by name
-            self._index.update({name: i for i, name in enumerate(model.actions) if name not in self._index})
+        names = getattr(model, "actions", None)
+        if not is_sensor_model(model) and isinstance(names, (list, tuple)):  # a POMDP's actions by name
+            self._index.update({name: i for i, name in enumerate(names) if name not in self._index})
         self._cache: dict = {}
 
     # the model's interface -------------------------------------------------------------------
@@ -130,7 +115,7 @@ class DynamicsView:
         return self.model.unwrap()
 
     def _rational(self) -> bool:
-        return self.model.exact and is_exact(np.asarray(self.model.initial_belief))
+        return getattr(self.model, "exact", False) and is_exact(np.asarray(self.model.initial_belief))
 
     def _check_exact_rows(self) -> None:
         for a in self._actions:

@@ -35,7 +35,8 @@ from fractions import Fraction
 import numpy as np
 
 from apverify.dynamics_view import DynamicsView, to_fraction_array
-from apverify.model import POMDP, ActivePerceptionPOMDP, is_exact
+from apverify.kernel import is_sensor_model
+from apverify.model import POMDP, is_exact
 from apverify.rewards import BeliefReward, PWLCReward
 
 __all__ = ["RhoPOMDP", "POMDPIR", "tangent_set_from_spec", "tangent_points", "approximation_error"]
@@ -92,7 +93,7 @@ class RhoPOMDP(DynamicsView):
         if state_reward is None:
             state_reward = getattr(model, "R", None)
             if state_reward is None:
-                state_reward = _zeros(S, A, model.exact)
+                state_reward = _zeros(S, A, getattr(model, "exact", False))
         self._state_reward = _as_reward_matrix(state_reward, S, A, "state_reward")
 
     @property
@@ -104,7 +105,7 @@ class RhoPOMDP(DynamicsView):
     def gamma_rho(self) -> np.ndarray:
         """Γρ as a matrix (m, S); raises for a non-PWLC ρ."""
         if self.rho is None:
-            return _zeros(1, self.n_states, self.model.exact)
+            return _zeros(1, self.n_states, getattr(self.model, "exact", False))
         if not self.rho.is_pwlc:
             raise ValueError(f"rho: {self.rho!r} is not PWLC; replace it by a tangent set "
                              "(apverify.frameworks.tangent_set_from_spec, e.g. 'per-state:2')")
@@ -175,7 +176,7 @@ class RhoPOMDP(DynamicsView):
 
     def to_pomdp(self) -> POMDP:
         """A :class:`POMDP` with these dynamics, R = the state reward and ρ as its belief reward."""
-        flat = self.model.to_pomdp() if isinstance(self.model, ActivePerceptionPOMDP) else self.model
+        flat = self.model.to_pomdp() if is_sensor_model(self.model) else self.model
         return POMDP(flat.T, flat.O, self._state_reward, discount=flat.discount,
                      initial_belief=flat.initial_belief, belief_reward=self.rho, states=flat.states,
                      actions=flat.actions, observations=flat.observations, atol=flat.atol,
@@ -224,7 +225,7 @@ class POMDPIR(DynamicsView):
         if normal_rewards is None:
             normal_rewards = getattr(model, "R", None)
             if normal_rewards is None:
-                normal_rewards = _zeros(S, A, model.exact)
+                normal_rewards = _zeros(S, A, getattr(model, "exact", False))
         self._normal_rewards = _as_reward_matrix(normal_rewards, S, A, "normal_rewards")
         P = Rp.shape[1]
         names = [f"p{j}" for j in range(P)] if prediction_names is None else [str(n) for n in prediction_names]
@@ -329,7 +330,7 @@ class POMDPIR(DynamicsView):
         ``"<normal>-<prediction>"``. It has no belief reward, so ``apverify.io.save_model`` can
         write it as a ``.pomdp`` file; its values use the state-reward convention V_0 = 0.
         """
-        flat = self.model.to_pomdp() if isinstance(self.model, ActivePerceptionPOMDP) else self.model
+        flat = self.model.to_pomdp() if is_sensor_model(self.model) else self.model
         P = self.n_predictions
         T = np.repeat(flat.T, P, axis=0)
         O = np.repeat(flat.O, P, axis=0)

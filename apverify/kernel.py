@@ -37,6 +37,7 @@ its policy trees, :func:`apverify.beliefs.belief_tree`).
 from __future__ import annotations
 
 import itertools
+import math
 from fractions import Fraction
 from math import comb
 from typing import Iterator
@@ -44,12 +45,12 @@ from typing import Iterator
 import numpy as np
 
 from apverify.conventions import feasible_sizes, resolve_terminal
-from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge, UsageError
+from apverify.model import is_exact
 from apverify.sensor_sets import SensorSets
 
 __all__ = ["Kernel", "compile_model", "bayes_update", "normalize_posteriors", "framework_of", "is_sensor_model", "n_sets_up_to",
-           "readings_sum", "sets_of_size", "sets_up_to", "to_fraction"]
+           "readings_sum", "sets_of_size", "sets_up_to", "to_fraction", "to_fraction_array"]
 
 #: The framework views the kernel reads (``model.framework``).
 FRAMEWORKS = ("rho", "ir")
@@ -94,6 +95,25 @@ def to_fraction(x) -> Fraction:
     if isinstance(x, (int, np.integer)):
         return Fraction(int(x))
     return Fraction(repr(float(x)))
+
+
+def to_fraction_array(arr, field: str = "array") -> np.ndarray:
+    """``arr`` as an object array of ``Fraction``; floats are read as the decimals they print as.
+
+    ``0.7`` becomes ``7/10`` (``Fraction(repr(x))``), not the binary value of the float, so that a
+    model written with decimals becomes the rational model its author meant.
+    """
+    a = np.asarray(arr)
+    if is_exact(a):
+        return a
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{field}: expected numbers, found dtype {a.dtype}")
+    out = np.empty(a.shape, dtype=object)
+    for idx, v in np.ndenumerate(a):
+        if not math.isfinite(float(v)):
+            raise ValueError(f"{field}[{idx}]: expected a finite number, found {v}")
+        out[idx] = Fraction(repr(float(v))) if a.dtype.kind == "f" else Fraction(int(v))
+    return out
 
 
 def framework_of(model) -> str | None:

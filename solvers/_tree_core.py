@@ -27,9 +27,8 @@ from fractions import Fraction
 import numpy as np
 
 from apverify.conventions import TIE_RTOL, first_max
-from apverify.dynamics_view import to_fraction_array
 from apverify.errors import TreeTooLarge
-from apverify.kernel import bayes_update, compile_model, framework_of, to_fraction
+from apverify.kernel import bayes_update, compile_model, framework_of, to_fraction, to_fraction_array
 from apverify.policy import Decision
 
 __all__ = ["TreeTooLarge", "ModelView", "GreedyMaximizer", "exhaustive_max", "build_levels",

@@ -146,3 +146,17 @@ def test_thm4_checks_the_copy_with_the_built_in_models_numbers(spec):
     assert got == want
     bad = _thm4(ProtocolCopy(m, perturb=0.05))
     assert bad[1] != want[1]                                # negative control: the figures move
+
+
+@pytest.mark.parametrize("framework", ["rho", "ir"])
+def test_framework_views_of_the_copy_are_the_views_of_the_built_in_model(framework):
+    from apverify.frameworks import POMDPIR, RhoPOMDP
+
+    m = load_model("ring:cells=3,k=1")
+    make = (lambda x: RhoPOMDP(x)) if framework == "rho" else (lambda x: POMDPIR(x, np.eye(3)))
+    want = tree.optimal_values(make(m), [1, 2, 3])
+    got = tree.optimal_values(make(ProtocolCopy(m)), [1, 2, 3])
+    for t in want:
+        np.testing.assert_array_equal(got[t], want[t])
+    bad = tree.optimal_values(make(ProtocolCopy(m, perturb=0.05)), [3])
+    assert not np.array_equal(bad[3], want[3])
