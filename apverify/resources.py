@@ -33,7 +33,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 from apverify.errors import ResourceLimitExceeded
-from apverify.kernel import is_sensor_model
+from apverify.kernel import bayes_update, is_sensor_model
 
 
 #: The environment variables that size numpy's BLAS and OpenMP thread pools.
@@ -368,11 +368,8 @@ def _level_counts(model, horizon: int, budget: int = TREE_COUNT_FLOATS, decimals
             break
         nxt = []
         for T, O in kern:
-            P = L @ T
-            joint = P[:, :, None] * O[None]                     # (beliefs, S, Z)
-            p = joint.sum(axis=1)
-            bi, zi = np.nonzero(p > 0)
-            nxt.append(joint[bi, :, zi] / p[bi, zi][:, None])
+            post, p = bayes_update(L, T, O)                     # (beliefs, Z, S), as the engine
+            nxt.append(post[p > 0])
         L = np.unique(np.round(np.concatenate(nxt), decimals), axis=0)
         distinct.append(len(L))
     return children, distinct
@@ -417,10 +414,8 @@ def _second_level(model, stop: int, decimals: int = 12) -> int:
     kern = list(_kernels(model))
     firsts = []
     for T, O in kern:
-        joint = (b0 @ T)[:, None] * O
-        p = joint.sum(axis=0)
-        live = p > 0
-        firsts.append((joint[:, live] / p[live]).T)
+        post, p = bayes_update(b0, T, O)
+        firsts.append(post[p > 0])
     level1 = np.unique(np.round(np.concatenate(firsts), decimals), axis=0)
     total = 0
     for T, O in kern:

@@ -53,7 +53,7 @@ def test_exact_vi_interrupted_keeps_the_completed_horizons(monkeypatch):
 
 
 def test_an_interrupt_before_any_horizon_is_a_plain_keyboard_interrupt(monkeypatch):
-    monkeypatch.setattr(exact_vi, "_flat", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
+    monkeypatch.setattr(exact_vi, "compile_model", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt) as info:
         exact_vi.ExactVISolver(horizon=3).solve(_tiger())
     assert not isinstance(info.value, Interrupted)

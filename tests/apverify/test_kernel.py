@@ -134,3 +134,17 @@ def test_belief_tree_is_the_kernels_expansion_with_a_node_limit():
     with pytest.raises(TreeTooLarge):
         belief_tree(m, 2, max_nodes=len(tr.beliefs[2]) - 1)
     assert belief_tree(m, 2, max_nodes=len(tr.beliefs[2])).n_nodes() == tr.n_nodes()
+
+
+@pytest.mark.parametrize("make", ["robot", "ring-exactly", "ring"])
+def test_the_kernels_feasibility_rule_is_the_models(make):
+    from apverify.problems import ring_tracking
+    from apverify.variants import robot_tracking
+
+    m = {"robot": lambda: robot_tracking(cells=4, k=1), "ring-exactly": lambda: ring_tracking(4, 2, mode="exactly"),
+         "ring": lambda: ring_tracking(4, 2)}[make]()
+    k = compile_model(m)
+    n = k.n_elements
+    subsets = [tuple(e for e in range(n) if (mask >> e) & 1) for mask in range(1 << n)]
+    assert [k.is_feasible(s) for s in subsets] == [m.is_feasible(s) for s in subsets]
+    assert sum(map(k.is_feasible, subsets)) == m.n_actions          # not a rule that accepts everything
