@@ -130,9 +130,7 @@ def is_sensor_model(model) -> bool:
 
 def _positive(probs, min_prob=0):
     """``probs > min_prob`` as a bool array (object arrays of Fractions included)."""
-    if probs.dtype == object:
-        return np.vectorize(lambda p: p > min_prob, otypes=[bool])(probs) if probs.size else probs.astype(bool)
-    return probs > min_prob
+    return (probs > min_prob).astype(bool) if probs.dtype == object else probs > min_prob
 
 
 def normalize_posteriors(U, P, probs=None) -> tuple[np.ndarray, np.ndarray]:
