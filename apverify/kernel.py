@@ -49,7 +49,7 @@ from apverify.errors import TreeTooLarge, UsageError
 from apverify.model import is_exact
 from apverify.sensor_sets import SensorSets
 
-__all__ = ["Kernel", "compile_model", "bayes_update", "normalize_posteriors", "framework_of", "is_sensor_model", "n_sets_up_to",
+__all__ = ["Kernel", "compile_model", "bayes_update", "normalize_posteriors", "framework_of", "is_sensor_model", "people_of", "n_sets_up_to",
            "readings_sum", "sets_of_size", "sets_up_to", "to_fraction", "to_fraction_array"]
 
 #: The framework views the kernel reads (``model.framework``).
@@ -120,6 +120,13 @@ def framework_of(model) -> str | None:
     """``"rho"`` or ``"ir"`` for a framework view (its ``framework`` attribute), else None."""
     fw = getattr(model, "framework", None)
     return fw if fw in FRAMEWORKS else None
+
+
+def people_of(model) -> int | None:
+    """The persons of a multi-person model (its ``people`` attribute: independent copies of the
+    per-person model ``model.base``, factored beliefs of shape (people, S)), else None."""
+    people = getattr(model, "people", None)
+    return None if people is None else int(people)
 
 
 def is_sensor_model(model) -> bool:

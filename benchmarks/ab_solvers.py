@@ -13,7 +13,7 @@ table gives the minimum over rounds. One BLAS thread.
 Cases (``--cases``, comma-separated): ``tree:SPEC:h`` and ``tree-greedy:SPEC:h`` (the exhaustive
 tree, V*/V^G), ``exact-vi:FILE:h`` (a peer model of ``tests/data/peer-models``),
 ``pbvi:SPEC:h:maximizer`` (|B| = 200, Γρ = per-state:3, seed 0), ``pbvi-flat:FILE:h`` (|B| = 100).
-A SPEC's commas are written as ``;``.
+A SPEC's colon and commas are written as ``;`` (``ring;cells=5;k=2``).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ import numpy as np
 from apverify.io import load_model
 kind, src, h, extra, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4], int(sys.argv[5])
 peer = "tests/data/peer-models/"
-model = load_model(peer + src if src.endswith(("POMDP", "pomdp")) else src.replace(";", ","))
+model = load_model(peer + src if src.endswith(("POMDP", "pomdp")) else src.replace(";", ":", 1).replace(";", ","))
 if kind in ("tree", "tree-greedy"):
     from solvers.tree import TreeSolver
     solver = TreeSolver(h, maximizer="greedy" if kind == "tree-greedy" else "exhaustive", q_tables=False)

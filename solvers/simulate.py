@@ -40,10 +40,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apverify.kernel import is_sensor_model, normalize_posteriors
+from apverify.kernel import is_sensor_model, normalize_posteriors, people_of
 from apverify.results import AlphaVectorPolicy, SolveResult
 from apverify.rewards import PWLCReward
-from apverify.variants import MultiPersonModel, multi_person
+from apverify.variants import multi_person
 
 __all__ = ["SimulationResult", "simulate", "simulate_multi", "summary_stats"]
 
@@ -228,8 +228,9 @@ def simulate_multi(model, policy, people: int | None = None, episodes: int = 100
     ``model`` is a :class:`~apverify.variants.MultiPersonModel`, or a single-person model and
     ``people``. The policy receives factored beliefs of shape (people, S).
     """
-    if not isinstance(model, MultiPersonModel) or (people is not None and people != model.people):
-        base = model.base if isinstance(model, MultiPersonModel) else model
+    multi = people_of(model) is not None
+    if not multi or (people is not None and people != model.people):
+        base = model.base if multi else model
         if people is None:
             raise ValueError("people: required when the model is a single-person model")
         model = multi_person(base, people)
@@ -238,7 +239,7 @@ def simulate_multi(model, policy, people: int | None = None, episodes: int = 100
 
 def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationResult:
     t_start = time.perf_counter()
-    multi = isinstance(model, MultiPersonModel)
+    multi = people_of(model) is not None
     P = model.people if multi else 1
     S = model.n_states
     acts = model.action_list()

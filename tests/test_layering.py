@@ -190,3 +190,45 @@ def test_negative_control_a_deferred_import_cycle_is_found(tmp_path):
     assert cycles(graph) == [["apverify.a", "apverify.b"]]
     (pkg / "b.py").write_text("def g():\n    return 1\n")
     assert cycles(import_graph(tmp_path, ("apverify",))) == []
+
+
+# -- solvers read the compiled model, never a model's type (issue 23) ---------------------------------
+
+#: Modules whose classes are concrete model types (models, views, variants).
+MODEL_MODULES = ("apverify/model.py", "apverify/frameworks.py", "apverify/dynamics_view.py", "apverify/variants.py")
+
+
+def model_type_names(root: Path = ROOT) -> set[str]:
+    names = set()
+    for rel in MODEL_MODULES:
+        tree = ast.parse((root / rel).read_text())
+        names.update(n.name for n in tree.body if isinstance(n, ast.ClassDef) and not n.name.endswith("Error"))
+    return names - {"Model"}            # the protocol is an interface, not a type
+
+
+def isinstance_on_model_types(path: Path, names: set[str]):
+    """``(line, name)`` of every ``isinstance(x, T)`` / ``issubclass`` whose T (or a tuple member) is in ``names``."""
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) in ("isinstance", "issubclass") \
+                and len(node.args) == 2:
+            arg = node.args[1]
+            for t in (arg.elts if isinstance(arg, ast.Tuple) else [arg]):
+                name = t.id if isinstance(t, ast.Name) else t.attr if isinstance(t, ast.Attribute) else None
+                if name in names:
+                    yield node.lineno, name
+
+
+def test_solvers_never_test_a_models_type():
+    names = model_type_names()
+    assert {"POMDP", "ActivePerceptionPOMDP", "RhoPOMDP", "POMDPIR", "MultiPersonModel"} <= names
+    bad = [f"{p.relative_to(ROOT)}:{line} isinstance(…, {name})"
+           for p in sorted((ROOT / "solvers").rglob("*.py")) for line, name in isinstance_on_model_types(p, names)]
+    assert not bad, "read the kernel (apverify.kernel) instead: " + ", ".join(bad)
+
+
+def test_negative_control_an_isinstance_on_a_model_type_is_found(tmp_path):
+    f = tmp_path / "s.py"
+    f.write_text("import apverify.frameworks as fw\n"
+                 "def f(m):\n    return isinstance(m, (int, ActivePerceptionPOMDP)) or isinstance(m, fw.POMDPIR)\n"
+                 "def g(m):\n    return isinstance(m, Model)\n")
+    assert sorted(isinstance_on_model_types(f, model_type_names())) == [(3, "ActivePerceptionPOMDP"), (3, "POMDPIR")]
