@@ -234,6 +234,7 @@ class Kernel:
             self.state_reward = None
         self._read_terminal(terminal)
         self._kernels: dict = {}
+        self._index = None
         self._transitions: dict = {}
         self._obs: dict = {}
         self._T: dict = {}
@@ -385,10 +386,12 @@ class Kernel:
         out = self._kernels.get(key)
         if out is None:
             R = None
-            if self.state_reward is not None:
-                if self.is_sensor_model:
-                    raise ValueError(f"{key!r}: a state reward on a sensor-set model is not supported")
-                R = self.state_reward[:, key]
+            if self.state_reward is not None:            # columns in action_list() order
+                if self._index is None:
+                    self._index = {a: i for i, a in enumerate(self.action_list())}
+                if key not in self._index:
+                    raise ValueError(f"{key!r} is not an action of the model, and the model has a state reward")
+                R = self.state_reward[:, self._index[key]]
             T, O = self.array(self._dyn("transition", key)), self.array(self._dyn("observation", key))
             tkey = tuple(T.ravel().tolist()) if self.exact else (T.shape, T.tobytes())
             out = (self._transitions.setdefault(tkey, T), O, R)

@@ -148,3 +148,23 @@ def test_the_kernels_feasibility_rule_is_the_models(make):
     subsets = [tuple(e for e in range(n) if (mask >> e) & 1) for mask in range(1 << n)]
     assert [k.is_feasible(s) for s in subsets] == [m.is_feasible(s) for s in subsets]
     assert sum(map(k.is_feasible, subsets)) == m.n_actions          # not a rule that accepts everything
+
+
+def test_a_state_reward_over_sensor_sets_is_read_in_action_list_order():
+    """A hybrid ρPOMDP over a sensor model: R's columns follow action_list(); the tree agrees with
+    the naive oracle, and a column permutation (the negative control) changes the value."""
+    from solvers import tree
+    from tests.naive_tree import optimal_value as naive
+
+    m = load_model("ring:cells=3,k=1")
+    acts = m.action_list()
+    R = np.arange(3 * len(acts), dtype=float).reshape(3, len(acts)) / 10
+    view = RhoPOMDP(m, state_reward=R)
+    k = compile_model(view, views=True)
+    for i, a in enumerate(acts):
+        np.testing.assert_array_equal(k.kernel(a)[2], R[:, i])
+    with pytest.raises(ValueError, match="not an action"):
+        k.kernel((0, 1))                           # two sensors: no column of R
+    want = naive(view, 2)
+    assert tree.optimal_value(view, t=2) == pytest.approx(want, abs=1e-12)
+    assert tree.optimal_value(RhoPOMDP(m, state_reward=R[:, ::-1]), t=2) != pytest.approx(want, abs=1e-6)
