@@ -10,7 +10,8 @@ thm4 the certified lower bound of min V^G/V* next to (1 - 1/e)^(2t). Prints a ta
     python benchmarks/bounds.py --out benchmarks/results/bounds.json
 
 Sizes N x K (default 8x3, 10x3, 11x3, 20x3, 40x3), horizons (default 2, 3, 5, 10), claims
-(default thm4-greedy-bound on the moving ring, thm5-submodular on the static ring, stay=1.0).
+(default thm4-greedy-bound on the moving ring, thm5-submodular on the static ring, stay=1.0; also
+thm6-nonnegative, thm7-approx-bound, lemma-eps-submodular, lemma9-eps-greedy on the moving ring).
 """
 
 from __future__ import annotations
@@ -55,11 +56,17 @@ def run_one(claim: str, n: int, k: int, h: int, budget: float, extra=()) -> dict
         row["n_cases"] = fig.get("n_cases")
         row["widest_undecided"] = fig.get("widest_undecided_interval")
         row["checked_sets"] = fig.get("checked_sets")
-    else:
+    elif claim in ("lemma-eps-submodular", "lemma9-eps-greedy"):
+        row["fraction_decided"] = fig.get("fraction_conclusion_decided")
+        row["n_cases"] = fig.get("n_cases")
+        row["widest_undecided"] = fig.get("widest_interval")
+        row["checked_sets"] = fig.get("checked_sets")
+    else:   # thm4, thm6, thm7: the value comparison per t
         widths = [w for pair in fig.get("width_by_t", {}).values() for w in pair if w is not None]
         row["median_width"] = statistics.median(widths) if widths else None
         row["max_width"] = max(widths) if widths else None
-        held = fig.get("held_by_t", {})
+        held = fig.get("held_by_t") or {t: v.get("held") for t, v in fig.get("bound_by_t", {}).items()
+                                        if isinstance(v, dict)}
         row["fraction_decided"] = round(sum(v is not None for v in held.values()) / max(len(held), 1), 3)
         row["certified_ratio_lower_by_t"] = fig.get("certified_ratio_lower_by_t")
         row["bound_by_t"] = fig.get("bound_by_t")

@@ -35,7 +35,7 @@ def belief_rows(B, digits: int = 12) -> list[list[float]]:
 
 def element_names(model, full: bool = False) -> list[str]:
     """Names of the lattice elements: the sensors (and, with ``full``, the movements)."""
-    names = list(model.sensor_names)
+    names = list(getattr(model, "sensor_names", None) or [str(i) for i in range(model.n_sensors)])
     if full and getattr(model, "has_movements", False):
         names += [f"move:{m}" for m in model.movement_names]
     return names

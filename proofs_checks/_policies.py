@@ -18,7 +18,8 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from apverify.beliefs import as_rng, posteriors_from_prediction, predict
+from apverify.beliefs import as_rng, predict
+from apverify.kernel import normalize_posteriors
 from apverify.errors import UsageError
 from apverify.maximize import Exhaustive
 
@@ -109,7 +110,7 @@ class MyopicPolicy:
             T = np.asarray(self.model.transition(a), float)
             if T_prev is None or not np.array_equal(T, T_prev):   # b T once per distinct transition matrix
                 T_prev, P = T, predict(B, T)
-            post, probs = posteriors_from_prediction(P, np.asarray(self.model.observation(a), float))
+            post, probs = normalize_posteriors(P[:, None, :] * np.asarray(self.model.observation(a), float).T, P[:, None, :])
             V[:, j] = (probs * np.asarray(self.model.belief_reward.value(post), float)).sum(axis=1)
             if check is not None and j % 64 == 63:
                 check()

@@ -40,10 +40,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apverify.model import ActivePerceptionPOMDP
+from apverify.kernel import is_sensor_model, normalize_posteriors, people_of
 from apverify.results import AlphaVectorPolicy, SolveResult
 from apverify.rewards import PWLCReward
-from apverify.variants import MultiPersonModel, multi_person
+from apverify.variants import multi_person
 
 __all__ = ["SimulationResult", "simulate", "simulate_multi", "summary_stats"]
 
@@ -160,7 +160,7 @@ def _inverse_cdf(cum: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def _action_key(model, a):
-    if isinstance(model, ActivePerceptionPOMDP):
+    if is_sensor_model(model):
         key = tuple(sorted(int(e) for e in a))
         if model.has_movements and not any(e >= model.n_sensors for e in key):
             key = key + (model.n_sensors + model.default_movement,)
@@ -228,8 +228,9 @@ def simulate_multi(model, policy, people: int | None = None, episodes: int = 100
     ``model`` is a :class:`~apverify.variants.MultiPersonModel`, or a single-person model and
     ``people``. The policy receives factored beliefs of shape (people, S).
     """
-    if not isinstance(model, MultiPersonModel) or (people is not None and people != model.people):
-        base = model.base if isinstance(model, MultiPersonModel) else model
+    multi = people_of(model) is not None
+    if not multi or (people is not None and people != model.people):
+        base = model.base if multi else model
         if people is None:
             raise ValueError("people: required when the model is a single-person model")
         model = multi_person(base, people)
@@ -295,7 +296,7 @@ def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationRe
     """Episodes in lock step (or one at a time for a policy with ``reset``): states, readings and the
     belief update per chosen action, recorded by :class:`_Record`."""
     t_start = time.perf_counter()
-    multi = isinstance(model, MultiPersonModel)
+    multi = people_of(model) is not None
     P = model.people if multi else 1
     S = model.n_states
     acts = model.action_list()
@@ -336,10 +337,8 @@ def _simulate(model, policy, E, steps, seed, b0, record_beliefs) -> SimulationRe
                 s_next = _inverse_cdf(cT[s[sel]], ut[rows[sel], t])
                 z = _inverse_cdf(cO[s_next], uz[rows[sel], t])
                 pred = B[sel] @ T
-                u = pred * O.T[z]
-                norm = u.sum(axis=-1, keepdims=True)
+                B[sel], norm = normalize_posteriors(pred * O.T[z], pred)
                 rec.zero_prob += int((norm <= 0).sum())
-                B[sel] = np.where(norm > 0, u / np.where(norm > 0, norm, 1.0), pred)
                 s[sel] = s_next
                 rec.obs[rows[sel], t] = z
                 if C is not None:

@@ -1,6 +1,10 @@
 """The layers point one way: proofs_checks -> solvers -> apverify (DESIGN.md §1), and no module
 imports itself through others: the import graph of the three packages has no cycle (an import
-deferred into a function counts: it only hides the cycle from the interpreter)."""
+deferred into a function counts: it only hides the cycle from the interpreter).
+
+The command line is a plug-in layer on top (DESIGN.md §1: "the core never imports them"): no module
+outside ``apverify/commands/`` and ``apverify/cli.py`` (the command itself, which finds the
+subcommands) imports ``apverify.commands`` — not the core, not the solvers, not the checks."""
 
 import ast
 from pathlib import Path
@@ -30,6 +34,7 @@ def test_no_upward_imports(package):
            for p in sorted((ROOT / package).rglob("*.py"))
            for name, line in imported_packages(p) if name in FORBIDDEN[package]]
     assert not bad, "\n".join(bad)
+
 
 
 def test_negative_control_detects_an_upward_import(tmp_path):
@@ -168,3 +173,45 @@ def test_negative_control_detects_a_commands_import(tmp_path):
                  "def g():\n    from apverify import commands\n    import apverify.commands.check\n")
     assert list(commands_imports(f)) == [(1, "apverify.commands.experiment"), (3, "apverify.commands"),
                                          (4, "apverify.commands.check")]
+
+
+# -- solvers read the compiled model, never a model's type (issue 23) ---------------------------------
+
+#: Modules whose classes are concrete model types (models, views, variants).
+MODEL_MODULES = ("apverify/model.py", "apverify/frameworks.py", "apverify/dynamics_view.py", "apverify/variants.py")
+
+
+def model_type_names(root: Path = ROOT) -> set[str]:
+    names = set()
+    for rel in MODEL_MODULES:
+        tree = ast.parse((root / rel).read_text())
+        names.update(n.name for n in tree.body if isinstance(n, ast.ClassDef) and not n.name.endswith("Error"))
+    return names - {"Model"}            # the protocol is an interface, not a type
+
+
+def isinstance_on_model_types(path: Path, names: set[str]):
+    """``(line, name)`` of every ``isinstance(x, T)`` / ``issubclass`` whose T (or a tuple member) is in ``names``."""
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) in ("isinstance", "issubclass") \
+                and len(node.args) == 2:
+            arg = node.args[1]
+            for t in (arg.elts if isinstance(arg, ast.Tuple) else [arg]):
+                name = t.id if isinstance(t, ast.Name) else t.attr if isinstance(t, ast.Attribute) else None
+                if name in names:
+                    yield node.lineno, name
+
+
+def test_solvers_never_test_a_models_type():
+    names = model_type_names()
+    assert {"POMDP", "ActivePerceptionPOMDP", "RhoPOMDP", "POMDPIR", "MultiPersonModel"} <= names
+    bad = [f"{p.relative_to(ROOT)}:{line} isinstance(…, {name})"
+           for p in sorted((ROOT / "solvers").rglob("*.py")) for line, name in isinstance_on_model_types(p, names)]
+    assert not bad, "read the kernel (apverify.kernel) instead: " + ", ".join(bad)
+
+
+def test_negative_control_an_isinstance_on_a_model_type_is_found(tmp_path):
+    f = tmp_path / "s.py"
+    f.write_text("import apverify.frameworks as fw\n"
+                 "def f(m):\n    return isinstance(m, (int, ActivePerceptionPOMDP)) or isinstance(m, fw.POMDPIR)\n"
+                 "def g(m):\n    return isinstance(m, Model)\n")
+    assert sorted(isinstance_on_model_types(f, model_type_names())) == [(3, "ActivePerceptionPOMDP"), (3, "POMDPIR")]
