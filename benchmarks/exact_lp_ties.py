@@ -3,7 +3,7 @@
 For each model, exact VI (``ExactVISolver(H, terminal="zero")``, one BLAS thread) runs epoch by
 epoch in two modes, each until ``--horizon`` or until an epoch ends past ``--budget`` seconds:
 
-* ``float``: :func:`solvers.prune._exact_verdict` replaced by "undecided", i.e. main's behaviour
+* ``float``: :func:`solvers.prune.region_lp._exact_verdict` replaced by "undecided", i.e. main's behaviour
   before :mod:`solvers.exact_lp` (the candidate is kept and counted in ``lp_failures``);
 * ``exact``: as shipped (the undecided LP is decided in rational arithmetic, ``lp_exact``).
 
@@ -43,7 +43,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_json  # noqa: E402
 
 from apverify.io import load_model  # noqa: E402
-from solvers import exact_lp, prune  # noqa: E402
+from solvers import exact_lp  # noqa: E402
+from solvers.prune import region_lp as prune  # noqa: E402 (its _exact_verdict is replaced)
 from solvers.exact_vi import ExactVISolver  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,12 +14,12 @@ exact certificate:
 * dominated (δ ≤ ε): λ ∈ Δ_Q with α ≤ λᵀQ + δ·1 ≤ λᵀQ + ε·1 componentwise, exactly; for every
   b ∈ Δ, α·b ≤ (λᵀQ)·b + ε ≤ max_q q·b + ε, so δ ≤ ε.
 
-This is the last step of :func:`solvers.prune._decide`: the float64 LPs leave ε-ties open
+This is the last step of :func:`solvers.prune.region_lp._decide`: the float64 LPs leave ε-ties open
 (δ within ~1e-9 of ε on values of ~20 is at the limit of a float64 certificate).
 
 Method (as exact LP solvers do: QSopt_ex, SoPlex's iterative refinement; D. Applegate, W. Cook,
 S. Dash, D. Espinoza, "Exact solutions to linear programming problems", Oper. Res. Lett. 35(6),
-2007): the LP is the dual form of :class:`solvers.prune._RegionLP`,
+2007): the LP is the dual form of :class:`solvers.prune.region_lp._RegionLP`,
 
 .. math::
 

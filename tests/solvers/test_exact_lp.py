@@ -1,7 +1,7 @@
 """Tests of solvers.exact_lp: δ(α, Q) in rational arithmetic against values derived by hand,
 against HiGHS (differential), on ties constructed exactly at δ = ε on both sides, on degenerate
 LPs, on the ε-ties float64 leaves open in exact VI on shuttle.95 (fixture), and its hook in
-solvers.prune._decide. Every verdict is checked by its certificate with :func:`check_verdict`
+solvers.prune.region_lp._decide. Every verdict is checked by its certificate with :func:`check_verdict`
 (Fractions, no LP)."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-import solvers.prune as pr
+from solvers.prune import lark, region_lp
 from solvers.exact_lp import ExactLPError, check_verdict, decide, exact_region_lp
 
 F = Fraction
@@ -116,10 +116,10 @@ def test_dyadic_ties_on_both_sides_of_epsilon(S, extra, k, seed):
     useful, res = decide(alpha, Q, eps)
     assert res.delta == F(2 ** -30) and useful is (k > 0)
     assert check_verdict(alpha, Q, eps, useful, res)
-    shift, scale = pr._normaliser(np.vstack([alpha[None], Q]))
-    lp = pr._RegionLP.get(S, shift, scale)
+    shift, scale = region_lp._normaliser(np.vstack([alpha[None], Q]))
+    lp = region_lp._RegionLP.get(S, shift, scale)
     lp.add_many(Q)
-    ans = pr._decide(lp, alpha, Q, eps)
+    ans = region_lp._decide(lp, alpha, Q, eps)
     assert ans is not None and ans[0] is (k > 0)
 
 
@@ -250,9 +250,9 @@ def _fixture():
 
 def _fresh_lp(alpha, Q):
     """A new HiGHS model (no warm start carried over from other tests)."""
-    pr._LP_CACHE.__dict__.pop("by_size", None)
-    shift, scale = pr._normaliser(np.vstack([alpha[None], Q]))
-    lp = pr._RegionLP.get(Q.shape[1], shift, scale)
+    region_lp._LP_CACHE.__dict__.pop("by_size", None)
+    shift, scale = region_lp._normaliser(np.vstack([alpha[None], Q]))
+    lp = region_lp._RegionLP.get(Q.shape[1], shift, scale)
     lp.add_many(Q)
     return lp
 
@@ -271,7 +271,7 @@ def test_the_shuttle_ties_are_decided_with_exact_certificates():
         assert abs(res.delta - F(eps)) < 1.6e-9
         assert abs(_highs(alpha, Q)[0] - float(res.delta)) < 1e-7
         sides.add(useful)
-        ans = pr._decide(_fresh_lp(alpha, Q), alpha, Q, eps)
+        ans = region_lp._decide(_fresh_lp(alpha, Q), alpha, Q, eps)
         assert ans is not None and ans[0] is useful
     assert sides == {True, False}                      # ties on both sides of ε
 
@@ -281,24 +281,24 @@ def test_the_hook_decides_what_the_float_lps_leave_open(monkeypatch):
     it, the same LPs are decided, counted in lp.exact, and a dominance comes back without μ."""
     ties = _fixture()
     open_ = []
-    shipped = pr._exact_verdict
-    monkeypatch.setattr(pr, "_exact_verdict", lambda *a: None)
+    shipped = region_lp._exact_verdict
+    monkeypatch.setattr(region_lp, "_exact_verdict", lambda *a: None)
     for alpha, Q, eps in ties:
         lp = _fresh_lp(alpha, Q)
-        if pr._decide(lp, alpha, Q, eps) is None:
+        if region_lp._decide(lp, alpha, Q, eps) is None:
             assert lp.failures == 1
             open_.append((alpha, Q, eps))
     assert open_                                       # the premise: float64 leaves ties open
-    monkeypatch.setattr(pr, "_exact_verdict", shipped)
+    monkeypatch.setattr(region_lp, "_exact_verdict", shipped)
     for alpha, Q, eps in open_:
         lp = _fresh_lp(alpha, Q)
-        useful, b, value, mu = pr._decide(lp, alpha, Q, eps)
+        useful, b, value, mu = region_lp._decide(lp, alpha, Q, eps)
         assert lp.failures == 0 and lp.exact == 1
         assert useful is decide(alpha, Q, eps)[0]
         assert mu is None
         assert (value > eps) is useful
         stats: dict = {}
-        (wb, margin), = pr.find_witnesses([(alpha, Q)], eps, stats)
+        (wb, margin), = region_lp.find_witnesses([(alpha, Q)], eps, stats)
         assert stats["lp_failures"] == 0 and stats["lp_exact"] == 1 and stats["lp_exact_s"] > 0
         assert (wb is not None) is useful
 
@@ -365,9 +365,9 @@ def test_exact_vi_with_every_lp_decided_exactly_gives_the_same_sets(name, H, pee
         warnings.simplefilter("ignore")
         model = load_model(peer_models_dir / name)
     ref = [(pol.vectors, stats.get("lp_exact", 0)) for _, pol, stats in ExactVISolver(H, terminal="zero").iterate(model)]
-    monkeypatch.setattr(pr, "BATCH", 1)
-    monkeypatch.setattr(pr._RegionLP, "solve", lambda self, alpha: None)
-    monkeypatch.setattr(pr._RegionLP, "_fallback", lambda self, a: None)
+    monkeypatch.setattr(lark, "BATCH", 1)
+    monkeypatch.setattr(region_lp._RegionLP, "solve", lambda self, alpha: None)
+    monkeypatch.setattr(region_lp._RegionLP, "_fallback", lambda self, a: None)
     exact = 0
     for (V, _), (t, pol, stats) in zip(ref, ExactVISolver(H, terminal="zero").iterate(model)):
         assert stats.get("lp_failures", 0) == 0

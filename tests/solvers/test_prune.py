@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import solvers.prune as pr
+from solvers.prune import cross_sum as rr
+from solvers.prune import lark, region_lp, simplex
 from solvers.exact_vi import cross_sum
 from solvers.prune import dominated_by_lp, find_witness, prune
 
@@ -76,20 +77,20 @@ def test_lp_margin_is_attained_and_not_beaten_by_sampling(S, n, seed):
         assert (B @ V[i] - (B @ others.T).max(axis=1)).max() <= margin + 1e-7
 
 
-@pytest.mark.parametrize("batch", [1, pr.BATCH], ids=["highs", "batched"])
+@pytest.mark.parametrize("batch", [1, lark.BATCH], ids=["highs", "batched"])
 def test_certificate_discards_only_dominated_candidates(monkeypatch, batch):
     """Lark's filter with certificates keeps exactly what it keeps without them (negative
     control: with a certificate loosened by 0.1 it drops a useful vector), on both LP paths
     (one HiGHS LP at a time, and the batched simplex). V: tangents of the strictly convex ‖b‖²
     (all useful) and the same tangents lowered by 0.05 (all dominated)."""
-    monkeypatch.setattr(pr, "POINTS_PER_VECTOR", 0)           # every candidate goes to an LP
-    monkeypatch.setattr(pr, "BATCH", batch)
+    monkeypatch.setattr(lark, "POINTS_PER_VECTOR", 0)           # every candidate goes to an LP
+    monkeypatch.setattr(lark, "BATCH", batch)
     rng = np.random.default_rng(3)
     C = rng.dirichlet(np.ones(4), size=40)
     T = 2 * C - (C ** 2).sum(axis=1, keepdims=True)
     V = np.vstack([T - 0.05, T])[rng.permutation(80)]
     with_cert = prune(V).tolist()
-    orig, orig_batch = pr._RegionLP._answer, pr._batch_lp
+    orig, orig_batch = region_lp._RegionLP._answer, lark._batch_lp
 
     def no_cert(self, b, lam, w):
         out = orig(self, b, lam, w)
@@ -101,15 +102,15 @@ def test_certificate_discards_only_dominated_candidates(monkeypatch, batch):
             return done, b, w, mu + d, support
         return run
 
-    monkeypatch.setattr(pr._RegionLP, "_answer", no_cert)
-    monkeypatch.setattr(pr, "_batch_lp", batch_shifted(-np.inf))  # no batched certificate holds
+    monkeypatch.setattr(region_lp._RegionLP, "_answer", no_cert)
+    monkeypatch.setattr(lark, "_batch_lp", batch_shifted(-np.inf))  # no batched certificate holds
     without = prune(V).tolist()
 
     def loose(self, b, lam, w):
         out = orig(self, b, lam, w)
         return None if out is None or out[2] is None else (out[0], out[1], out[2] + 0.1)
-    monkeypatch.setattr(pr._RegionLP, "_answer", loose)
-    monkeypatch.setattr(pr, "_batch_lp", batch_shifted(0.1))
+    monkeypatch.setattr(region_lp._RegionLP, "_answer", loose)
+    monkeypatch.setattr(lark, "_batch_lp", batch_shifted(0.1))
     broken = prune(V).tolist()
     assert with_cert == without and len(with_cert) == 40
     assert broken != with_cert
@@ -126,11 +127,11 @@ def test_a_failing_lp_falls_back_and_never_raises(monkeypatch):
         kOptimal = object()
         kUnknown = object()
 
-    real = pr.highspy.HighsModelStatus
-    monkeypatch.setattr(pr.highspy, "HighsModelStatus", Status)   # every run looks failed
+    real = region_lp.highspy.HighsModelStatus
+    monkeypatch.setattr(region_lp.highspy, "HighsModelStatus", Status)   # every run looks failed
     st: dict = {}
     assert prune(V, stats=st).tolist() == expected
-    monkeypatch.setattr(pr.highspy, "HighsModelStatus", real)
+    monkeypatch.setattr(region_lp.highspy, "HighsModelStatus", real)
     assert st["lps"] > 0
 
 
@@ -152,10 +153,10 @@ def test_batched_answers_that_do_not_certify_go_to_highs(monkeypatch):
     C = rng.dirichlet(np.ones(4), size=30)
     T = 2 * C - (C ** 2).sum(axis=1, keepdims=True)
     V = np.vstack([T, T - 0.05])[rng.permutation(60)]
-    monkeypatch.setattr(pr, "POINTS_PER_VECTOR", 0)
+    monkeypatch.setattr(lark, "POINTS_PER_VECTOR", 0)
     expected = prune(V).tolist()
     assert len(expected) == 30
-    orig = pr._batch_lp
+    orig = lark._batch_lp
 
     def undone(Q, A, mask=None, max_iter=None):
         done, b, w, mu, support = orig(Q, A, mask, max_iter)
@@ -168,7 +169,7 @@ def test_batched_answers_that_do_not_certify_go_to_highs(monkeypatch):
         return done, b, w, mu - 1.0, support                 # and no certificate either
 
     for fake in (undone, wrong_witness):
-        monkeypatch.setattr(pr, "_batch_lp", fake)
+        monkeypatch.setattr(lark, "_batch_lp", fake)
         st: dict = {}
         assert prune(V, stats=st).tolist() == expected
         assert st["lp_fallbacks"] > 0
@@ -193,7 +194,7 @@ _TIE_Q = [
 def test_the_last_fallback_certifies_an_epsilon_tie_that_default_tolerances_leave_open():
     """scipy's interior point at feasibility tolerances 1e-10 returns a certificate μ ∈ conv(Q)
     with α ≤ μ + δ, δ ≤ ε: the vector is decided (dominated within ε), not kept as a failure."""
-    from solvers.prune import CERT_SLACK, _RegionLP
+    from solvers.prune.region_lp import CERT_SLACK, _RegionLP
 
     alpha, Q, eps = np.array(_TIE_ALPHA), np.array(_TIE_Q), 1e-9
     shift, scale = 19.209566665215387, 6.958664395154879
@@ -237,12 +238,12 @@ def test_restricted_region_cross_sum_prune_is_the_definition(S, na, nb, seed, wo
     vectors: no pair's δ is within 1e-7 of ε, or the example is skipped as a tie.) With
     WORKING_COLUMNS = 1 the LPs start from a working set of one column of L per row and generate
     the rest (mutation caught: columns added without their mask, so an LP may use α_ℓ itself)."""
-    old_w = pr.WORKING_COLUMNS
-    pr.WORKING_COLUMNS = working
+    old_w = simplex.WORKING_COLUMNS
+    simplex.WORKING_COLUMNS = working
     try:
         _check_cross_sum_definition(S, na, nb, seed)
     finally:
-        pr.WORKING_COLUMNS = old_w
+        simplex.WORKING_COLUMNS = old_w
 
 
 def _check_cross_sum_definition(S, na, nb, seed):
@@ -253,7 +254,7 @@ def _check_cross_sum_definition(S, na, nb, seed):
     B = _clean(np.round(rng.normal(size=(nb, S)), 3), eps)
     X = cross_sum(A, B)
     st_: dict = {}
-    keep = set(pr.prune_cross_sum(A, B, eps, stats=st_).tolist())
+    keep = set(rr.prune_cross_sum(A, B, eps, stats=st_).tolist())
     K = X[sorted(keep)]
     for i in range(len(X)):
         d = np.inf if len(X) == 1 else _delta_by_scipy(X[i], np.delete(X, i, axis=0))
@@ -274,7 +275,7 @@ def test_restricted_region_cross_sum_on_ties_and_duplicates():
     B = A + 5e-7 * np.array([1.0, -1.0, 0.5])        # sums α_i + β_j ≈ α_j + β_i: near-duplicates
     for a, b in ((A, B), (A, A), (np.vstack([A, A[:1]]), B)):
         X = cross_sum(a, b)
-        keep = pr.prune_cross_sum(a, b, eps)
+        keep = rr.prune_cross_sum(a, b, eps)
         K = X[keep]
         for i in range(len(X)):
             others = np.delete(X, i, axis=0)
@@ -293,8 +294,8 @@ def test_restricted_region_cross_sum_seeds_and_witnesses():
     X = cross_sum(A, B)
     pts = rng.dirichlet(np.ones(4), size=200)
     st0, st1, wit = {}, {}, []
-    k0 = pr.prune_cross_sum(A, B, eps, stats=st0)
-    k1 = pr.prune_cross_sum(A, B, eps, stats=st1, witnesses=wit, points=pts)
+    k0 = rr.prune_cross_sum(A, B, eps, stats=st0)
+    k1 = rr.prune_cross_sum(A, B, eps, stats=st1, witnesses=wit, points=pts)
     assert k0.tolist() == k1.tolist()
     assert st1["rr_seeded"] > st0["rr_seeded"] and st1["lps"] < st0["lps"]
     assert len(wit) == len(k1)
@@ -343,7 +344,7 @@ def test_batch_lp_with_a_block_and_a_mask_is_the_lp_on_the_explicit_columns(S, n
         start = np.array([rng.choice(np.flatnonzero(row)) for row in mask])
     block = (M, C) if nM else None
     near = rng.choice(n, size=min(n, 2), replace=False) if given_near else None
-    done, b, w, mu, support, lam = pr._batch_lp(Q, A, mask if nM or n > 1 else None, weights=True,
+    done, b, w, mu, support, lam = simplex._batch_lp(Q, A, mask if nM or n > 1 else None, weights=True,
                                                 block=block, start=start, near=near)
     if not (nM or n > 1):
         mask = np.ones((k, n), bool)
@@ -368,12 +369,12 @@ def test_nearest_other_is_the_brute_force_minimum():
     the diagonal left in, every row would start from itself at 0)."""
     rng = np.random.default_rng(4)
     V = rng.normal(size=(37, 5))
-    val, arg = pr._nearest_other(V)
+    val, arg = rr._nearest_other(V)
     G = (V[:, None, :] - V[None, :, :]).max(axis=2)
     np.fill_diagonal(G, np.inf)
     assert np.array_equal(val, G.min(axis=1)) and (arg != np.arange(37)).all()
     assert np.array_equal(G[np.arange(37), arg], val)
-    assert pr._nearest_other(V[:1])[0][0] == np.inf
+    assert rr._nearest_other(V[:1])[0][0] == np.inf
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -386,11 +387,11 @@ def test_lark_order_and_batch_size_do_not_change_the_set(monkeypatch, seed):
     C = rng.dirichlet(np.ones(5), size=90)
     V = np.vstack([2 * C - (C ** 2).sum(axis=1, keepdims=True), rng.normal(size=(90, 5)) * 0.05])
     V = V[rng.permutation(len(V))]
-    monkeypatch.setattr(pr, "POINTS_PER_VECTOR", 0)
+    monkeypatch.setattr(lark, "POINTS_PER_VECTOR", 0)
     sets = []
-    for order, batch in (("stride", pr.BATCH), ("index", pr.BATCH), ("stride", 16), ("index", 1)):
-        monkeypatch.setattr(pr, "ORDER", order)
-        monkeypatch.setattr(pr, "BATCH", batch)
+    for order, batch in (("stride", lark.BATCH), ("index", lark.BATCH), ("stride", 16), ("index", 1)):
+        monkeypatch.setattr(lark, "ORDER", order)
+        monkeypatch.setattr(lark, "BATCH", batch)
         sets.append(prune(V).tolist())
     assert all(s == sets[0] for s in sets)
     keep = set(sets[0])
@@ -410,10 +411,10 @@ def test_best_at_points_is_best_one_point_at_a_time(S, n, k, seed):
     V = rng.integers(-2, 3, size=(n, S)).astype(float)
     P = rng.dirichlet(np.ones(S), size=k)
     P[: k // 3] = np.eye(S)[rng.integers(0, S, size=k // 3)]      # corners: ties are common there
-    arg, gap = pr._best_at_points(V, P, margins=True)
+    arg, gap = lark._best_at_points(V, P, margins=True)
     cand = np.arange(n)
     for t in range(k):
         vals = V @ P[t]
-        assert arg[t] == pr._best(vals, V, cand)
+        assert arg[t] == lark._best(vals, V, cand)
         srt = np.sort(vals)
         assert gap[t] == (np.inf if n == 1 else pytest.approx(srt[-1] - srt[-2], abs=1e-12))
