@@ -8,7 +8,7 @@ import numpy as np
 from solvers.prune import simplex
 from solvers.prune.lark import _lark, prune
 from solvers.prune.region_lp import CERT_SLACK, DEFAULT_EPSILON
-from solvers.prune.simplex import _batch_lp
+from solvers.prune.simplex import _batch_lp, max_excess
 
 __all__ = ["prune_cross_sum"]
 
@@ -24,8 +24,10 @@ def _gaps(P: np.ndarray, V: np.ndarray):
     arg = vals.argmax(axis=1)
     if len(V) == 1:
         return arg, np.full(len(P), np.inf)
-    part = np.partition(vals, -2, axis=1)
-    return arg, part[:, -1] - part[:, -2]
+    r = np.arange(len(P))
+    best = vals[r, arg]
+    vals[r, arg] = -np.inf                       # the second best: the best of the others
+    return arg, best - vals.max(axis=1)
 
 
 def _own_gaps(P: np.ndarray, V: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -50,7 +52,7 @@ def _nearest_other(V: np.ndarray):
     chunk = max(1, int(4e6 // max(1, n * S)))
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
-        G = (V[lo:hi, None, :] - V[None, :, :]).max(axis=2)
+        G = max_excess(V[lo:hi], V)
         G[np.arange(hi - lo), np.arange(lo, hi)] = np.inf
         arg[lo:hi] = G.argmin(axis=1)
         val[lo:hi] = G[np.arange(hi - lo), arg[lo:hi]]
@@ -194,7 +196,7 @@ class _RegionPairs:
         mask[np.arange(k), ls] = False
         mask[np.arange(k), nL + ms] = False
         rows_ = np.unique(ls)
-        g_ = (Ls[rows_][:, None, :] - Ls[None, :, :]).max(axis=2)
+        g_ = max_excess(Ls[rows_], Ls)
         g_[np.arange(len(rows_)), rows_] = np.inf
         kl = g_.argmin(axis=1)
         at = np.searchsorted(rows_, ls)

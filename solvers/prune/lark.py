@@ -8,7 +8,7 @@ import numpy as np
 
 from solvers.prune.region_lp import (CERT_SLACK, DEFAULT_EPSILON, TIE_EPSILON, _decide, _normaliser, _Region2,
                                      _RegionLP, find_witnesses)
-from solvers.prune.simplex import _batch_lp
+from solvers.prune.simplex import _batch_lp, max_excess
 from solvers.prune.two_states import _prune2
 
 __all__ = ["pointwise_dominated", "lark_filter", "prune"]
@@ -192,7 +192,7 @@ class _LarkFilter:
         chunk = max(1, int(4e6 // max(1, len(K) * self.S)))
         for lo in range(0, len(cand), chunk):
             c = cand[lo:lo + chunk]
-            dom = (V[c][:, None, :] <= K[None, :, :] + self.epsilon).all(axis=2).any(axis=1)
+            dom = (max_excess(V[c], K + self.epsilon) <= 0).any(axis=1)
             self.alive[c[dom]] = False
 
     def keep(self, j, b) -> None:
@@ -205,7 +205,11 @@ class _LarkFilter:
         pool = np.flatnonzero(self.alive)
         if not pool.size:
             return
-        pool = pool[(self.V[pool] <= mu + self.epsilon).all(axis=1)]
+        lim = mu + self.epsilon
+        for st in np.argsort(lim):                   # the tightest states first, on the survivors
+            pool = pool[self.V[pool, st] <= lim[st]]
+            if not pool.size:
+                return
         self.shortcuts += int(pool.size)
         self.alive[pool] = False
 
