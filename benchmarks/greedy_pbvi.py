@@ -58,6 +58,10 @@ def _args(argv=None):
     p.add_argument("--scaling", action="store_true",
                    help="greedy / lazy whole solves against N (K = 3, and K = 5 at N = 100) and h, with "
                         "peak RSS, flops and the fraction of numpy's product rate (one subprocess per run)")
+    p.add_argument("--grid", action="store_true",
+                   help="issue 27: `apverify solve` whole solves at |B| in --beliefs (default 200,1000) and h in "
+                        "--horizons (default 4,10) on ring (11, 3, fp 0.05) and (20, 4): speed-up of greedy and lazy "
+                        "over exhaustive and their gap at b0, one fresh process per run, load recorded")
     p.add_argument("--repeats", type=int, default=3, help="repeats of each whole solve (--whole, --scaling)")
     p.add_argument("--ns", default="11,20,40,80,160,320,640,1280", help="N of the scaling table (K = 3)")
     p.add_argument("--horizons", default="10,100,500", help="h of the horizon table (--scaling)")
@@ -358,9 +362,12 @@ def worker(cfg: dict) -> dict:
                "solve", _spec(N, K, fp), "--solver", "pbvi",
                "--maximizer", mx, "--beliefs", str(cfg["beliefs"]), "--horizon", str(cfg["horizon"]),
                "--tangents", "per-state:3", "--json"]
+        cmd += [f"--{k.replace('_', '-')}={v}" for k, v in cfg.get("cli_flags", {}).items()]
+        t0 = time.perf_counter()
         r = subprocess.run(cmd, capture_output=True, text=True, check=True)
         d = json.loads(r.stdout)
-        out.update(time_s=d["time_s"], value_b0=d["value"], vectors=d["vectors"][-1])
+        out.update(time_s=d["time_s"], value_b0=d["value"], vectors=d["vectors"][-1],
+                   wall_s=time.perf_counter() - t0, load_avg=os.getloadavg()[0])
         return out
     from solvers.pbvi import PBVISolver
     model = ring_tracking(N, K, false_positive=fp)
@@ -511,14 +518,58 @@ def scaling(args) -> dict:
     return {"n": runs, "horizon": hruns}
 
 
+GRID_SIZES = ((11, 3, 0.05), (20, 4, 0.0))
+
+
+def grid(args) -> dict:
+    """Whole solves through the command (``apverify solve … --json``, its ``time_s``) on the grid of
+    issue 27: every (size, |B|, h), exhaustive / greedy / lazy interleaved, min of ``--repeats``;
+    speed-up over exhaustive and the gap 100·(V_E(b0) − V_M(b0)) / |V_E(b0)|."""
+    nbs = [int(x) for x in (args.beliefs if "," in str(args.beliefs) else "200,1000").split(",")]
+    hs = [int(x) for x in (args.horizons if args.horizons != "10,100,500" else "4,10").split(",")]
+    cfgs = [dict(kind="cli", N=N, K=K, fp=fp, maximizer=mx, beliefs=nb, horizon=h, seed=args.seed,
+                 cli_flags={"max_work": "1e14"})
+            for N, K, fp in GRID_SIZES for nb in nbs for h in hs for mx in MAXIMIZERS]
+    runs = _interleaved(cfgs, args.repeats,
+                        lambda c: f"{_spec(c['N'], c['K'], c['fp'])} |B|={c['beliefs']} h={c['horizon']} {c['maximizer']}")
+    rows = []
+    for N, K, fp in GRID_SIZES:
+        for nb in nbs:
+            for h in hs:
+                r = {c["maximizer"]: c for c in runs
+                     if (c["N"], c["K"], c["fp"], c["beliefs"], c["horizon"]) == (N, K, fp, nb, h)}
+                E = r["exhaustive"]
+                row = {"N": N, "K": K, "false_positive": fp, "beliefs": nb, "horizon": h, "runs": r}
+                for mx in ("greedy", "lazy"):
+                    if "time_s" in r[mx] and "time_s" in E:
+                        r[mx]["speedup"] = E["time_s"] / r[mx]["time_s"]
+                        r[mx]["gap_percent"] = 100 * (E["value_b0"] - r[mx]["value_b0"]) / abs(E["value_b0"])
+                rows.append(row)
+    print(f"\n`apverify solve SPEC --solver pbvi --maximizer M --beliefs B --horizon h --tangents per-state:3 --json`, "
+          f"time_s, min of {args.repeats}, each a fresh process, one BLAS thread")
+    print("| ring | \\|B\\| | h | exhaustive s | greedy s | speed-up | lazy s | speed-up | V_E(b0) | greedy gap % | lazy gap % | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for row in rows:
+        r = row["runs"]
+        E, G, L = r["exhaustive"], r["greedy"], r["lazy"]
+        f = lambda d, k, fmt: format(d[k], fmt) if k in d else "—"    # noqa: E731
+        name = f"({row['N']}, {row['K']}" + (f", fp {row['false_positive']:g})" if row["false_positive"] else ")")
+        print(f"| {name} | {row['beliefs']} | {row['horizon']} | {f(E, 'time_s', '.3f')} | {f(G, 'time_s', '.3f')} | "
+              f"{f(G, 'speedup', '.1f')}× | {f(L, 'time_s', '.3f')} | {f(L, 'speedup', '.1f')}× | "
+              f"{f(E, 'value_b0', '.4f')} | {f(G, 'gap_percent', '.3f')} | {f(L, 'gap_percent', '.3f')} | "
+              f"{max(d.get('load_avg', 0) for d in (E, G, L)):.1f} |")
+    return {"rows": rows}
+
+
 def _meta(args) -> dict:
     return machine(square_matmul_gflops=matmul_rate(1000, 1000, 1000, 3),
                    settings={k: v for k, v in vars(args).items() if k != "worker"})
 
 
 def main_whole(args) -> dict:
-    result = {"benchmark": "greedy_pbvi_whole" if args.whole else "greedy_pbvi_scaling", "machine": _meta(args)}
-    result.update(whole(args) if args.whole else scaling(args))
+    kind = "grid" if args.grid else "whole" if args.whole else "scaling"
+    result = {"benchmark": f"greedy_pbvi_{kind}", "machine": _meta(args)}
+    result.update({"grid": grid, "whole": whole, "scaling": scaling}[kind](args))
     write_json(args.out, result)
     return result
 
@@ -526,10 +577,10 @@ def main_whole(args) -> dict:
 if __name__ == "__main__":
     if ARGS.worker:
         print(json.dumps(worker(json.loads(ARGS.worker))))
-    elif ARGS.whole or ARGS.scaling:
+    elif ARGS.whole or ARGS.scaling or ARGS.grid:
         if ARGS.out == _args([]).out:
-            ARGS.out = str(Path(__file__).parent / "results" /
-                           ("greedy_pbvi_whole.json" if ARGS.whole else "greedy_pbvi_scaling.json"))
+            ARGS.out = str(Path(__file__).parent / "results" / ("greedy_pbvi_grid.json" if ARGS.grid else
+                           "greedy_pbvi_whole.json" if ARGS.whole else "greedy_pbvi_scaling.json"))
         main_whole(ARGS)
     else:
         main(ARGS)

@@ -26,7 +26,9 @@ LPs (:func:`solvers.prune.prune_cross_sum`, pomdp-solve's ``-inc_prune restricte
 LP per pair over the intersection of its two vectors' regions, |acc| + |Γ^{a,z}| − 2 constraints,
 an order-free decision), smaller ones and the projections by Lark's filter
 (:func:`solvers.prune.prune`); the final union is Lark's filter re-checked so that every
-surviving vector has δ > ε against the others. Beliefs seed each filter (a vector
+surviving vector has δ > ε against the others (:func:`solvers.prune.union.prune_union`, seeded by each
+vector's witness in its own Γ^a where no vector best at the previous epoch's witnesses beats it
+there). Beliefs seed each filter (a vector
 best at a belief is kept without an LP): the witnesses of the two sets of a cross-sum, and
 those the same (action, stage) had in the previous epoch (``memo``), which is where most of the
 next epoch's vectors are best.
@@ -48,6 +50,7 @@ from apverify.errors import Interrupted, UsageError
 from apverify.model import ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
 from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune, prune_cross_sum
+from solvers.prune.union import prune_union
 
 __all__ = ["ExactVISolver", "backup", "project", "cross_sum", "model_epsilon", "row_precision",
            "perturbation_bound"]
@@ -56,6 +59,11 @@ __all__ = ["ExactVISolver", "backup", "project", "cross_sum", "model_epsilon", "
 #: intersection of the two vectors' regions, :func:`solvers.prune.prune_cross_sum`) or "lark"
 #: (Lark's filter on the whole cross-sum, :func:`solvers.prune.prune`).
 CROSS_SUM_PRUNING = "restricted"
+#: How the union ∪_a Γ^a is pruned: "own-witness" (:func:`solvers.prune.union.prune_union`: seeded
+#: by each vector's witness in its own Γ^a, restricted first to the witnesses no vector best at a
+#: corner or at the previous epoch's witnesses beats) or "lark" (Lark's filter seeded at every
+#: witness: an |∪Γ^a|² product).
+UNION_PRUNING = "own-witness"
 #: Cross-sums with fewer pairs than this go to Lark's filter: its cost per LP is lower there
 #: (aloha H=3 at ε = 1e-6, CPU time, min of 2: all restricted 1.40 s, below 300 pairs Lark 0.91 s,
 #: all Lark 0.87–0.99 s; its largest cross-sum has 396 pairs).
@@ -186,7 +194,7 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
             V, acts = two
             keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses)
             return V[keep], acts[keep]
-    out_vecs, out_acts, found = [], [], []
+    out_vecs, out_acts, found, own = [], [], [], []
     pool = None if points is None or len(points) == 0 else np.asarray(points, float)
     for a in range(A):
         w_acc: list = []
@@ -210,14 +218,21 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
             w_acc = w_x
             if memo is not None:
                 memo[(a, k)] = np.asarray(w_x).reshape(-1, S)
-        found.extend(w_acc)
+        aligned = len(w_acc) == len(acc)           # a witness of each vector in its own Γ^a
+        own.append(np.asarray(w_acc).reshape(-1, S) if aligned else None)
+        if not aligned:
+            found.extend(w_acc)
         out_vecs.append(acc)
         out_acts.append(np.full(len(acc), a))
     V = np.concatenate(out_vecs)
     acts = np.concatenate(out_acts)
     # beliefs where a vector of some Γ^a was best seed the union's filter (no LP for those)
-    seeds = [np.asarray(found).reshape(-1, S)] + ([] if pool is None else [pool])
-    keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses, points=np.vstack(seeds))
+    seeds = np.vstack([np.asarray(found).reshape(-1, S)] + ([] if pool is None else [pool]))
+    if UNION_PRUNING == "own-witness":
+        keep = prune_union(out_vecs, epsilon, own=own, stats=stats, witnesses=witnesses, points=seeds)
+    else:
+        seeds = np.vstack([seeds] + [w for w in own if w is not None])
+        keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses, points=seeds)
     return V[keep], acts[keep]
 
 

@@ -19,6 +19,7 @@ HiGHS. A listed point where apverify no longer beats pomdp-solve fails too (the 
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from pathlib import Path
 
@@ -199,7 +200,9 @@ def _with(model, **changes):
     return POMDP(**kw)
 
 
-PS_BINARY = Path("/work/cache/pomdp-solve-src/src/pomdp-solve")
+PS_BINARY = next((Path(c) for c in (os.environ.get("APVERIFY_POMDP_SOLVE"), "/work/cache/pomdp-solve-src/src/pomdp-solve",
+                                     "/work/cache/pomdp-solve/src/src/pomdp-solve") if c and Path(c).is_file()),
+                 Path("/work/cache/pomdp-solve-src/src/pomdp-solve"))
 
 
 @pytest.mark.skipif(not PS_BINARY.exists(), reason="pomdp-solve is not built (benchmarks/pomdp_solve.py --build)")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.prune import simplex
-from solvers.prune.lark import _lark, prune
+from solvers.prune.lark import CHUNK_FLOATS, _lark, prune
 from solvers.prune.region_lp import CERT_SLACK, DEFAULT_EPSILON
 from solvers.prune.simplex import _batch_lp, max_excess
 
@@ -19,15 +19,23 @@ RR_SKIP = True
 
 
 def _gaps(P: np.ndarray, V: np.ndarray):
-    """(argmax, best − second best) of V's values at each row of P (+inf with one vector)."""
-    vals = P @ V.T
-    arg = vals.argmax(axis=1)
+    """(argmax, best − second best) of V's values at each row of P (+inf with one vector), in
+    chunks of ``CHUNK_FLOATS`` values (cache-sized)."""
+    arg = np.empty(len(P), dtype=np.intp)
     if len(V) == 1:
+        arg[:] = 0
         return arg, np.full(len(P), np.inf)
-    r = np.arange(len(P))
-    best = vals[r, arg]
-    vals[r, arg] = -np.inf                       # the second best: the best of the others
-    return arg, best - vals.max(axis=1)
+    gap = np.empty(len(P))
+    step = max(1, CHUNK_FLOATS // len(V))
+    for lo in range(0, len(P), step):
+        vals = P[lo:lo + step] @ V.T
+        r = np.arange(len(vals))
+        a = vals.argmax(axis=1)
+        best = vals[r, a]
+        vals[r, a] = -np.inf                     # the second best: the best of the others
+        arg[lo:lo + step] = a
+        gap[lo:lo + step] = best - vals.max(axis=1)
+    return arg, gap
 
 
 def _own_gaps(P: np.ndarray, V: np.ndarray, rows: np.ndarray) -> np.ndarray:
