@@ -51,6 +51,7 @@ from apverify.model import ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
 from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune, prune_cross_sum
 from solvers.prune.union import prune_union
+from solvers.state_lumping import twin_classes
 
 __all__ = ["ExactVISolver", "backup", "project", "cross_sum", "model_epsilon", "row_precision",
            "perturbation_bound"]
@@ -59,6 +60,9 @@ __all__ = ["ExactVISolver", "backup", "project", "cross_sum", "model_epsilon", "
 #: intersection of the two vectors' regions, :func:`solvers.prune.prune_cross_sum`) or "lark"
 #: (Lark's filter on the whole cross-sum, :func:`solvers.prune.prune`).
 CROSS_SUM_PRUNING = "restricted"
+#: Run the backups on the classes of twin states (same rows T[a, s, :], R[s, :] and Γρ entries:
+#: every backed-up vector is equal on them, :mod:`solvers.state_lumping`): aloha-10max 30 → 10.
+LUMP_TWINS = True
 #: How the union ∪_a Γ^a is pruned: "own-witness" (:func:`solvers.prune.union.prune_union`: seeded
 #: by each vector's witness in its own Γ^a, restricted first to the witnesses no vector best at a
 #: corner or at the previous epoch's witnesses beats) or "lark" (Lark's filter seeded at every
@@ -177,7 +181,7 @@ def model_epsilon(T, O, R, discount, horizon: int, rho_vectors=None, terminal: s
 
 
 def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, stats=None,
-           points=None, witnesses=None, memo=None):
+           points=None, witnesses=None, memo=None, expand=None):
     """One exact backup by incremental pruning: (Γ_t vectors, index of each vector's action).
 
     ``points``: beliefs (e.g. the witnesses of Γ_{t-1}) whose best projected vectors are kept
@@ -185,11 +189,15 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
     ``memo``: a dict carried from one backup to the next, holding the witnesses of each
     intermediate set (action, stage): the previous epoch's witnesses seed the same stage (value
     functions change little between epochs, so most useful vectors are found without an LP).
+    ``expand``: twin classes (:mod:`solvers.state_lumping`): ``T`` is then (A, C, S) — the rows of
+    one state per class — and ``Gamma``, R, Γρ and every vector have one entry per class;
+    α[:, expand] is the vector over all S arriving states that the projection reads.
     """
     A, S, _ = T.shape
+    Gp = Gamma if expand is None else Gamma[:, expand]      # over the arriving states (see iterate)
     base0 = np.zeros((1, S)) if rho_vectors is None else rho_vectors
     if S == 2:
-        two = _backup2(Gamma, T, O, R, discount, base0, epsilon, stats)
+        two = _backup2(Gp, T, O, R, discount, base0, epsilon, stats)
         if two is not None:
             V, acts = two
             keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses)
@@ -201,7 +209,7 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
         acc = base0 + R[:, a][None]
         acc = acc[prune(acc, epsilon, stats=stats, witnesses=w_acc, points=pool)]
         live = np.flatnonzero(O[a].any(axis=0))            # observations possible under a
-        proj = project(Gamma, T[a], O[a][:, live], discount)
+        proj = project(Gp, T[a], O[a][:, live], discount)
         for k, P in enumerate(proj):
             w_p: list = []
             P = P[prune(P, epsilon, stats=stats, witnesses=w_p, points=pool)]
@@ -354,12 +362,19 @@ class ExactVISolver:
         h = self.horizon if horizon is None else horizon
         T, O, R, discount, labels = _flat(model)
         eps, _ = self.margin(model, h)
+        expand = None
+        if LUMP_TWINS:                           # states that leave alike: one entry per class
+            classes, reps = twin_classes(T, R, rho)
+            if 2 < len(reps) < T.shape[1]:
+                expand, T, R = classes, T[:, reps, :], R[reps]
+                rho = None if rho is None else rho[:, reps]
         S = T.shape[1]
         if terminal == "rho" and rho is not None:
             Gamma = rho[prune(rho, eps, final_check=True)]
         else:
             Gamma = np.zeros((1, S))
-        yield 0, AlphaVectorPolicy(Gamma.copy(), [None] * len(Gamma), horizon=0), {"lps": 0, "time_s": 0.0}
+        full = (lambda G: G.copy()) if expand is None else (lambda G: G[:, expand])
+        yield 0, AlphaVectorPolicy(full(Gamma), [None] * len(Gamma), horizon=0), {"lps": 0, "time_s": 0.0}
         found: list = []
         memo: dict = {}
         for t in range(1, h + 1):
@@ -367,13 +382,14 @@ class ExactVISolver:
             st: dict = {}
             new_found: list = []
             Gamma, acts = backup(Gamma, T, O, R, discount, rho, eps, st, points=found,
-                                 witnesses=new_found, memo=memo)
+                                 witnesses=new_found, memo=memo, expand=expand)
             found = new_found
             if len(Gamma) > self.max_vectors:
                 raise RuntimeError(f"exact VI: {len(Gamma)} vectors at t={t} (max_vectors={self.max_vectors})")
             st["time_s"] = time.perf_counter() - t0
             st.setdefault("lps", 0)
-            yield t, AlphaVectorPolicy(Gamma, [labels[int(a)] for a in acts], horizon=t), st
+            yield t, AlphaVectorPolicy(full(Gamma) if expand is not None else Gamma,
+                                       [labels[int(a)] for a in acts], horizon=t), st
 
     def solve(self, model) -> SolveResult:
         """V_0..V_h. A Ctrl-C raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt)
