@@ -404,14 +404,27 @@ def _run(cfg: dict) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def _interleaved(cfgs: list, repeats: int, label) -> list:
+def _interleaved(cfgs: list, repeats: int, label, log: str | None = None) -> list:
     """Every config ``repeats`` times, round-robin; per config the run of least time (and the
-    largest peak RSS, which does not depend on the machine's load)."""
+    largest peak RSS, which does not depend on the machine's load). ``log``: a JSON-lines file that
+    receives every run as it finishes and whose runs (of the same config) are reused, not re-run."""
     best: dict = {}
+    done: dict = {}
+    if log and Path(log).exists():
+        for line in Path(log).read_text().splitlines():
+            d = json.loads(line)
+            done.setdefault(json.dumps(d["cfg"], sort_keys=True), []).append(d["result"])
     for r in range(repeats):
         for i, c in enumerate(cfgs):
             t = time.perf_counter()
-            res = _run(c)
+            prev = done.get(json.dumps(c, sort_keys=True), [])
+            if len(prev) > r:
+                res = prev[r]
+            else:
+                res = _run(c)
+                if log:
+                    with open(log, "a") as f:
+                        f.write(json.dumps({"cfg": c, "result": res}) + "\n")
             print(f"  [{r + 1}/{repeats}] {label(c)}: {res.get('time_s', res.get('error'))} "
                   f"({time.perf_counter() - t:.1f} s wall)", file=sys.stderr, flush=True)
             old = best.get(i)
@@ -530,8 +543,12 @@ def grid(args) -> dict:
     cfgs = [dict(kind="cli", N=N, K=K, fp=fp, maximizer=mx, beliefs=nb, horizon=h, seed=args.seed,
                  cli_flags={"max_work": "1e14"})
             for N, K, fp in GRID_SIZES for nb in nbs for h in hs for mx in MAXIMIZERS]
+    # the cheap runs first (the exhaustive solves at |B| = 1000 take minutes), every run logged
+    cfgs.sort(key=lambda c: (c["maximizer"] == "exhaustive" and c["beliefs"] * c["horizon"] * c["K"] ** 3 > 1e5,
+                             c["beliefs"] * c["horizon"]))
     runs = _interleaved(cfgs, args.repeats,
-                        lambda c: f"{_spec(c['N'], c['K'], c['fp'])} |B|={c['beliefs']} h={c['horizon']} {c['maximizer']}")
+                        lambda c: f"{_spec(c['N'], c['K'], c['fp'])} |B|={c['beliefs']} h={c['horizon']} {c['maximizer']}",
+                        log=str(Path(args.out).with_suffix(".jsonl")))
     rows = []
     for N, K, fp in GRID_SIZES:
         for nb in nbs:
