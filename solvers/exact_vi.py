@@ -33,6 +33,11 @@ best at a belief is kept without an LP): the witnesses of the two sets of a cros
 those the same (action, stage) had in the previous epoch (``memo``), which is where most of the
 next epoch's vectors are best.
 
+States that leave alike (the same rows T[a, s, :], rewards and Γρ entries: *twins*,
+:mod:`solvers.state_lumping`) have equal entries in every backed-up vector, so the backups run on
+one entry per class of twins and prune in that many dimensions (aloha-10max: 30 states, 10
+classes); the returned vectors have every state's entry.
+
 Active-perception models are flattened with :meth:`ActivePerceptionPOMDP.to_pomdp`; the actions
 of the returned vectors are the model's sensor tuples. Negative entropy is not PWLC: it is
 refused — approximate it with a tangent set (:class:`apverify.rewards.PWLCReward`) first.
