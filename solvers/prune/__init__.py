@@ -17,6 +17,8 @@ Rooms, one concern each:
 
 * :mod:`solvers.prune.lark` — Lark's filter (:func:`prune`, :func:`lark_filter`, the final check);
 * :mod:`solvers.prune.cross_sum` — restricted-region pruning of a cross-sum (:func:`prune_cross_sum`);
+* :mod:`solvers.prune.union` — the union over actions, seeded by each vector's own witness
+  (:func:`~solvers.prune.union.prune_union`);
 * :mod:`solvers.prune.simplex` — the batched dense simplex (``_batch_lp``) both of them use;
 * :mod:`solvers.prune.region_lp` — one LP at a time: HiGHS, scipy, exact arithmetic, the float64
   re-check (:func:`find_witness`, :func:`dominated_by_lp`, ``_decide``);

@@ -258,23 +258,22 @@ class _RegionPairs:
         u = lamL @ L[cL] if len(cL) else np.zeros(S)
         wB = lamB @ M[ql] if len(ql) else np.zeros(S)
         v = wB - lamB.sum() * M[m]
-        for pool, coef, VT_, rhs, axis in (
-                (np.flatnonzero(decided[:, m] == 0), tw, self.LT, u + v, cL),
-                (np.flatnonzero(decided[ell, :] == 0), 1.0 - tw, self.MT, u + wB - tw * L[ell], ql)):
-            if axis.size and pool.size:
-                pool = pool[(pool[:, None] != axis[None, :]).all(axis=1)]
-            order_s = np.argsort(rhs)
-            for st in order_s[:2]:                   # the tightest states first, on the survivors
+        for col, coef, VT_, rhs, axis in ((True, tw, self.LT, u + v, cL),
+                                           (False, 1.0 - tw, self.MT, u + wB - tw * L[ell], ql)):
+            open_ = (decided[:, m] if col else decided[ell, :]) == 0
+            if axis.size:
+                open_[axis] = False                  # the certificate's own support
+            pool = np.flatnonzero(open_)
+            if not pool.size:
+                continue
+            for st in np.argsort(rhs):               # the tightest states first, on the survivors
+                pool = pool[coef * VT_[st, pool] <= rhs[st]]
                 if not pool.size:
                     break
-                pool = pool[coef * VT_[st, pool] <= rhs[st]]
-            if pool.size:                            # then the others at once
-                rest_s = order_s[2:]
-                pool = pool[(coef * VT_[rest_s][:, pool] <= rhs[rest_s][:, None]).all(axis=0)]
             hit = pool
             if not hit.size:
                 continue
-            if axis is cL:
+            if col:
                 decided[hit, m] = -1
             else:
                 decided[ell, hit] = -1
