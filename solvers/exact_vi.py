@@ -26,7 +26,9 @@ LPs (:func:`solvers.prune.prune_cross_sum`, pomdp-solve's ``-inc_prune restricte
 LP per pair over the intersection of its two vectors' regions, |acc| + |Γ^{a,z}| − 2 constraints,
 an order-free decision), smaller ones and the projections by Lark's filter
 (:func:`solvers.prune.prune`); the final union is Lark's filter re-checked so that every
-surviving vector has δ > ε against the others. Beliefs seed each filter (a vector
+surviving vector has δ > ε against the others (:func:`solvers.prune.union.prune_union`, seeded by each
+vector's witness in its own Γ^a where no vector best at the previous epoch's witnesses beats it
+there). Beliefs seed each filter (a vector
 best at a belief is kept without an LP): the witnesses of the two sets of a cross-sum, and
 those the same (action, stage) had in the previous epoch (``memo``), which is where most of the
 next epoch's vectors are best.
@@ -34,7 +36,14 @@ next epoch's vectors are best.
 Any model :func:`apverify.kernel.compile_model` reads is solved in its flat form
 (:meth:`~apverify.kernel.Kernel.flat_arrays`: a sensor-selection model has one action per feasible
 set, the form of :meth:`ActivePerceptionPOMDP.to_pomdp`); the actions of the returned vectors are
-the model's own (sensor tuples, action indices). Negative entropy is not PWLC: it is
+the model's own (sensor tuples, action indices).
+
+States that leave alike (the same rows T[a, s, :], rewards, Γρ and V_0 entries: *twins*,
+:mod:`solvers.state_lumping`) have equal entries in every backed-up vector, so the backups run on
+one entry per class of twins and prune in that many dimensions (aloha-10max: 30 states, 10
+classes); the returned vectors have every state's entry.
+
+Negative entropy is not PWLC: it is
 refused — approximate it with a tangent set (:class:`apverify.rewards.PWLCReward`) first.
 """
 
@@ -49,6 +58,8 @@ from apverify.errors import Interrupted, UsageError
 from apverify.kernel import compile_model
 from apverify.results import AlphaVectorPolicy, SolveResult
 from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune, prune_cross_sum
+from solvers.prune.union import prune_union
+from solvers.state_lumping import twin_classes
 
 __all__ = ["ExactVISolver", "backup", "project", "cross_sum", "model_epsilon", "row_precision",
            "perturbation_bound"]
@@ -57,6 +68,14 @@ __all__ = ["ExactVISolver", "backup", "project", "cross_sum", "model_epsilon", "
 #: intersection of the two vectors' regions, :func:`solvers.prune.prune_cross_sum`) or "lark"
 #: (Lark's filter on the whole cross-sum, :func:`solvers.prune.prune`).
 CROSS_SUM_PRUNING = "restricted"
+#: Run the backups on the classes of twin states (same rows T[a, s, :], R[s, :] and Γρ entries:
+#: every backed-up vector is equal on them, :mod:`solvers.state_lumping`): aloha-10max 30 → 10.
+LUMP_TWINS = True
+#: How the union ∪_a Γ^a is pruned: "own-witness" (:func:`solvers.prune.union.prune_union`: seeded
+#: by each vector's witness in its own Γ^a, restricted first to the witnesses no vector best at a
+#: corner or at the previous epoch's witnesses beats) or "lark" (Lark's filter seeded at every
+#: witness: an |∪Γ^a|² product).
+UNION_PRUNING = "own-witness"
 #: Cross-sums with fewer pairs than this go to Lark's filter: its cost per LP is lower there
 #: (aloha H=3 at ε = 1e-6, CPU time, min of 2: all restricted 1.40 s, below 300 pairs Lark 0.91 s,
 #: all Lark 0.87–0.99 s; its largest cross-sum has 396 pairs).
@@ -159,7 +178,7 @@ def model_epsilon(T, O, R, discount, horizon: int, rho_vectors=None, terminal: s
 
 
 def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, stats=None,
-           points=None, witnesses=None, memo=None):
+           points=None, witnesses=None, memo=None, expand=None):
     """One exact backup by incremental pruning: (Γ_t vectors, index of each vector's action).
 
     ``points``: beliefs (e.g. the witnesses of Γ_{t-1}) whose best projected vectors are kept
@@ -167,23 +186,27 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
     ``memo``: a dict carried from one backup to the next, holding the witnesses of each
     intermediate set (action, stage): the previous epoch's witnesses seed the same stage (value
     functions change little between epochs, so most useful vectors are found without an LP).
+    ``expand``: twin classes (:mod:`solvers.state_lumping`): ``T`` is then (A, C, S) — the rows of
+    one state per class — and ``Gamma``, R, Γρ and every vector have one entry per class;
+    α[:, expand] is the vector over all S arriving states that the projection reads.
     """
     A, S, _ = T.shape
+    Gp = Gamma if expand is None else Gamma[:, expand]      # over the arriving states (see iterate)
     base0 = np.zeros((1, S)) if rho_vectors is None else rho_vectors
     if S == 2:
-        two = _backup2(Gamma, T, O, R, discount, base0, epsilon, stats)
+        two = _backup2(Gp, T, O, R, discount, base0, epsilon, stats)
         if two is not None:
             V, acts = two
             keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses)
             return V[keep], acts[keep]
-    out_vecs, out_acts, found = [], [], []
+    out_vecs, out_acts, found, own = [], [], [], []
     pool = None if points is None or len(points) == 0 else np.asarray(points, float)
     for a in range(A):
         w_acc: list = []
         acc = base0 + R[:, a][None]
         acc = acc[prune(acc, epsilon, stats=stats, witnesses=w_acc, points=pool)]
         live = np.flatnonzero(O[a].any(axis=0))            # observations possible under a
-        proj = project(Gamma, T[a], O[a][:, live], discount)
+        proj = project(Gp, T[a], O[a][:, live], discount)
         for k, P in enumerate(proj):
             w_p: list = []
             P = P[prune(P, epsilon, stats=stats, witnesses=w_p, points=pool)]
@@ -200,14 +223,21 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
             w_acc = w_x
             if memo is not None:
                 memo[(a, k)] = np.asarray(w_x).reshape(-1, S)
-        found.extend(w_acc)
+        aligned = len(w_acc) == len(acc)           # a witness of each vector in its own Γ^a
+        own.append(np.asarray(w_acc).reshape(-1, S) if aligned else None)
+        if not aligned:
+            found.extend(w_acc)
         out_vecs.append(acc)
         out_acts.append(np.full(len(acc), a))
     V = np.concatenate(out_vecs)
     acts = np.concatenate(out_acts)
     # beliefs where a vector of some Γ^a was best seed the union's filter (no LP for those)
-    seeds = [np.asarray(found).reshape(-1, S)] + ([] if pool is None else [pool])
-    keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses, points=np.vstack(seeds))
+    seeds = np.vstack([np.asarray(found).reshape(-1, S)] + ([] if pool is None else [pool]))
+    if UNION_PRUNING == "own-witness":
+        keep = prune_union(out_vecs, epsilon, own=own, stats=stats, witnesses=witnesses, points=seeds)
+    else:
+        seeds = np.vstack([seeds] + [w for w in own if w is not None])
+        keep = prune(V, epsilon, final_check=True, stats=stats, witnesses=witnesses, points=seeds)
     return V[keep], acts[keep]
 
 
@@ -334,9 +364,18 @@ class ExactVISolver:
         flat = kernel.flat_arrays()
         T, O, R, discount, labels = flat
         eps, _ = self._margin(kernel, rho, h, flat)
-        Gamma = np.asarray(kernel.terminal_vectors(), float)       # Γ_0: Γρ or {0}
+        Gamma = np.asarray(kernel.terminal_vectors(), float)       # Γ_0: Γρ, {0} or the caller's vectors
+        expand = None
+        if LUMP_TWINS:                           # states that leave alike: one entry per class
+            both = Gamma if rho is None else np.vstack([rho, Gamma])   # twins agree on Γρ and on V_0
+            classes, reps = twin_classes(T, R, both)
+            if 2 < len(reps) < T.shape[1]:
+                expand, T, R = classes, T[:, reps, :], R[reps]
+                rho = None if rho is None else rho[:, reps]
+                Gamma = Gamma[:, reps]
         Gamma = Gamma[prune(Gamma, eps, final_check=True)]
-        yield 0, AlphaVectorPolicy(Gamma.copy(), [None] * len(Gamma), horizon=0), {"lps": 0, "time_s": 0.0}
+        full = (lambda G: G.copy()) if expand is None else (lambda G: G[:, expand])
+        yield 0, AlphaVectorPolicy(full(Gamma), [None] * len(Gamma), horizon=0), {"lps": 0, "time_s": 0.0}
         found: list = []
         memo: dict = {}
         for t in range(1, h + 1):
@@ -344,13 +383,14 @@ class ExactVISolver:
             st: dict = {}
             new_found: list = []
             Gamma, acts = backup(Gamma, T, O, R, discount, rho, eps, st, points=found,
-                                 witnesses=new_found, memo=memo)
+                                 witnesses=new_found, memo=memo, expand=expand)
             found = new_found
             if len(Gamma) > self.max_vectors:
                 raise RuntimeError(f"exact VI: {len(Gamma)} vectors at t={t} (max_vectors={self.max_vectors})")
             st["time_s"] = time.perf_counter() - t0
             st.setdefault("lps", 0)
-            yield t, AlphaVectorPolicy(Gamma, [labels[int(a)] for a in acts], horizon=t), st
+            yield t, AlphaVectorPolicy(full(Gamma) if expand is not None else Gamma,
+                                       [labels[int(a)] for a in acts], horizon=t), st
 
     def solve(self, model) -> SolveResult:
         """V_0..V_h. A Ctrl-C raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt)
