@@ -7,7 +7,7 @@ from apverify.expr import ExpressionError
 from apverify.model import ModelError
 
 __all__ = ["ConventionError", "UsageError", "FormatError", "ModelError", "ExpressionError", "ResourceLimitExceeded",
-           "TreeTooLarge", "Interrupted", "INPUT_ERRORS"]
+           "TreeTooLarge", "Interrupted", "PolicyError", "TimeLimitExceeded", "INPUT_ERRORS"]
 
 
 class UsageError(ValueError):
@@ -28,8 +28,30 @@ class FormatError(ValueError):
         super().__init__(f"{where}: {message}")
 
 
+class PolicyError(Exception):
+    """A policy a user named (``--policy``, ``-o policy=``) that cannot be loaded or returned
+    something that is not an action, raised or exited (:mod:`apverify.user_policy`).
+
+    Not a ``ValueError``: code that handles a model's ``ValueError`` (an undecided hypothesis, a
+    fallback) must not swallow the user's error; the command reports it (exit 2, one line).
+    """
+
+
 class ResourceLimitExceeded(ValueError):
     """A request whose size (memory, nodes, work) exceeds a stated limit; refused, never attempted."""
+
+
+class TimeLimitExceeded(ResourceLimitExceeded):
+    """Work stopped at the wall-clock limit ``--max-seconds`` (:mod:`apverify.deadline`).
+
+    Refused before the work when the estimate already exceeds the limit, or raised by the
+    engine's loop that polls the deadline, once it has passed: ``completed`` says what was done
+    (e.g. "horizons 1..3 of 6"), ``seconds`` the limit. Exit 2 like every limit, one line.
+    """
+
+    def __init__(self, message: str, *, seconds: float | None = None, completed: str | None = None):
+        self.seconds, self.completed = seconds, completed
+        super().__init__(message)
 
 
 class TreeTooLarge(ResourceLimitExceeded):
@@ -60,5 +82,5 @@ class Interrupted(KeyboardInterrupt):
 
 
 #: Exceptions that mean "bad input" (exit 2), never a bug.
-INPUT_ERRORS = (UsageError, FormatError, ModelError, ConventionError, ExpressionError, FileNotFoundError,
-                IsADirectoryError, PermissionError)
+INPUT_ERRORS = (UsageError, FormatError, ModelError, ConventionError, ExpressionError, PolicyError,
+                FileNotFoundError, IsADirectoryError, PermissionError)

@@ -299,9 +299,40 @@ def save_alpha_vectors(path, policy, *, model_name: str | None = None) -> None:
     Path(path).write_text(json.dumps(data, indent=1) + "\n")
 
 
+def _alpha_matrix(rows, where: str) -> np.ndarray:
+    """``rows`` as an (n, S) float array of finite numbers; a ValueError naming ``where`` otherwise."""
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, list) for r in rows):
+        raise ValueError(f"{where}: expected a non-empty list of vectors (lists of numbers)")
+    width = len(rows[0])
+    for i, r in enumerate(rows):
+        if len(r) != width:
+            raise ValueError(f"{where}: vector {i} has {len(r)} entries, vector 0 has {width}")
+        for j, x in enumerate(r):
+            if not isinstance(x, (int, float)) or isinstance(x, bool) or not np.isfinite(x):
+                raise ValueError(f"{where}: entry {j} of vector {i} is {x!r}, expected a finite number")
+    if width == 0:
+        raise ValueError(f"{where}: vectors have no entries")
+    return np.asarray(rows, dtype=float)
+
+
+def _json_alpha_action(a, i: int, where: str):
+    """An action of an alpha file: an integer index, or a list of integer sensor indices."""
+    if isinstance(a, int) and not isinstance(a, bool):
+        return a
+    if isinstance(a, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in a):
+        return tuple(a)
+    raise ValueError(f"{where}: actions[{i}] is {json.dumps(a)[:60]}, expected an action index or a list of "
+                     "sensor indices")
+
+
 def load_alpha_vectors(path):
     """Read an alpha-vector file: apverify JSON (:func:`save_alpha_vectors`) or pomdp-solve's
-    ``.alpha`` (pairs of lines: the action index, then the vector)."""
+    ``.alpha`` (pairs of lines: the action index, then the vector).
+
+    The file is data: every vector must have the same number of finite entries, every action
+    must be an index (>= 0 in a ``.alpha``) or a list of indices, ``horizon`` an integer >= 0.
+    Whether the widths and actions fit a model is checked by :mod:`apverify.user_policy`.
+    """
     p = Path(path)
     try:
         text = p.read_bytes().decode("utf-8")
@@ -309,7 +340,7 @@ def load_alpha_vectors(path):
         raise ValueError(f"{p}: not UTF-8 text (byte at offset {exc.start}); expected an alpha-vector file") from None
     if text.lstrip().startswith("{"):
         try:
-            data = json.loads(text)
+            data = json.loads(text, parse_constant=lambda c: float(c))
         except json.JSONDecodeError as exc:
             raise ValueError(f"{p}:{exc.lineno}: invalid JSON: {exc.msg}") from None
         except (ValueError, RecursionError):
@@ -319,51 +350,155 @@ def load_alpha_vectors(path):
         if data.get("format") != ALPHA_FORMAT:
             raise ValueError(f"{p}: expected format {ALPHA_FORMAT!r}, found {data.get('format')!r}")
         vectors, actions = data.get("vectors"), data.get("actions")
-        if not vectors or actions is None or len(actions) != len(vectors):
-            raise ValueError(f"{p}: expected as many actions as vectors (at least one)")
-        return AlphaVectorPolicy(np.asarray(vectors, dtype=float), [_read_action(a) for a in actions],
-                                 int(data.get("horizon") or 0))
+        M = _alpha_matrix(vectors, str(p))
+        if not isinstance(actions, list) or len(actions) != len(M):
+            raise ValueError(f"{p}: expected a list of as many actions as vectors ({len(M)})")
+        acts = [_json_alpha_action(a, i, str(p)) for i, a in enumerate(actions)]
+        horizon = data.get("horizon", 0)
+        horizon = 0 if horizon is None else horizon
+        if not isinstance(horizon, int) or isinstance(horizon, bool) or not 0 <= horizon <= 10**6:
+            raise ValueError(f"{p}: horizon is {json.dumps(horizon)[:60]}, expected an integer in [0, 1000000]")
+        return AlphaVectorPolicy(M, acts, horizon)
     tokens = [line.split() for line in text.splitlines() if line.strip()]
     if len(tokens) % 2 or not tokens:
         raise ValueError(f"{p}: expected pairs of lines (action index, vector) as pomdp-solve writes")
+    actions, rows = [], []
+    for k in range(0, len(tokens), 2):
+        head = tokens[k]
+        if len(head) != 1 or not head[0].isdigit():
+            raise ValueError(f"{p}: vector {k // 2}: expected an action index >= 0 on its own line, found "
+                             f"{' '.join(head)[:60]!r}")
+        actions.append(int(head[0]))
+        try:
+            rows.append([float(x) for x in tokens[k + 1]])
+        except ValueError as exc:
+            raise ValueError(f"{p}: vector {k // 2}: {exc}") from None
+    return AlphaVectorPolicy(_alpha_matrix(rows, str(p)), actions)
+
+
+def _import_user_module(mod_name: str):
+    """Import the module a user names (this runs its code: that is what ``module:attr`` means).
+
+    ``path/to/file.py`` is loaded from that file; a module name is looked up in the current
+    directory first (as ``python -m`` does), then on ``sys.path``. Anything the import raises
+    (a SyntaxError, an exception, ``sys.exit``) is the user's error, a ValueError naming it.
+    """
+    import importlib.util
+    import os
+    import sys
+
     try:
-        actions = [int(t[0]) for t in tokens[0::2]]
-        vectors = np.array([[float(x) for x in t] for t in tokens[1::2]])
-    except ValueError as exc:
-        raise ValueError(f"{p}: {exc}") from None
-    return AlphaVectorPolicy(vectors, actions)
+        if mod_name.endswith(".py"):
+            path = Path(mod_name)
+            if not path.is_file():
+                raise ValueError(f"policy: {mod_name}: no such file")
+            name = "apverify_user_policy_" + path.stem.replace("-", "_")
+            spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                sys.modules.pop(name, None)
+                raise
+            return module
+        cwd = os.getcwd()
+        added = cwd not in sys.path and "" not in sys.path
+        if added:
+            sys.path.insert(0, cwd)
+        try:
+            return importlib.import_module(mod_name)
+        finally:
+            if added:
+                sys.path.remove(cwd)
+    except ValueError:
+        raise
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and mod_name.split(".")[0] == exc.name.split(".")[0] or exc.name == mod_name:
+            raise ValueError(f"policy: cannot import {mod_name!r} (no module named {exc.name!r} in the current "
+                             "directory or on sys.path; set PYTHONPATH, or name a file: path/to/file.py:attr)") from None
+        raise ValueError(f"policy: importing {mod_name!r} failed: {exc}") from None
+    except SyntaxError as exc:
+        raise ValueError(f"policy: importing {mod_name!r} failed: SyntaxError: {exc.msg} "
+                         f"({Path(exc.filename or mod_name).name}, line {exc.lineno})") from None
+    except SystemExit as exc:
+        raise ValueError(f"policy: importing {mod_name!r} called sys.exit({exc.code!r})") from None
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # noqa: BLE001 - the user's module failed to import: their error
+        detail = " ".join(str(exc).split())[:200]
+        raise ValueError(f"policy: importing {mod_name!r} failed: {type(exc).__name__}"
+                         f"{': ' + detail if detail else ''}") from None
+
+
+def _check_callable(obj, spec: str) -> None:
+    """A function policy must be callable as f(belief) or f(belief, t) (``as_policy``'s forms)."""
+    try:
+        sig = inspect.signature(obj)
+    except (TypeError, ValueError):
+        return                       # a builtin without a signature: its first call decides
+    params = list(sig.parameters.values())
+    kw_only = [p.name for p in params if p.kind == p.KEYWORD_ONLY and p.default is inspect.Parameter.empty]
+    if kw_only:
+        raise ValueError(f"policy: {spec}: has required keyword-only argument(s) {', '.join(kw_only)}; expected "
+                         "a function of (belief) or (belief, t)")
+    for args in (("belief",), ("belief", "t")):
+        try:
+            sig.bind(*args)
+            return
+        except TypeError:
+            continue
+    raise ValueError(f"policy: {spec}: takes {sig}; expected a function of (belief) or (belief, t)")
 
 
 def load_policy(spec: str) -> Policy:
     """The policy a user names: an existing file is an alpha-vector file; otherwise ``module:attr``
-    names a Python object (a Policy, or anything :func:`as_policy` accepts)."""
+    names a Python object (a Policy, or anything :func:`as_policy` accepts). Naming a module
+    imports it, which runs its code (:func:`_import_user_module`); the model-aware checks of each
+    decision are :func:`apverify.user_policy.load_user_policy`'s."""
     spec = str(spec)
     path = Path(spec)
     if path.is_file():
         return as_policy(load_alpha_vectors(path))
     if ":" not in spec:
+        if path.suffix.lower() in (".json", ".alpha") or "/" in spec:
+            raise ValueError(f"policy: {spec}: no such file")
         raise ValueError(f"policy: expected an alpha-vector file or a Python entry point 'module:attr', found {spec!r}")
     mod_name, _, attr = spec.partition(":")
-    try:
-        obj = importlib.import_module(mod_name)
-    except ImportError as exc:
-        raise ValueError(f"policy: cannot import {mod_name!r} ({exc})") from None
+    if not mod_name or not attr:
+        raise ValueError(f"policy: expected 'module:attr', found {spec!r}")
+    obj = _import_user_module(mod_name)
     for part in attr.split("."):
-        if not hasattr(obj, part):
+        if not part.isidentifier() or not hasattr(obj, part):
             raise ValueError(f"policy: {mod_name!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
+    if isinstance(obj, (Policy, dict, list, tuple)) or getattr(obj, "policies", None) is not None:
+        try:
+            return as_policy(obj)
+        except TypeError as exc:
+            raise ValueError(f"{spec}: {exc}") from None
+    if isinstance(obj, type) or not callable(obj):
+        kind = "a class" if isinstance(obj, type) else f"{type(obj).__name__}"
+        raise ValueError(f"policy: {spec}: is {kind} {_short_repr(obj)}; expected a Policy or a function of (belief) or (belief, t)")
+    _check_callable(obj, spec)
     return as_policy(obj)
 
 
-def with_user_policy(options: dict, check) -> dict:
+def _short_repr(obj) -> str:
+    text = repr(obj)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def with_user_policy(options: dict, check, load=None) -> dict:
     """A check's options with ``policy=SPEC`` (:func:`load_policy`) turned into its ``policies``
     option: the families it measures (the given ``policies``, else its default) plus the user's
-    policy, which the check then treats as one more π of its "for all π"."""
+    policy, which the check then treats as one more π of its "for all π". ``load`` reads the spec
+    (:func:`load_policy` by default; the command line passes :func:`apverify.user_policy.load_user_policy`)."""
     options = dict(options)
     spec = options.pop("policy")
     params = inspect.signature(check).parameters
     if "policies" not in params or not isinstance(params["policies"].default, str):
         raise ValueError("policy: this check takes no families of policies to add one to")
     families = options.get("policies", params["policies"].default)
-    options["policies"] = [families, load_policy(spec)]
+    options["policies"] = [families, spec if isinstance(spec, Policy) else (load or load_policy)(spec)]
     return options

@@ -121,9 +121,14 @@ def run(args) -> int:
         options.setdefault("quiet", bool(args.quiet or getattr(args, "json", False)))
     elif args.budget_seconds is not None:
         raise UsageError(f"--budget-seconds: {args.claim} has no bounds method (it decides on the exhaustive tree)")
-    if "policy" in options:
+    if "policy" in options:            # one loader for value and check (apverify.user_policy)
+        from apverify.user_policy import load_user_policy
+
+        if not isinstance(options["policy"], str):
+            raise UsageError(f"-o policy: expected an alpha-vector file or 'module:attr', found "
+                             f"{json.dumps(options['policy'])[:60]}")
         try:
-            options = with_user_policy(options, claim.check)
+            options = with_user_policy(options, claim.check, load=lambda spec: load_user_policy(spec, model, "-o policy"))
         except ValueError as exc:
             raise UsageError(f"{args.claim}: {exc}") from None
     try:

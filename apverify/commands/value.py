@@ -16,7 +16,7 @@ from apverify.commands.solve import add_solver_options, build_solver
 from apverify.conventions import resolve_terminal
 from apverify.errors import Interrupted, UsageError
 from apverify.commands.solve import solver_request
-from apverify.policy import load_policy
+from apverify.user_policy import load_user_policy
 
 __all__ = ["NAME", "HELP", "configure", "run"]
 
@@ -92,10 +92,7 @@ def _run_bounds(args, model, b) -> int:
     if getattr(args, "policy", None):
         if args.maximizer not in (None, "exhaustive"):
             raise UsageError("--policy: a policy's value V^pi has no maximizer; drop --maximizer")
-        try:
-            policy = load_policy(args.policy)
-        except (ValueError, OSError) as exc:
-            raise UsageError(f"--policy: {exc}") from None
+        policy = load_user_policy(args.policy, model, "--policy")
     budget = 60.0 if args.budget_seconds is None else args.budget_seconds
     if not budget > 0:
         raise UsageError(f"--budget-seconds: expected a number > 0, found {budget:g}")
@@ -132,10 +129,7 @@ def _run_policy(args, model, b) -> int:
 
     if args.horizon is None or args.horizon < 0:
         raise UsageError(f"--horizon: expected an integer >= 0, found {args.horizon}")
-    try:
-        policy = load_policy(args.policy)
-    except (ValueError, OSError) as exc:
-        raise UsageError(f"--policy: {exc}") from None
+    policy = load_user_policy(args.policy, model, "--policy")
     tree = registry.get("solver", "tree")(horizon=args.horizon, terminal=args.terminal)
     try:
         t0 = time.perf_counter()
