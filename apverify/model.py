@@ -555,6 +555,11 @@ class ActivePerceptionPOMDP:
             N = self.n_sensors
             drop = tuple(ax + 1 for ax in range(N) if ax not in sensors)
             marg = self.joint_observation.sum(axis=drop) if drop else self.joint_observation
+            if drop and marg.dtype != object:
+                # a sum of probabilities rounds above 1 by an ulp when one reading takes all the mass
+                # (the empty set: 1.0000000000000002); a probability is at most 1, or the .pomdp of
+                # its reduction is refused by every reader, pomdp-solve's and ours (issue 24)
+                marg = np.minimum(marg, 1.0)
             out = marg.reshape(S, -1)
         else:
             out = np.ones((S, 1), dtype=self.T.dtype)

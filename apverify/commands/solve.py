@@ -36,6 +36,7 @@ from apverify.commands import add_json_flag, add_model_argument, emit, load_cli_
 from apverify.errors import Interrupted, UsageError
 
 __all__ = ["NAME", "HELP", "configure", "run", "add_solver_options", "build_solver", "solver_request",
+           "refuse_tangents_on_state_rewards",
            "result_to_json", "RESULT_FORMAT"]
 
 NAME = "solve"
@@ -151,6 +152,7 @@ def solver_request(model, args, solver) -> None:
     before it starts: the tree's levels, PBVI's backups, the sets a maximiser enumerates."""
     from apverify import resources
 
+    refuse_tangents_on_state_rewards(args, model)
     h = int(args.horizon)
     name = getattr(solver, "name", args.solver)
     if name == "tree":
@@ -220,6 +222,16 @@ def _text(result, model, values, elapsed) -> str:
         lines.append("vectors     " + " ".join(str(len(p)) for p in result.policies) + "  (t = 0..h)")
     lines.append(f"time        {elapsed:.3f} s")
     return "\n".join(lines)
+
+
+def refuse_tangents_on_state_rewards(args, model) -> None:
+    """``--tangents`` approximates a belief reward ρ; a state-reward POMDP has none, and adding
+    the tangents of −H to it would solve another problem (tiger at horizon 3: 2.3098 becomes
+    0.2539). Refused in one line, not done silently."""
+    if getattr(args, "tangents", None) and getattr(model, "belief_reward", None) is None:
+        raise UsageError(f"--tangents: {model.name or 'the model'} has state rewards R(s, a) and no belief "
+                         "reward to approximate; tangents would add an entropy reward and change the problem "
+                         "(drop --tangents)")
 
 
 def with_tangents(model, spec: str):

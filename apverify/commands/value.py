@@ -45,6 +45,8 @@ def run(args) -> int:
     if args.solver == "bounds":
         return _run_bounds(args, model, b)
     if getattr(args, "policy", None):
+        if getattr(args, "tangents", None):
+            raise UsageError("--tangents: not used with --policy (V^pi is evaluated on the model's own rewards)")
         return _run_policy(args, model, b)
     if getattr(args, "budget_seconds", None) is not None:
         raise UsageError("--budget-seconds: only with --solver bounds")

@@ -202,3 +202,36 @@ def test_reduce_command(tmp_path, capsys):
     # the rhoPOMDP read back has the entropy model's tangent values
     ent = RhoPOMDP(ring_tracking(3, 1)).with_reward(tangent_set_from_spec("per-state:2", 3))
     assert abs(optimal_value(rho_model, 2) - optimal_value(ent, 2)) <= 1e-12
+
+
+def _joint_summing_above_one():
+    """A joint reading table whose rows sum, in float, to 1.0000000000000002 (seed 0's first draw)."""
+    from apverify.model import ActivePerceptionPOMDP
+
+    J = np.random.default_rng(0).dirichlet(np.ones(8), size=2).reshape(2, 2, 2, 2)
+    assert J.sum(axis=(1, 2, 3)).max() > 1           # the premise: an ulp above 1
+    return ActivePerceptionPOMDP(np.eye(2), joint_observation=J, budget=2, discount=0.9, name="xorish")
+
+
+def test_a_marginal_of_a_joint_table_is_a_probability_at_most_1():
+    m = _joint_summing_above_one()
+    for a in m.action_list():
+        assert np.asarray(m.observation_matrix(a)).max() <= 1.0
+    assert m.observation_matrix(()).tolist() == [[1.0], [1.0]]
+
+
+@pytest.mark.parametrize("suffix", [".pomdp", ".json", ".pomdpx"])
+def test_reduce_writes_a_file_its_own_reader_reads_back_exactly(tmp_path, suffix):
+    """issue 24: the reduction of a joint-table model wrote O rows of 1.0000000000000002, which
+    every reader (pomdp-solve's too) refuses; T and O now read back bit for bit."""
+    from apverify.io import save_model
+
+    src = tmp_path / "xorish.json"
+    save_model(_joint_summing_above_one(), src)
+    out = tmp_path / f"ir{suffix}"
+    assert main(["reduce", str(src), "--to", "ir", "--tangents", "per-state:2", str(out)]) == 0
+    assert "1.0000000000000002" not in out.read_text()
+    back = load_model(out)
+    naive = reduce_rho_to_ir(RhoPOMDP(load_model(src)).with_reward(tangent_set_from_spec("per-state:2", 2))).naive_pomdp()
+    np.testing.assert_array_equal(np.asarray(back.T, float), np.asarray(naive.T, float))
+    np.testing.assert_array_equal(np.asarray(back.O, float), np.asarray(naive.O, float))
