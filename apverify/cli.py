@@ -5,8 +5,13 @@ instead of exiting, so tests can call it; the console script exits with it:
 
 * 0 — success; every check holds, is vacuous, inconclusive or violated-if-assumed (conditional on an assumption);
 * 1 — a checked claim was violated (never a crash);
-* 2 — bad input or usage, or a request over a resource limit (``--max-memory``, ``--max-nodes``):
-  one line on stderr, ``apverify: error: ...``, without a traceback;
+* 2 — bad input or usage, or a request over a resource limit (``--max-memory``, ``--max-nodes``,
+  ``--max-work``, ``--max-seconds``): one line on stderr, ``apverify: error: ...``, without a
+  traceback. A request whose estimate exceeds a limit is refused before the work; work that
+  reaches a limit while it runs (``--max-seconds``' deadline, polled in the engines' loops; a
+  tree level over ``--max-memory``) is stopped, also with exit 2, the line saying where it
+  stopped and what was completed (a solve's completed horizons, a suite's finished results,
+  kept in its journal). 130 stays for an interrupt by the user (Ctrl-C);
 * 3 — a check could not run (a suite's error results), or apverify itself failed (an internal
   error: the traceback is printed, please report it).
 """
@@ -21,15 +26,16 @@ import re
 import sys
 
 from apverify import __version__
-from apverify.errors import INPUT_ERRORS, ResourceLimitExceeded
+from apverify.errors import INPUT_ERRORS, ResourceLimitExceeded, TimeLimitExceeded
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_VIOLATED", "EXIT_USAGE", "EXIT_ERROR", "EXIT_CODES"]
 
 EXIT_OK, EXIT_VIOLATED, EXIT_USAGE, EXIT_ERROR = 0, 1, 2, 3
 
 EXIT_CODES = ("exit codes: 0 every check holds, is vacuous, inconclusive or violated-if-assumed; 1 a claim was violated; "
-              "2 bad input, usage or a request over --max-memory/--max-nodes; 3 a check could not run "
-              "(error results) or an internal error")
+              "2 bad input, usage, a request over --max-memory/--max-nodes/--max-work, or work stopped at a "
+              "limit (--max-seconds), saying what was completed; 3 a check could not run "
+              "(error results) or an internal error; 130 interrupted (Ctrl-C; completed work kept)")
 
 
 class _UsageExit(Exception):
@@ -87,7 +93,7 @@ def main(argv=None) -> int:
     except _UsageExit as exc:
         sys.stderr.write(f"apverify: error: {_cut_long_tokens(str(exc))}\n")
         return EXIT_USAGE
-    except INPUT_ERRORS + (ResourceLimitExceeded,) as exc:
+    except INPUT_ERRORS + (ResourceLimitExceeded, TimeLimitExceeded) as exc:
         sys.stderr.write(f"apverify: error: {_one_line(exc)}\n")
         return EXIT_USAGE
     except OSError as exc:

@@ -41,12 +41,13 @@ class ResourceLimitExceeded(ValueError):
     """A request whose size (memory, nodes, work) exceeds a stated limit; refused, never attempted."""
 
 
-class TimeLimitExceeded(ResourceLimitExceeded):
-    """Work stopped at the wall-clock limit ``--max-seconds`` (:mod:`apverify.deadline`).
+class TimeLimitExceeded(Exception):
+    """Work stopped at the wall-clock limit ``--max-seconds`` (:func:`apverify.resources.poll`).
 
-    Refused before the work when the estimate already exceeds the limit, or raised by the
-    engine's loop that polls the deadline, once it has passed: ``completed`` says what was done
-    (e.g. "horizons 1..3 of 6"), ``seconds`` the limit. Exit 2 like every limit, one line.
+    Raised by the engine's loop that polls the deadline once it has passed: ``completed`` says
+    what was done (e.g. "horizons 0..3 of 6"), ``seconds`` the limit. Exit 2 like every limit,
+    one line. Not a ``ValueError`` (nor a :class:`ResourceLimitExceeded`, which checks catch to
+    fall back to another method): nothing between the engine and the command may swallow it.
     """
 
     def __init__(self, message: str, *, seconds: float | None = None, completed: str | None = None):

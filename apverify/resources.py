@@ -27,12 +27,13 @@ from __future__ import annotations
 import math
 import os
 import re
+import time
 
 import numpy as np
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-from apverify.errors import ResourceLimitExceeded
+from apverify.errors import ResourceLimitExceeded, TimeLimitExceeded
 
 
 #: The environment variables that size numpy's BLAS and OpenMP thread pools.
@@ -59,7 +60,8 @@ def blas_threads(n: int | None = 1, environ=None):
     with threadpool_limits(limits=int(n)):
         yield
 
-__all__ = ["BLAS_THREAD_VARIABLES", "blas_threads", "Limits", "DEFAULT_MAX_NODES", "DEFAULT_MEMORY_FRACTION", "COPIES", "default_limits",
+__all__ = ["BLAS_THREAD_VARIABLES", "blas_threads", "Limits", "with_deadline", "poll", "time_limit", "seconds_left",
+           "time_message", "DEFAULT_MAX_NODES", "DEFAULT_MEMORY_FRACTION", "COPIES", "default_limits",
            "current", "using", "parse_bytes", "format_bytes", "require", "sensor_set_count",
            "observation_columns", "model_bytes", "pomdp_file_bytes", "spec_shape", "tree_request",
            "pbvi_request", "pbvi_estimate", "tree_estimate", "tangent_count", "simulate_request", "check_model",
@@ -93,11 +95,75 @@ DEFAULT_MAX_WORK = 10**13
 @dataclass(frozen=True)
 class Limits:
     """``max_memory`` in bytes; ``max_nodes`` tree nodes / enumerated sensor sets; ``max_work``
-    multiply-adds of a point-based solve."""
+    multiply-adds of a point-based solve; ``max_seconds`` the wall-clock limit (None: none),
+    ``started`` and ``deadline`` its start and end as ``time.time()`` values (absolute, so that
+    they mean the same in a suite's worker processes; :func:`with_deadline` sets them)."""
 
     max_memory: int
     max_nodes: int = DEFAULT_MAX_NODES
     max_work: int = DEFAULT_MAX_WORK
+    max_seconds: float | None = None
+    started: float | None = None
+    deadline: float | None = None
+    #: the option that set the deadline, named in the message when it passes
+    deadline_flag: str = "--max-seconds"
+
+
+def with_deadline(limits: Limits, seconds: float | None, flag: str = "--max-seconds",
+                  now: float | None = None) -> Limits:
+    """``limits`` with a wall-clock limit of ``seconds`` from ``now`` (the earlier deadline wins
+    when one is already set: a search's share inside a command's ``--max-seconds``)."""
+    import dataclasses
+
+    if seconds is None:
+        return limits
+    now = time.time() if now is None else now
+    end = now + float(seconds)
+    if limits.deadline is not None and limits.deadline <= end:
+        return limits
+    return dataclasses.replace(limits, max_seconds=float(seconds), started=now, deadline=end, deadline_flag=flag)
+
+
+def poll(what: str = "the work", completed: str | None = None) -> None:
+    """Raise :class:`~apverify.errors.TimeLimitExceeded` once the deadline in force has passed.
+
+    The engines call it in their loops (the tree's expansion per action and level, PBVI's
+    backups, exact VI's steps, the bounds' refinement), so that ``--max-seconds`` stops the work
+    where it happens; ``what`` says where it stopped and ``completed`` what was done (the
+    command may add its partial result). Costs one list lookup when no deadline is set."""
+    if not _CURRENT:
+        return
+    lim = _CURRENT[-1]
+    if lim.deadline is None:
+        return
+    now = time.time()
+    if now <= lim.deadline:
+        return
+    raise TimeLimitExceeded(time_message(lim, what, completed, now), seconds=lim.max_seconds, completed=completed)
+
+
+def time_message(lim: Limits, what: str, completed: str | None = None, now: float | None = None) -> str:
+    """``--max-seconds 5: stopped after 5.01 s in WHAT; completed: ...`` (one line)."""
+    now = time.time() if now is None else now
+    took = now - (lim.started or now)
+    return (f"{lim.deadline_flag} {lim.max_seconds:g}: stopped after {took:.2f} s in {what}"
+            + (f"; completed: {completed}" if completed else "; nothing completed"))
+
+
+def seconds_left() -> float | None:
+    """Seconds until the deadline in force (None when there is none; 0 once passed)."""
+    lim = _CURRENT[-1] if _CURRENT else None
+    if lim is None or lim.deadline is None:
+        return None
+    return max(0.0, lim.deadline - time.time())
+
+
+@contextmanager
+def time_limit(seconds: float | None, flag: str = "--max-seconds"):
+    """Run the block with a wall-clock limit of ``seconds`` (nested in the limits in force; the
+    earlier deadline wins): :func:`poll` inside it raises once it has passed."""
+    with using(with_deadline(current(), seconds, flag)) as lim:
+        yield lim
 
 
 def _physical_memory() -> int | None:
@@ -317,8 +383,11 @@ def tree_request(model, horizon: int, *, roots: int = 1, what: str = "the belief
     belief of S floats (posterior, probabilities and the sort of deduplication: 4 copies).
     From horizon 3 on, the second level is counted exactly (:func:`_second_level`) and the work
     of expanding it, :data:`TREE_CHILD_COST`·(its size)·Σ_𝔞|Z_𝔞|·S multiply-adds, is bounded by
-    ``--max-work``. Deeper
-    levels are checked by the engine itself before each is built (``TreeTooLarge``).
+    ``--max-work``. Then the whole tree's :func:`tree_estimate` (every level, the deepest, scored
+    one included) against ``--max-nodes``, ``--max-memory`` and ``--max-work`` (its work times
+    :data:`TREE_CHILD_COST`): a tree known to be too large is refused before any level is built.
+    Deeper levels are checked by the engine itself before each is built (``TreeTooLarge``; a level
+    over ``--max-memory`` stops it, and it polls ``--max-seconds``' deadline, :func:`poll`).
     """
     sets, cols = _actions_and_columns(model)
     S = model.n_states
@@ -337,6 +406,14 @@ def tree_request(model, horizon: int, *, roots: int = 1, what: str = "the belief
         # action, S multiply-adds per child (an estimate: deduplication may shrink the level)
         require(f"{what} of horizon {horizon}: expanding its second level of {second:,} beliefs",
                 work=TREE_CHILD_COST * second * cols * S, limits=limits)
+    if roots == 1:
+        # the whole tree from the estimate (every level, the deepest one scored included, as at
+        # horizon 1 where the scored children are the nodes): refused before any level is built
+        # (issue 24: horizon 6 of ring (8, 3) was refused after 8.9 s and 1.1 GB, the deepest level of
+        # random:readings=100000 ran out of memory)
+        est = tree_estimate(model, horizon)
+        require(f"{what} of horizon {horizon} (estimate)", nodes=est["nodes"], memory=est["memory"],
+                work=TREE_CHILD_COST * est["work"], limits=limits)
 
 
 #: Floats of the posteriors :func:`tree_estimate` may build to count the tree's levels exactly.
@@ -352,7 +429,7 @@ def _level_counts(model, horizon: int, budget: int = TREE_COUNT_FLOATS, decimals
     L = np.asarray(model.initial_belief, float)[None]
     children, distinct = [], [1]
     for _ in range(int(horizon)):
-        counts = [int(np.count_nonzero((L @ T) @ O > 0)) for T, O in kern]
+        counts = [_live_children(L, T, O, budget) for T, O in kern]
         children.append(sum(counts))
         if len(children) == int(horizon) or sum(counts) * S > budget:
             break
@@ -366,6 +443,18 @@ def _level_counts(model, horizon: int, budget: int = TREE_COUNT_FLOATS, decimals
         L = np.unique(np.round(np.concatenate(nxt), decimals), axis=0)
         distinct.append(len(L))
     return children, distinct
+
+
+def _live_children(L, T, O, budget: int) -> int:
+    """Children of the beliefs ``L`` under one kernel with Pr(z | b) > 0: counted exactly when the
+    (beliefs × readings) table fits in ``budget`` entries, else on the first rows that fit and
+    scaled to all (``random:readings=100000``: 3·10^10 entries are never built)."""
+    Z = O.shape[1]
+    rows = max(1, budget // max(Z, 1))
+    if len(L) <= rows:
+        return int(np.count_nonzero((L @ T) @ O > 0))
+    part = int(np.count_nonzero((L[:rows] @ T) @ O > 0))
+    return int(round(part * len(L) / rows))
 
 
 def tree_estimate(model, horizon: int) -> dict:

@@ -26,9 +26,10 @@ from fractions import Fraction
 
 import numpy as np
 
+from apverify import resources
 from apverify.conventions import TIE_RTOL, first_max, resolve_terminal
 from apverify.dynamics_view import to_fraction_array
-from apverify.errors import TreeTooLarge
+from apverify.errors import ResourceLimitExceeded, TreeTooLarge
 from apverify.frameworks import POMDPIR, RhoPOMDP
 from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.policy import Decision
@@ -413,10 +414,26 @@ class Level:
     v0: np.ndarray | None = None                       # V_0 at B, once needed
 
 
+#: Floats of one block of posteriors scored at the deepest level (rows of B × readings × states):
+#: the last level is valued block by block, never held whole (``random:readings=100000`` would
+#: need 894 GiB at once), and the deadline is polled between blocks.
+TERMINAL_BLOCK_FLOATS = 1 << 22
+
+
 def _expected_terminal(view: ModelView, B, T, O, cache=None) -> np.ndarray:
-    post, probs = _update(B, T, O, cache)
-    vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
-    return (probs * vals).sum(axis=1)
+    B = np.asarray(B)
+    rows = max(1, TERMINAL_BLOCK_FLOATS // max(1, O.shape[1] * view.n_states))
+    if len(B) <= rows:
+        post, probs = _update(B, T, O, cache)
+        vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
+        return (probs * vals).sum(axis=1)
+    out = []
+    for i in range(0, len(B), rows):     # cache holds B T for the whole B: each block recomputes its own
+        resources.poll("the belief tree's deepest level", f"{i:,} of {len(B):,} beliefs scored")
+        post, probs = _update(B[i:i + rows], T, O, None)
+        vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
+        out.append((probs * vals).sum(axis=1))
+    return np.concatenate(out)
 
 
 def _expected_terminals(view: ModelView, parts) -> list:
@@ -456,14 +473,24 @@ def _expand(view: ModelView, B, actions, max_nodes: int, depth: int = 0):
 
     Raises :class:`TreeTooLarge` with ``depth`` = the levels that fit (horizons up to ``depth``
     need no larger level: the deepest level is valued on the fly)."""
-    parts, layout, cache, total = [], [], {}, 0
+    parts, layout, cache, total, held = [], [], {}, 0, 0
+    limit = resources.current().max_memory
     for a in actions:
+        resources.poll(f"the belief tree: building level {depth + 1}", f"{depth} level(s) built")
         T, O, _ = view.kernel(a)
+        scratch = 3 * 8 * len(B) * O.shape[1] * view.n_states     # U, the posteriors, the mask
+        if held + scratch > limit:
+            raise ResourceLimitExceeded(f"the belief tree: level {depth + 1} needs more than --max-memory "
+                                        f"{resources.format_bytes(limit)} ({resources.format_bytes(held + scratch)} "
+                                        f"held while building it); stopped with {depth} level(s) built; use a "
+                                        "shorter horizon or raise --max-memory")
         post, probs = _update(B, T, O, cache)
         live = (probs > 0).astype(bool)
         parts.append(post[live])
         layout.append((live, probs))
         total += len(parts[-1])
+        held += parts[-1].nbytes + probs.nbytes
+        del post
         if total > max_nodes:   # stop as soon as the level is known to be too large
             break
     if total > max_nodes:
@@ -519,6 +546,8 @@ def backward(view: ModelView, levels: list[Level], t: int, actions, maximizer, r
         L = levels[d]
         cols = []
         for k, a in enumerate(actions):
+            if k % 64 == 0:
+                resources.poll(f"the belief tree's backup at level {d}", f"levels {t - 1}..{d + 1} backed up")
             r = view.immediate(L.B, L.rho, a)
             if d < t - 1:
                 cont = _continuation(*L.children[k][::-1], V)
@@ -569,6 +598,7 @@ def _policy_tree(view, roots, depth: int, policy, togo, max_nodes: int, merge: b
     hist = [()] * len(roots)
     root = np.arange(len(roots))
     for d in range(depth):
+        resources.poll(f"the policy tree: level {d}", f"{d} level(s) built")
         groups, r = _policy_level(view, B, togo(d), policy, hist, root, d, record)
         entry = {"B": B, "r": r}
         if d == depth - 1:
@@ -583,6 +613,7 @@ def _policy_tree(view, roots, depth: int, policy, togo, max_nodes: int, merge: b
             parts, layout, nh, nroot = [], [], [], []
             for (key, _), rows in groups.items():
                 rows = np.array(rows)
+                resources.poll(f"the policy tree: building level {d + 1}", f"{d + 1} level(s) built")
                 post, probs = _update(B[rows], *view.kernel(key)[:2])
                 live = (probs > 0).astype(bool)
                 parts.append(post[live])

@@ -43,6 +43,7 @@ import time
 
 import numpy as np
 
+from apverify import resources
 from apverify.conventions import resolve_terminal
 from apverify.errors import Interrupted, UsageError
 from apverify.model import ActivePerceptionPOMDP
@@ -195,6 +196,7 @@ def backup(Gamma, T, O, R, discount, rho_vectors=None, epsilon=DEFAULT_EPSILON, 
         live = np.flatnonzero(O[a].any(axis=0))            # observations possible under a
         proj = project(Gamma, T[a], O[a][:, live], discount)
         for k, P in enumerate(proj):
+            resources.poll(f"exact VI's backup (action {a} of {A})")
             w_p: list = []
             P = P[prune(P, epsilon, stats=stats, witnesses=w_p, points=pool)]
             X = cross_sum(acc, P)
@@ -348,6 +350,7 @@ class ExactVISolver:
         found: list = []
         memo: dict = {}
         for t in range(1, h + 1):
+            resources.poll(f"exact VI step {t} of {h}", f"V_0..V_{t - 1} ({len(Gamma)} vectors at t = {t - 1})")
             t0 = time.perf_counter()
             st: dict = {}
             new_found: list = []

@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 
+from apverify import resources
 from apverify.conventions import TERMINALS, TIE_RTOL, first_max, resolve_terminal
 from apverify.errors import Interrupted
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
@@ -174,6 +175,8 @@ class PBVISolver:
         interrupted = False
         try:
             for t in range(1, int(self.horizon) + 1):
+                resources.poll(f"PBVI backup {t} of {int(self.horizon)}",
+                               f"V_0..V_{t - 1} (horizon {t - 1} of {int(self.horizon)}), {len(B)} beliefs")
                 res = pbvi_backup(bm, B, Gamma, maximizer=mx, decomposed=self.decomposed,
                                   discount=gamma, tie_tol=self.tie_tol)
                 keep, BG = _prune(res.vectors, 0.0, B, self._prune_mode())

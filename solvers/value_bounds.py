@@ -83,6 +83,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apverify import resources
 from apverify.conventions import TIE_RTOL
 from apverify.errors import ResourceLimitExceeded, UsageError
 from apverify.kernel import Kernel, compile_model, readings_sum
@@ -272,6 +273,7 @@ class BoundsEngine:
             raise _Stop("nodes")
         if self.deadline is not None and time.monotonic() > self.deadline:
             raise _Stop("time")
+        resources.poll("the bounds engine")        # --max-seconds: a hard stop, past the anytime budget
 
     @staticmethod
     def _unique(B):

@@ -27,7 +27,8 @@ __all__ = ["add_json_flag", "add_model_argument", "add_output_argument", "output
 
 
 def add_limit_options(parser) -> None:
-    """``--max-memory`` and ``--max-nodes`` (:mod:`apverify.resources`), on every command."""
+    """``--max-memory``, ``--max-nodes``, ``--max-work`` and ``--max-seconds``
+    (:mod:`apverify.resources`), on every command."""
     from apverify import resources
 
     parser.add_argument("--max-memory", metavar="BYTES", default=None,
@@ -40,6 +41,9 @@ def add_limit_options(parser) -> None:
     parser.add_argument("--max-work", metavar="N", type=float, default=None,
                         help="refuse point-based solves estimated to need more than N multiply-adds "
                              f"(default {float(resources.DEFAULT_MAX_WORK):g})")
+    parser.add_argument("--max-seconds", metavar="S", type=float, default=None,
+                        help="wall-clock limit: stop the work after S seconds (polled in the engines' loops) "
+                             "with exit 2 and a line saying what was completed (default: none)")
     parser.add_argument("--blas-threads", metavar="N", type=int, default=None,
                         help="threads of numpy's BLAS pool (default 1: apverify's products are small, "
                              "and a wide pool on shared cores is 5-10x slower; a BLAS variable such as "
@@ -60,7 +64,8 @@ def blas_threads_from_args(args) -> int | None:
 
 
 def limits_from_args(args):
-    """The :class:`~apverify.resources.Limits` of ``--max-memory`` / ``--max-nodes``."""
+    """The :class:`~apverify.resources.Limits` of ``--max-memory`` / ``--max-nodes`` /
+    ``--max-work`` / ``--max-seconds`` (its deadline counted from now)."""
     from apverify import resources
     from apverify.errors import UsageError
 
@@ -76,9 +81,13 @@ def limits_from_args(args):
     work = getattr(args, "max_work", None)
     if work is not None and not (math.isfinite(work) and work >= 1):
         raise UsageError(f"--max-work: expected a finite number >= 1, found {work}")
-    return resources.Limits(max_memory=lim.max_memory if mem is None else mem,
-                            max_nodes=lim.max_nodes if nodes is None else nodes,
-                            max_work=lim.max_work if work is None else int(work))
+    seconds = getattr(args, "max_seconds", None)
+    if seconds is not None and not (math.isfinite(seconds) and seconds > 0):
+        raise UsageError(f"--max-seconds: expected a finite number > 0, found {seconds}")
+    out = resources.Limits(max_memory=lim.max_memory if mem is None else mem,
+                           max_nodes=lim.max_nodes if nodes is None else nodes,
+                           max_work=lim.max_work if work is None else int(work))
+    return resources.with_deadline(out, seconds)
 
 
 def load_cli_model(source: str, *, people: bool = False, enumerates: bool = False):

@@ -118,6 +118,9 @@ def run(args) -> int:
             if not args.budget_seconds > 0:
                 raise UsageError(f"--budget-seconds: expected a number > 0, found {args.budget_seconds:g}")
             options.setdefault("budget_seconds", args.budget_seconds)
+        left = resources.seconds_left()
+        if left is not None and bounded:   # anytime: --max-seconds caps the bounds' budget (default 120 s)
+            options["budget_seconds"] = max(min(options.get("budget_seconds") or 120.0, 0.9 * left), 1e-3)
         options.setdefault("quiet", bool(args.quiet or getattr(args, "json", False)))
     elif args.budget_seconds is not None:
         raise UsageError(f"--budget-seconds: {args.claim} has no bounds method (it decides on the exhaustive tree)")

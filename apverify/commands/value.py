@@ -98,6 +98,11 @@ def _run_bounds(args, model, b) -> int:
     budget = 60.0 if args.budget_seconds is None else args.budget_seconds
     if not budget > 0:
         raise UsageError(f"--budget-seconds: expected a number > 0, found {budget:g}")
+    from apverify.resources import seconds_left
+
+    left = seconds_left()
+    if left is not None:        # anytime: --max-seconds caps the budget, the interval reached is the answer
+        budget = max(min(budget, 0.9 * left), 1e-3)
     try:
         from apverify import resources
 
