@@ -19,6 +19,7 @@ instead of exiting, so tests can call it; the console script exits with it:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import importlib
 import pkgutil
@@ -86,7 +87,8 @@ def main(argv=None) -> int:
 
         limits, threads = limits_from_args(args), blas_threads_from_args(args)
         explicit = getattr(args, "blas_threads", None) is not None
-        with resources.using(limits), resources.blas_threads(threads, {} if explicit else None):
+        with resources.using(limits), resources.blas_threads(threads, {} if explicit else None), \
+                _wall_clock_guard(limits):
             return int(args._run(args))
     except SystemExit as exc:  # --help, --version, --list: argparse's own clean exits
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)
@@ -116,6 +118,53 @@ def main(argv=None) -> int:
         return EXIT_OK
     except Exception:   # noqa: BLE001 - a bug: never exit 1, which means "violated"
         return _internal()
+
+
+#: Seconds past ``--max-seconds`` after which :func:`_wall_clock_guard` stops work that has not
+#: reached one of the engines' polls (:func:`apverify.resources.poll`): max(GRACE, 10% of the limit).
+WALL_CLOCK_GRACE = 1.0
+
+
+@contextlib.contextmanager
+def _wall_clock_guard(limits):
+    """A backstop for ``--max-seconds``: the engines poll the deadline in their loops and stop
+    cleanly, saying what they completed; code between two polls (one long numpy call, a user's
+    policy, a check's own loop) is stopped by SIGALRM shortly after the deadline, with the same
+    one-line error. Only in the main thread; an alarm already set (a caller's) is kept and
+    restored."""
+    import signal
+    import threading
+    import time
+
+    deadline = getattr(limits, "deadline", None)
+    if deadline is None or threading.current_thread() is not threading.main_thread() \
+            or not hasattr(signal, "setitimer"):
+        yield
+        return
+    from apverify import resources
+    from apverify.errors import TimeLimitExceeded
+
+    delay = max(deadline - time.time(), 0.0) + max(WALL_CLOCK_GRACE, 0.1 * (limits.max_seconds or 0))
+    started = time.monotonic()
+    old_delay, old_interval = signal.getitimer(signal.ITIMER_REAL)
+    if old_delay and old_delay <= delay:       # the caller's alarm comes first: leave it alone
+        yield
+        return
+
+    def stop(signum, frame):
+        raise TimeLimitExceeded(resources.time_message(limits, "the work (between two of the engines' polls)"),
+                                seconds=limits.max_seconds)
+
+    old_handler = signal.signal(signal.SIGALRM, stop)
+    signal.setitimer(signal.ITIMER_REAL, delay)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old_handler)
+        if old_delay:
+            left = old_delay - (time.monotonic() - started)
+            signal.setitimer(signal.ITIMER_REAL, max(left, 1e-3), old_interval)
 
 
 #: A write that failed for lack of room or rights (the output's fault, not a bug): exit 2, one line.

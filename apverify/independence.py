@@ -127,17 +127,34 @@ def _determined(p_j, Tdist) -> bool:
     return bool(np.all(((joint != 0).sum(axis=0)) <= 1))
 
 
-def _pair_dependence(b, T, Oa, ja, Ob, jb, m, exact: bool):
-    """Largest |Pr(z,z',s_m)Pr(s_m) - Pr(z,s_m)Pr(z',s_m)| over values, with its arguments."""
+#: Reading pairs (x, y) of two sensors up to which :func:`_pair_dependence` loops over them one by one
+#: (the numbers it has always reported); larger tables (a sensor with 3000 readings: 9·10^6 pairs, a
+#: hang) are evaluated in blocks of products, and their exact confirmation at the float winner only.
+PAIR_LOOP_MAX = 4096
+#: Floats of one block of the vectorised evaluation (pairs × states).
+PAIR_BLOCK_FLOATS = 1 << 22
+
+
+def _pair_dependence(b, T, Oa, ja, Ob, jb, m, exact: bool, only=None):
+    """Largest |Pr(z,z',s_m)Pr(s_m) - Pr(z,s_m)Pr(z',s_m)| over values, with its arguments.
+
+    ``only=(x, y)`` evaluates that pair alone (the exact confirmation of a float winner found
+    among more than :data:`PAIR_LOOP_MAX` pairs)."""
+    from apverify import resources
+
+    if not exact and only is None and Oa.shape[1] * Ob.shape[1] > PAIR_LOOP_MAX:
+        return _pair_dependence_blocks(b, T, Oa, ja, Ob, jb, m)
     mp = (lambda A, k: _mpow(A, k)) if exact else (lambda A, k: np.linalg.matrix_power(A, k))
     pa = b @ mp(T, ja)
     pb = b @ mp(T, jb)
     ps = b @ mp(T, m)
     best = (0, None)
-    for x in range(Oa.shape[1]):
+    xs = range(Oa.shape[1]) if only is None else [only[0]]
+    for x in xs:
+        resources.poll("the conditional-independence hypothesis (pairs of readings)")
         va = pa * Oa[:, x]
         ma = va @ mp(T, m - ja)
-        for y in range(Ob.shape[1]):
+        for y in (range(Ob.shape[1]) if only is None else [only[1]]):
             mb = (pb * Ob[:, y]) @ mp(T, m - jb)
             joint = ((va @ mp(T, jb - ja)) * Ob[:, y]) @ mp(T, m - jb)
             d = joint * ps - ma * mb
@@ -146,6 +163,39 @@ def _pair_dependence(b, T, Oa, ja, Ob, jb, m, exact: bool):
                 best = (d[k], (x, y, k, joint[k] / ps[k] if ps[k] else 0, ma[k] / ps[k] if ps[k] else 0,
                                mb[k] / ps[k] if ps[k] else 0))
     return best
+
+
+def _pair_dependence_blocks(b, T, Oa, ja, Ob, jb, m):
+    """:func:`_pair_dependence` in floats over every (x, y) at once, in blocks of rows x: the
+    first largest |d| in (x, y, s) order, as the loop finds it."""
+    from apverify import resources
+
+    mp = np.linalg.matrix_power
+    pa, pb, ps = b @ mp(T, ja), b @ mp(T, jb), b @ mp(T, m)
+    Pa, Pab, Pb = mp(T, m - ja), mp(T, jb - ja), mp(T, m - jb)
+    VA = (pa[:, None] * Oa).T                  # (X, S)
+    MA = VA @ Pa                               # (X, S)
+    MB = (pb[:, None] * Ob).T @ Pb             # (Y, S)
+    W = VA @ Pab                               # (X, S)
+    S, Y = T.shape[0], Ob.shape[1]
+    rows = max(1, PAIR_BLOCK_FLOATS // max(1, Y * S))
+    best_val, best_at = 0.0, None
+    for x0 in range(0, len(VA), rows):
+        resources.poll("the conditional-independence hypothesis (pairs of readings)",
+                       f"{x0:,} of {len(VA):,} readings")
+        Wx = W[x0:x0 + rows]                                           # (x, S)
+        joint = np.einsum("xs,sy,sk->xyk", Wx, Ob, Pb)                 # (x, Y, S)
+        d = joint * ps - MA[x0:x0 + rows, None, :] * MB[None, :, :]
+        flat = int(np.argmax(np.abs(d)))
+        v = float(np.abs(d).flat[flat])
+        if v > abs(best_val):
+            x, y, k = np.unravel_index(flat, d.shape)
+            best_val, best_at = d[x, y, k], (int(x0 + x), int(y), int(k), joint[x, y, k])
+    if best_at is None:
+        return (0, None)
+    x, y, k, j = best_at
+    return (best_val, (x, y, k, j / ps[k] if ps[k] else 0, MA[x, k] / ps[k] if ps[k] else 0,
+                       MB[y, k] / ps[k] if ps[k] else 0))
 
 
 def _mpow(A, k):
@@ -204,8 +254,10 @@ def decide_multistep_ci(model, beliefs, horizon: int, *, tol: float = 1e-12) -> 
     if worst is not None:
         d, _, (mv, m, bi, i, ja, k, jb) = worst
         Tx = _frac(dict(trans)[mv])
+        big = model.sensors[i].shape[1] * model.sensors[k].shape[1] > PAIR_LOOP_MAX
         dx, (x, y, s, pj, pa, pb) = _pair_dependence(_frac(B[bi]), Tx, _frac(model.sensors[i]), ja,
-                                                     _frac(model.sensors[k]), jb, m, True)
+                                                     _frac(model.sensors[k]), jb, m, True,
+                                                     only=worst[1][:2] if big else None)
         if dx != 0:
             where = "" if mv is None else f" with movement {mv} held fixed"
             return Hypothesis(

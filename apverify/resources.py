@@ -139,7 +139,9 @@ def poll(what: str = "the work", completed: str | None = None) -> None:
     now = time.time()
     if now <= lim.deadline:
         return
-    raise TimeLimitExceeded(time_message(lim, what, completed, now), seconds=lim.max_seconds, completed=completed)
+    exc = TimeLimitExceeded(time_message(lim, what, completed, now), seconds=lim.max_seconds, completed=completed)
+    exc.flag = lim.deadline_flag
+    raise exc
 
 
 def time_message(lim: Limits, what: str, completed: str | None = None, now: float | None = None) -> str:

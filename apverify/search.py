@@ -7,8 +7,12 @@ fewest states, sensors and the shortest horizon. Each counterexample is saved as
 ``apverify/model@1`` file with the exact command that replays it.
 
 The search is seeded (``seed``) and bounded in wall time (``budget_seconds``, split evenly
-between families); an instance that cannot be built is skipped, a check that raises is
-reported, never hidden.
+between families): each check runs under its family's deadline (:func:`apverify.resources.time_limit`,
+polled by the engines), so one large instance cannot overrun it — a check stopped there counts as
+tried (``per_family[f]["stopped"]``), not as a counterexample; shrinking a found example stops at
+the same deadline (the example found so far is kept). An instance that cannot be built is
+skipped, a check that raises is reported, never hidden. A ``--max-seconds`` of the command
+around the search is obeyed too (the earlier deadline wins) and stops the whole search.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from pathlib import Path
 from hypothesis import HealthCheck, Phase, find, settings, strategies as st
 from hypothesis.errors import NoSuchExample, Unsatisfiable
 
-from apverify.errors import UsageError
+from apverify import resources
+from apverify.errors import TimeLimitExceeded, UsageError
 
 __all__ = ["FAMILIES", "family_strategy", "Counterexample", "SearchResult", "search"]
 
@@ -89,6 +94,11 @@ class SearchResult:
     per_family: dict = field(default_factory=dict)
 
 
+class _OutOfTime(BaseException):
+    """A family's share is spent: raised through :func:`hypothesis.find` (which re-raises
+    exceptions that are not ``Exception``\ s at once, instead of drawing up to ``max_examples``)."""
+
+
 def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds: float = 30.0,
            seed: int = 0, max_horizon: int = 3, out_dir=None, include_vacuous: bool = False,
            check_seed: int = 0, options: dict | None = None) -> SearchResult:
@@ -101,8 +111,8 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
     families : sequence of str
         Instance families (:data:`FAMILIES`).
     budget_seconds : float
-        Wall-time budget for generation, split between families (shrinking a found example
-        may run past it, by at most one budget share).
+        Wall-time budget, split between families: generation, the checks and shrinking stop at
+        each family's deadline (a check is stopped inside its engine; module docstring).
     seed : int
         Seeds the search (hypothesis's random source).
     max_horizon : int
@@ -126,7 +136,9 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
     rng = random.Random(seed)
     cache: dict = {}
 
-    def evaluate(item):
+    stopped = {"outer": None, "by_family": {}}
+
+    def evaluate(item, fam=None, deadline=None):
         if item in cache:
             return cache[item]
         spec, h = item
@@ -135,8 +147,15 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
         except Exception:  # noqa: BLE001 - e.g. a budget larger than the sensor count
             cache[item] = None
             return None
+        left = None if deadline is None else max(deadline - time.time(), 1e-3)
         try:
-            out = claim.check(model, horizon=h, seed=check_seed, **options)
+            with resources.time_limit(left, "--budget-seconds"):
+                out = claim.check(model, horizon=h, seed=check_seed, **options)
+        except TimeLimitExceeded as exc:
+            if getattr(exc, "flag", None) != "--budget-seconds":
+                raise                       # the command's --max-seconds: the whole search stops
+            stopped["by_family"][fam] = stopped["by_family"].get(fam, 0) + 1
+            out = None                      # the family's share ran out inside this check
         except Exception as exc:  # noqa: BLE001 - reported, not hidden
             res.errors.append(f"{spec} h={h}: {type(exc).__name__}: {exc}")
             out = None
@@ -145,13 +164,17 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
         return out
 
     for fam in families:
-        deadline = time.monotonic() + share
+        deadline = time.time() + share
         found_during: list = []
 
-        def failing(item, deadline=deadline, found_during=found_during):
-            if not found_during and time.monotonic() > deadline:
-                return False  # budget spent: let hypothesis finish quickly
-            out = evaluate(item)
+        def failing(item, deadline=deadline, found_during=found_during, fam=fam):
+            if stopped["outer"] is not None or time.time() > deadline:
+                raise _OutOfTime()   # hypothesis would go on drawing up to max_examples: stop find()
+            try:
+                out = evaluate(item, fam, deadline)
+            except TimeLimitExceeded as exc:   # --max-seconds: stop, raised again after find()
+                stopped["outer"] = exc
+                return False
             if out is None:
                 return False
             bad = out.verdict == "violated" or (include_vacuous and out.conclusion is False)
@@ -166,9 +189,23 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
         try:
             spec, h = find(family_strategy(fam, max_horizon), failing, settings=cfg,
                            random=random.Random(rng.random()))
+        except _OutOfTime:
+            if stopped["outer"] is not None:
+                raise stopped["outer"] from None
+            if found_during:            # the share ended while shrinking: the smallest example so far
+                spec, h = found_during[-1]
+            else:
+                res.per_family[fam] = {"found": False, "tried": res.examples_tried - tried_before,
+                                       "stopped": stopped["by_family"].get(fam, 0)}
+                continue
         except (NoSuchExample, Unsatisfiable):
-            res.per_family[fam] = {"found": False, "tried": res.examples_tried - tried_before}
+            if stopped["outer"] is not None:
+                raise stopped["outer"]
+            res.per_family[fam] = {"found": False, "tried": res.examples_tried - tried_before,
+                                   "stopped": stopped["by_family"].get(fam, 0)}
             continue
+        if stopped["outer"] is not None:
+            raise stopped["outer"]
         out = evaluate((spec, h))
         cx = Counterexample(claim_id, fam, spec, h, out.verdict, out.to_json())
         if out_dir is not None:
@@ -183,5 +220,5 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
             cx.replay = f"apverify check {claim_id} {spec} --horizon {h} --seed {check_seed}"
         res.counterexamples.append(cx)
         res.per_family[fam] = {"found": True, "tried": res.examples_tried - tried_before, "spec": spec,
-                               "horizon": h}
+                               "horizon": h, "stopped": stopped["by_family"].get(fam, 0)}
     return res

@@ -51,6 +51,8 @@ from pathlib import Path
 from typing import Iterable
 
 from apverify.errors import UsageError
+from apverify import resources
+from apverify.errors import TimeLimitExceeded
 from apverify.resources import BLAS_THREAD_VARIABLES  # re-exported
 
 __all__ = ["Task", "default_tasks", "run_task", "run_suite", "read_results", "RESULTS_FILE",
@@ -131,6 +133,8 @@ def run_task(task: Task) -> dict:
         record["result"] = result.to_json()
         record["verdict"] = result.verdict
         record["source"] = result.source
+    except TimeLimitExceeded:
+        raise                     # --max-seconds: the suite stops (run_suite), the task is not an error
     except Exception as exc:  # noqa: BLE001 - a suite reports failures, it does not stop
         record["verdict"] = "error"
         record["error"] = f"{type(exc).__name__}: {exc}"
@@ -285,6 +289,12 @@ def run_suite(tasks: list[Task], out_dir, *, workers: int | None = None,
                     bar.update(1)
             else:
                 _run_local(todo, workers or os.cpu_count() or 1, writer, bar, blas_threads)
+        except TimeLimitExceeded as exc:   # --max-seconds: say what is kept and how to go on
+            n = len({r["task"]["key"] for r in read_results(out)} & set(unique))
+            where = str(exc).split("; completed:")[0].split("; nothing completed")[0]
+            raise TimeLimitExceeded(f"{where}; completed: {n} of {len(unique)} "
+                                    f"results, kept in {out / RESULTS_FILE} (run the same command again to "
+                                    "resume)", seconds=exc.seconds, completed=f"{n} of {len(unique)} results") from None
         finally:
             bar.close()
             writer.close()
@@ -373,11 +383,18 @@ def _run_local(todo, workers, writer, bar, blas_threads=1) -> None:
                         break
                 if broken is not None or not running:
                     break
-                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                left = resources.seconds_left()
+                finished, _ = wait(running, return_when=FIRST_COMPLETED, timeout=left)
+                if not finished and left is not None:      # --max-seconds passed while tasks ran
+                    _stop_workers(pool, running)
+                    resources.poll("the suite's running checks")
                 for fut in finished:
                     t = running.pop(fut)
                     try:
                         rec = fut.result()
+                    except TimeLimitExceeded:          # the worker's check reached --max-seconds
+                        _stop_workers(pool, running)
+                        raise
                     except BrokenProcessPool as exc:   # a worker died: retry what was running
                         broken = exc
                         running[fut] = t
@@ -403,6 +420,20 @@ def _run_local(todo, workers, writer, bar, blas_threads=1) -> None:
                 rec = _run_alone(t, blas_threads)
                 writer.write(_died_record(t, MAX_ATTEMPTS, detail) if rec is None else rec)
             bar.update(1)
+
+
+def _stop_workers(pool, running) -> None:
+    """End a pool at once: its queued tasks cancelled, its running workers terminated (their
+    results are lost; the journal keeps every finished one)."""
+    for fut in running:
+        fut.cancel()
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.terminate()
+        except Exception:  # noqa: BLE001 - already gone
+            pass
 
 
 def _run_alone(task: Task, blas_threads) -> dict | None:

@@ -329,6 +329,7 @@ class BoundsEngine:
             P = B
             T = k.transition(())
             for j in range(1, n):
+                resources.poll("the bounds engine's frontier")
                 P = P @ T
                 preds.append(P)
                 L = L + g ** j * k.rho(P)
@@ -399,10 +400,12 @@ class BoundsEngine:
             if not self.kernel.base.is_feasible(key):
                 continue
             rows = np.asarray(rows, dtype=np.intp)
+            resources.poll("the bounds engine's informative step")
             post, probs = k.update(B[rows], key)
             val = rho0[rows].copy()
             P = post
             for j in range(1, n):
+                resources.poll("the bounds engine's informative step")
                 if j > 1:
                     P = P @ T
                 val = val + g ** j * (probs * k.rho(P)).sum(axis=1)
