@@ -125,23 +125,54 @@ def with_deadline(limits: Limits, seconds: float | None, flag: str = "--max-seco
 
 
 def poll(what: str = "the work", completed: str | None = None) -> None:
-    """Raise :class:`~apverify.errors.TimeLimitExceeded` once the deadline in force has passed.
+    """Stop the work where it happens once a limit is reached while it runs.
 
-    The engines call it in their loops (the tree's expansion per action and level, PBVI's
-    backups, exact VI's steps, the bounds' refinement), so that ``--max-seconds`` stops the work
-    where it happens; ``what`` says where it stopped and ``completed`` what was done (the
-    command may add its partial result). Costs one list lookup when no deadline is set."""
+    The engines call it in their loops (the tree's expansion per action and level, its deepest
+    level's blocks, PBVI's backups, exact VI's steps, the bounds' refinement): it raises
+    :class:`~apverify.errors.TimeLimitExceeded` once the deadline in force (``--max-seconds``)
+    has passed, and :class:`~apverify.errors.ResourceLimitExceeded` once the resident size added
+    since the limits were set (:func:`using`) exceeds ``--max-memory`` (read at most every
+    :data:`MEMORY_POLL_SECONDS`). ``what`` says where it stopped and ``completed`` what was done.
+    Costs a list lookup and a clock read between the memory reads."""
     if not _CURRENT:
         return
     lim = _CURRENT[-1]
-    if lim.deadline is None:
-        return
     now = time.time()
-    if now <= lim.deadline:
+    if now - _MEMORY_POLL[0] >= MEMORY_POLL_SECONDS:
+        _MEMORY_POLL[0] = now
+        rss = resident_bytes()
+        if rss is not None and rss - _BASE_RSS[-1] > lim.max_memory:
+            raise ResourceLimitExceeded(
+                f"--max-memory {format_bytes(lim.max_memory)}: stopped in {what}, the work holding "
+                f"{format_bytes(rss - _BASE_RSS[-1])} (resident, beyond the {format_bytes(_BASE_RSS[-1])} held "
+                f"before it)" + (f"; completed: {completed}" if completed else "")
+                + "; use a smaller request or raise --max-memory")
+    if lim.deadline is None or now <= lim.deadline:
         return
     exc = TimeLimitExceeded(time_message(lim, what, completed, now), seconds=lim.max_seconds, completed=completed)
     exc.flag = lim.deadline_flag
     raise exc
+
+
+#: Seconds between two reads of the resident size by :func:`poll` (a read of /proc/self/statm).
+MEMORY_POLL_SECONDS = 0.05
+_MEMORY_POLL = [0.0]
+_BASE_RSS: list[int] = [0]
+
+
+def resident_bytes() -> int | None:
+    """This process's resident set size in bytes (Linux ``/proc/self/statm``), or None."""
+    try:
+        with open("/proc/self/statm", "rb") as f:
+            return int(f.read().split()[1]) * _PAGE
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+try:
+    _PAGE = os.sysconf("SC_PAGE_SIZE")
+except (ValueError, OSError, AttributeError):  # pragma: no cover
+    _PAGE = 4096
 
 
 def time_message(lim: Limits, what: str, completed: str | None = None, now: float | None = None) -> str:
@@ -204,10 +235,12 @@ def current() -> Limits:
 def using(limits: Limits):
     """Make ``limits`` the ones :func:`current` returns inside the ``with`` block."""
     _CURRENT.append(limits)
+    _BASE_RSS.append(resident_bytes() or 0)   # poll() charges the work with what it adds
     try:
         yield limits
     finally:
         _CURRENT.pop()
+        _BASE_RSS.pop()
 
 
 _UNITS = {"": 1, "B": 1, "K": 1 << 10, "KB": 1 << 10, "KIB": 1 << 10, "M": 1 << 20, "MB": 1 << 20,

@@ -96,7 +96,7 @@ class SearchResult:
 
 class _OutOfTime(BaseException):
     """A family's share is spent: raised through :func:`hypothesis.find` (which re-raises
-    exceptions that are not ``Exception``\ s at once, instead of drawing up to ``max_examples``)."""
+    exceptions that are not ``Exception`` subclasses at once, instead of drawing up to ``max_examples``)."""
 
 
 def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds: float = 30.0,

@@ -28,7 +28,7 @@ import numbers
 
 import numpy as np
 
-from apverify.errors import PolicyError
+from apverify.errors import PolicyError, TimeLimitExceeded
 from apverify.policy import AlphaVectorPolicy, Policy, load_policy
 
 __all__ = ["load_user_policy", "CheckedPolicy", "check_action", "check_alpha_vectors", "PolicyError"]
@@ -120,8 +120,8 @@ class CheckedPolicy(Policy):
         except SystemExit as exc:
             raise PolicyError(f"{self.name}: the policy called sys.exit({exc.code!r}){' ' + where if where else ''}; "
                               "a policy returns an action") from None
-        except (KeyboardInterrupt, PolicyError):
-            raise
+        except (KeyboardInterrupt, PolicyError, TimeLimitExceeded):
+            raise                  # Ctrl-C, and --max-seconds reached inside the policy, are not its errors
         except Exception as exc:  # noqa: BLE001 - the user's code failed: their error, named
             detail = " ".join(str(exc).split())
             raise PolicyError(f"{self.name}: the policy raised {type(exc).__name__}"

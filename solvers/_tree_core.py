@@ -443,9 +443,14 @@ def _expected_terminals(view: ModelView, parts) -> list:
     shared = len({id(B) for B, _ in parts}) == 1
     cache = {} if shared else None
     if not view.exact:
-        return [_expected_terminal(view, B, *view.kernel(a)[:2], cache) for B, a in parts]
+        out = []
+        for i, (B, a) in enumerate(parts):
+            resources.poll("the belief tree's deepest level", f"{i} of {len(parts)} actions scored")
+            out.append(_expected_terminal(view, B, *view.kernel(a)[:2], cache))
+        return out
     posts, layout = [], []
     for B, a in parts:
+        resources.poll("the belief tree's deepest level (exact)")
         post, probs = _update(B, *view.kernel(a)[:2], cache)
         live = (probs > 0).astype(bool)
         posts.append(post[live])
