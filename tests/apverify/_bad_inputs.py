@@ -566,8 +566,131 @@ def build_corpus(root) -> list[Case]:
         "search out a file": ["search", "thm4-greedy-bound", "--budget-seconds", "30", "--out", str(out_file)],
         "info 4 KB spec token": ["info", "ring:cells=" + "9" * 4000],
     }
+    lines.update(_policy_and_limit_lines(root, good))
     cases += [Case(f"argv: {k}", argv=v) for k, v in lines.items()]
     return cases
+
+
+#: A module of bad policies (named by file, ``FILE.py:attr``: the corpus runs from the repository).
+BAD_POLICIES = """
+import sys
+def p99(b): return (99,)
+def pnone(b): return None
+def pfoo(b): return 'foo'
+def pover(b): return (0, 1)
+def punsorted(b): return (2, 0)
+def phalf(b): return (0.5,)
+def pbool(b): return (True,)
+def pnested(b): return ((0,),)
+def praise(b): raise RuntimeError('boom')
+def pzero(b): return 1 / 0
+def pexit(b): sys.exit(0)
+def pexit3(b): sys.exit(3)
+def pkw(*, belief): return (0,)
+def p4(a, b, c, d): return (0,)
+def pnoargs(): return (0,)
+def plen(b): return [(0,)] * 2
+policy = 42
+text = 'a string'
+class K: pass
+"""
+
+#: Alpha-vector files that are data, not policies of a 3-state model: (name, text).
+BAD_ALPHA = {
+    "wrong-width.json": {"vectors": [[1, 2]], "actions": [[0]]},
+    "ragged.json": {"vectors": [[1, 2, 3], [1, 2]], "actions": [[0], [1]]},
+    "action-7.json": {"vectors": [[1, 2, 3]], "actions": [[7]]},
+    "action-x.json": {"vectors": [[1, 2, 3]], "actions": ["x"]},
+    "action-dict.json": {"vectors": [[1, 2, 3]], "actions": [{"a": 1}]},
+    "action-index.json": {"vectors": [[1, 2, 3]], "actions": [0]},
+    "action-unsorted.json": {"vectors": [[1, 2, 3]], "actions": [[2, 0]]},
+    "null-entry.json": {"vectors": [[1, None, 3]], "actions": [[0]]},
+    "string-entry.json": {"vectors": [[1, "2", 3]], "actions": [[0]]},
+    "horizon-list.json": {"vectors": [[1, 2, 3]], "actions": [[0]], "horizon": [1]},
+    "horizon-negative.json": {"vectors": [[1, 2, 3]], "actions": [[0]], "horizon": -1},
+    "no-vectors.json": {"vectors": [], "actions": []},
+    "fewer-actions.json": {"vectors": [[1, 2, 3], [3, 2, 1]], "actions": [[0]]},
+    "nan-entry.json": '{"format": "apverify/alpha@1", "vectors": [[1, NaN, 3]], "actions": [[0]]}',
+    "infinity-entry.json": '{"format": "apverify/alpha@1", "vectors": [[1, Infinity, 3]], "actions": [[0]]}',
+    "horizon-1e400.json": '{"format": "apverify/alpha@1", "vectors": [[1, 2, 3]], "actions": [[0]], "horizon": 1e400}',
+    "action-minus-1.alpha": "-1\n1 2 3\n",
+    "wrong-widths.alpha": "0\n1 2 3\n\n1\n1 2\n",
+    "width-2.alpha": "0\n1 2\n",
+    "odd-lines.alpha": "0\n1 2 3\n1\n",
+    "nan.alpha": "0\nnan 2 3\n",
+    "action-float.alpha": "0.5\n1 2 3\n",
+}
+
+
+def _policy_and_limit_lines(root: Path, good: str) -> dict:
+    """issue 24, left: users' policies in ``value --policy`` and ``check -o policy=`` (one loader),
+    limits enforced where the work happens, ``--tangents`` on state rewards."""
+    mod = _write(root / "bad_policies.py", BAD_POLICIES)
+    _write(root / "syntax_error_policy.py", "def f(:\n")
+    _write(root / "raising_import_policy.py", "raise RuntimeError('module is broken')\n")
+    _write(root / "exiting_import_policy.py", "import sys\nsys.exit(0)\n")
+    out: dict = {}
+    specs = {f"{name}": f"{mod}:{name}" for name in
+             ("p99", "pnone", "pfoo", "pover", "punsorted", "phalf", "pbool", "pnested", "praise", "pzero",
+              "pexit", "pexit3", "pkw", "p4", "pnoargs", "plen", "policy", "text", "K", "nothing")}
+    specs.update({"os:getcwd": "os:getcwd", "os.path:join": "os.path:join", "no such module": "no_such_module_xyz:f",
+                  "syntax error": f"{root / 'syntax_error_policy.py'}:f",
+                  "raising import": f"{root / 'raising_import_policy.py'}:f",
+                  "exiting import": f"{root / 'exiting_import_policy.py'}:f",
+                  "missing .py file": f"{root / 'nosuch.py'}:f", "empty attr": f"{mod}:",
+                  "missing alpha file": str(root / "nosuch.alpha")})
+    for name, body in BAD_ALPHA.items():
+        text = body if isinstance(body, str) else json.dumps(dict(format="apverify/alpha@1", **body))
+        specs[f"alpha {name}"] = str(_write(root / name, text))
+    for label, spec in specs.items():
+        out[f"value policy {label}"] = ["value", good, "--horizon", "2", "--policy", spec]
+        out[f"check policy {label}"] = ["check", "thm5-submodular", good, "--horizon", "2", "-o", f"policy={spec}"]
+    out["value bounds policy (0.5,)"] = ["value", good, "--horizon", "2", "--solver", "bounds", "--budget-seconds", "5",
+                                         "--policy", specs["phalf"]]
+    out["check policy not a string"] = ["check", "thm5-submodular", good, "-o", "policy=42"]
+    out["check policy on a check without policies"] = ["check", "thm1-rho-to-ir", good, "-o", f"policy={specs['p99']}"]
+    # limits where the work happens: refused from the whole tree's estimate, or stopped at the limit
+    long_tree = ["ring:cells=8,k=3", "--horizon", "4", "--max-nodes", "1000000000", "--max-work", "1e15"]
+    out.update({
+        "value ring8 h4 max-memory 200M": ["value", "ring:cells=8,k=3", "--horizon", "4", "--max-memory", "200M"],
+        "value ring8 h6": ["value", "ring:cells=8,k=3", "--horizon", "6"],
+        "solve ring8 h5": ["solve", "ring:cells=8,k=3", "--solver", "tree", "--horizon", "5"],
+        "qtable ring8 h5": ["qtable", "ring:cells=8,k=3", "--horizon", "5"],
+        "value readings 100000": ["value", "random:readings=100000", "--horizon", "2"],
+        "check readings 100000": ["check", "thm4-greedy-bound", "random:readings=100000", "-o", "method=tree"],
+        "value ring8 h4 max-seconds 1": ["value", *long_tree, "--max-seconds", "1"],
+        "solve ring8 h4 max-seconds 1": ["solve", *long_tree, "--solver", "tree", "--max-seconds", "1"],
+        "value pbvi max-seconds 1": ["value", "ring:cells=20,k=3", "--solver", "pbvi", "--tangents", "per-state:3",
+                                     "--beliefs", "500", "--horizon", "40", "--max-seconds", "1"],
+        "check tree max-seconds 1": ["check", "thm4-greedy-bound", "ring:cells=8,k=3", "--horizon", "4", "-o",
+                                     "method=tree", "--max-nodes", "1000000000", "--max-work", "1e15",
+                                     "--max-seconds", "1", "--quiet"],
+        "value ring6 h4 max-memory 60M (stopped at work)": ["value", "ring:cells=6,k=3", "--horizon", "4",
+                                                            "--max-memory", "60M", "--max-nodes", "1000000000"],
+        "suite max-seconds 1": ["suite", good, "ring:cells=4,k=2", "--horizon", "3", "--out", str(root / "s5"),
+                                "--workers", "1", "--no-progress", "--no-plots", "--max-seconds", "1"],
+        "search max-seconds 1": ["search", "lemma-monotone", "--budget-seconds", "60", "--max-seconds", "1",
+                                 "--out", str(root / "search-out")],
+        "value max-seconds 0": ["value", good, "--horizon", "1", "--max-seconds", "0"],
+        "value max-seconds -1": ["value", good, "--horizon", "1", "--max-seconds", "-1"],
+        "value max-seconds nan": ["value", good, "--horizon", "1", "--max-seconds", "nan"],
+        "check max-seconds inf": ["check", "thm4-greedy-bound", good, "--max-seconds", "inf"],
+        "suite max-seconds abc": ["suite", good, "--out", str(root / "s6"), "--max-seconds", "abc"],
+    })
+    # --tangents would add an entropy reward to a state-reward POMDP
+    tiger = str(_write(root / "tiger-state-reward.pomdp", GOOD_POMDP))
+    out.update({
+        "solve pbvi tangents on state rewards": ["solve", tiger, "--solver", "pbvi", "--horizon", "3", "--tangents",
+                                                 "per-state:3"],
+        "value pbvi tangents on state rewards": ["value", tiger, "--solver", "pbvi", "--horizon", "3", "--tangents",
+                                                 "per-state:3"],
+        "value tree tangents on state rewards": ["value", tiger, "--horizon", "2", "--tangents", "per-state:2"],
+        "value exact-vi tangents on state rewards": ["value", tiger, "--solver", "exact-vi", "--horizon", "2",
+                                                     "--tangents", "per-state:2"],
+        "value policy with tangents": ["value", good, "--horizon", "1", "--policy", specs["p99"], "--tangents",
+                                       "per-state:2"],
+    })
+    return out
 
 
 def _write(path: Path, text: str) -> Path:
