@@ -665,8 +665,8 @@ def _policy_and_limit_lines(root: Path, good: str) -> dict:
         "check tree max-seconds 1": ["check", "thm4-greedy-bound", "ring:cells=8,k=3", "--horizon", "4", "-o",
                                      "method=tree", "--max-nodes", "1000000000", "--max-work", "1e15",
                                      "--max-seconds", "1", "--quiet"],
-        "value ring6 h4 max-memory 60M (stopped at work)": ["value", "ring:cells=6,k=3", "--horizon", "4",
-                                                            "--max-memory", "60M", "--max-nodes", "1000000000"],
+        # (the memory stop at work is measured on the resident size a fresh process adds, so it is
+        # tested in a subprocess, tests/apverify/test_limits_at_work.py, not in this long-lived worker)
         "suite max-seconds 1": ["suite", good, "ring:cells=4,k=2", "--horizon", "3", "--out", str(root / "s5"),
                                 "--workers", "1", "--no-progress", "--no-plots", "--max-seconds", "1"],
         "search max-seconds 1": ["search", "lemma-monotone", "--budget-seconds", "60", "--max-seconds", "1",

@@ -105,7 +105,7 @@ def refused_cleanly(r) -> bool:
 @pytest.mark.slow
 def test_every_bad_input_is_refused_with_exit_2_and_one_line(tmp_path):
     cases, results = run_corpus(tmp_path)
-    assert len(cases) >= 440   # 312 before issue 24's policies and limits (tests/apverify/_bad_inputs.py)
+    assert len(cases) >= 439   # 312 before issue 24's policies and limits (tests/apverify/_bad_inputs.py)
     bad = []
     for r in results:
         if not refused_cleanly(r):
