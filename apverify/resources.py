@@ -132,7 +132,10 @@ def poll(what: str = "the work", completed: str | None = None) -> None:
     :class:`~apverify.errors.TimeLimitExceeded` once the deadline in force (``--max-seconds``)
     has passed, and :class:`~apverify.errors.ResourceLimitExceeded` once the resident size added
     since the limits were set (:func:`using`) exceeds ``--max-memory`` (read at most every
-    :data:`MEMORY_POLL_SECONDS`). ``what`` says where it stopped and ``completed`` what was done.
+    :data:`MEMORY_POLL_SECONDS`; a process that freed memory earlier can reuse it without its
+    resident size growing, so the stop is exact for a command in its own process, and a lower
+    bound of the work's memory in a long-lived one). ``what`` says where it stopped and
+    ``completed`` what was done.
     Costs a list lookup and a clock read between the memory reads."""
     if not _CURRENT:
         return

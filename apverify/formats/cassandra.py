@@ -763,6 +763,7 @@ def format_pomdp(model: POMDP) -> str:
                                      _file_names(model.observations))
     st = states or [str(i) for i in range(model.n_states)]
     ac = actions or [str(i) for i in range(model.n_actions)]
+    ob = observations or [str(i) for i in range(model.n_observations)]
 
     def declare(names, n):
         return " ".join(names) if names else str(n)
@@ -782,9 +783,14 @@ def format_pomdp(model: POMDP) -> str:
             out += [f"{field}: {ac[a]}"] + [row(r) for r in arr[a]] + [""]
     for a in range(model.n_actions):
         constants = _written_constants(model.T[a], model.O[a], model.R[:, a])
+        overrides = _written_overrides(model.T[a], model.O[a], model.R[:, a], constants)
         for s in range(model.n_states):
             if model.R[s, a] != 0:
                 out.append(f"R: {ac[a]} : {st[s]} : * : * {format_number(constants[s])}")
+                if s in overrides:          # a later entry overrides: one next state carries the last ulps
+                    s2, z, w = overrides[s]
+                    zs = "*" if z is None else ob[z]
+                    out.append(f"R: {ac[a]} : {st[s]} : {st[s2]} : {zs} {format_number(w)}")
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -813,6 +819,47 @@ def _written_constants(T, O, R) -> np.ndarray:
             break
         v[off] = np.nextafter(v[off], np.where(got[off] < R[off], np.inf, -np.inf))
     return v
+
+
+def _written_overrides(T, O, R, v) -> dict:
+    """{s: (s', z, w)} for the states whose constant ``v[s]`` cannot read back as R[s] exactly (the
+    read-back of c·mass skips some floats when a row's mass is not 1 in floating point): an entry
+    ``R: a : s : s' : * w`` (z None) or ``R: a : s : s' : z w`` for a next state s' with
+    T[s, s'] > 0 (the last first) makes the sum end on a term of finer granularity, and w is nudged
+    until the reader's sum is R[s] (issue 24: the .pomdp of a reduction read back R an ulp or two
+    off). States already exact get nothing."""
+    R = np.asarray(R)
+    if R.dtype == object:
+        return {}
+    T, O, R, v = np.asarray(T, float), np.asarray(O, float), np.asarray(R, float), np.asarray(v, float)
+    S, Z = T.shape[0], O.shape[1]
+    Ra = np.broadcast_to(v[:, None, None], (S, S, Z)).copy()
+    got = _expectation(T, O, Ra, 0.0)
+    out = {}
+    for s in np.flatnonzero((got != R) & (R != 0)):
+        # the last next state first (a whole row, then its last live observation alone), then the others
+        places = [(int(s2), z) for s2 in np.flatnonzero(T[s] > 0)[::-1]
+                  for z in (None, *[int(z) for z in np.flatnonzero(O[s2] > 0)[::-1][:1]])]
+        for s2, z in places:
+            trial = Ra.copy()
+            cols = slice(None) if z is None else slice(z, z + 1)
+
+            def read(w):
+                trial[s, s2, cols] = w
+                return _expectation(T, O, trial, 0.0)[s]
+
+            mass = float(np.sum(O[s2, cols])) * T[s, s2]
+            before = read(0.0)
+            w = (R[s] - before) / mass if mass else v[s]
+            for _ in range(64):
+                g = read(w)
+                if g == R[s]:
+                    out[int(s)] = (s2, z, float(w))
+                    break
+                w = np.nextafter(w, np.inf if g < R[s] else -np.inf)
+            if int(s) in out:
+                break
+    return out
 
 
 def write_pomdp(model: POMDP, path_or_file) -> None:

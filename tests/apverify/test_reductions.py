@@ -235,3 +235,26 @@ def test_reduce_writes_a_file_its_own_reader_reads_back_exactly(tmp_path, suffix
     naive = reduce_rho_to_ir(RhoPOMDP(load_model(src)).with_reward(tangent_set_from_spec("per-state:2", 2))).naive_pomdp()
     np.testing.assert_array_equal(np.asarray(back.T, float), np.asarray(naive.T, float))
     np.testing.assert_array_equal(np.asarray(back.O, float), np.asarray(naive.O, float))
+
+
+@pytest.mark.parametrize("spec", ["xor:states=4,k=1,noise=0.1,stay=0.5", "xor:states=4,k=3,noise=0.3,stay=1.0",
+                                  "xor:states=3,k=3,noise=0.1,stay=0.9"])
+def test_the_pomdp_of_a_reduction_reads_back_r_bit_for_bit(tmp_path, spec):
+    """R(s, a) is written as an expectation (R: a : s : * : * v); where no v reads back exactly (the
+    rows' mass is not 1 in floats), one later entry on a next state (or one observation) carries the
+    last ulps. Negative control: the constant alone misses on these models."""
+    from apverify.formats.cassandra import _expectation, _written_constants
+    from apverify.io import save_model
+
+    m = load_model(spec)
+    naive = reduce_rho_to_ir(RhoPOMDP(m).with_reward(tangent_set_from_spec("per-state:2", m.n_states))).naive_pomdp()
+    missed = 0
+    for a in range(naive.n_actions):
+        T, O, R = np.asarray(naive.T[a], float), np.asarray(naive.O[a], float), np.asarray(naive.R[:, a], float)
+        v = _written_constants(T, O, R)
+        S, Z = T.shape[0], O.shape[1]
+        missed += int(np.count_nonzero(_expectation(T, O, np.broadcast_to(v[:, None, None], (S, S, Z)), 0.0) != R))
+    assert missed > 0
+    save_model(naive, tmp_path / "ir.pomdp")
+    back = load_model(tmp_path / "ir.pomdp")
+    np.testing.assert_array_equal(np.asarray(back.R, float), np.asarray(naive.R, float))
