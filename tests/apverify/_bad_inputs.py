@@ -667,8 +667,9 @@ def _policy_and_limit_lines(root: Path, good: str) -> dict:
                                      "--max-seconds", "1", "--quiet"],
         # (the memory stop at work is measured on the resident size a fresh process adds, so it is
         # tested in a subprocess, tests/apverify/test_limits_at_work.py, not in this long-lived worker)
-        "suite max-seconds 1": ["suite", good, "ring:cells=4,k=2", "--horizon", "3", "--out", str(root / "s5"),
-                                "--workers", "1", "--no-progress", "--no-plots", "--max-seconds", "1"],
+        "suite max-seconds 1": ["suite", good, "ring:cells=6,k=3", "--horizon", "3", "--out", str(root / "s5"),
+                                "--claims", "thm4-greedy-bound,thm5-submodular,lemma-monotone", "--workers", "1",
+                                "--no-progress", "--no-plots", "--max-seconds", "1"],
         "search max-seconds 1": ["search", "lemma-monotone", "--budget-seconds", "60", "--max-seconds", "1",
                                  "--out", str(root / "search-out")],
         "value max-seconds 0": ["value", good, "--horizon", "1", "--max-seconds", "0"],

@@ -131,8 +131,10 @@ def test_the_backstop_keeps_an_alarm_the_caller_set(capsys):
 
 def test_a_suite_stopped_by_the_clock_keeps_its_results_and_says_how_to_resume(tmp_path, capsys):
     out = tmp_path / "s"
-    argv = ["suite", "ring:cells=3,k=1", "ring:cells=4,k=2", "--horizon", "3", "--out", str(out), "--workers", "1",
-            "--no-progress", "--no-plots"]
+    # the claims named: other tests register claims that kill their process (tests/apverify/_suite_claims.py)
+    argv = ["suite", "ring:cells=3,k=1", "ring:cells=6,k=3", "--horizon", "3", "--out", str(out), "--workers", "1",
+            "--claims", "thm4-greedy-bound,thm5-submodular,lemma-monotone,thm6-nonnegative", "--no-progress",
+            "--no-plots"]
     assert main([*argv, "--max-seconds", "2"]) == 2
     line = _one_error(capsys)
     assert "stopped after" in line and "results, kept in" in line and "run the same command again" in line, line
