@@ -45,7 +45,7 @@ from typing import Iterator
 import numpy as np
 
 from apverify.conventions import feasible_sizes, resolve_terminal
-from apverify.errors import TreeTooLarge, UsageError
+from apverify.errors import ResourceLimitExceeded, TreeTooLarge, UsageError
 from apverify.model import is_exact
 from apverify.sensor_sets import SensorSets
 
@@ -490,7 +490,8 @@ class Kernel:
         return bayes_update(np.asarray(B, float), self.transition(action), self.observation(action))
 
     def expand(self, B, actions, *, rows=None, max_nodes: int | None = None, unique=None, min_prob=0,
-               what: str = "belief tree", depth: int = 0, stop_early: bool = True):
+               what: str = "belief tree", depth: int = 0, stop_early: bool = True, poll=None,
+               max_bytes: float | None = None):
         """One level of a belief tree: the children of beliefs under actions (one batched
         :func:`bayes_update` per action), deduplicated when ``unique`` is given.
 
@@ -500,16 +501,30 @@ class Kernel:
         ``min_prob``). ``unique(children) -> (distinct, inverse)`` merges equal beliefs; without
         it every live branch is a node, in (action, belief, observation) order. More than
         ``max_nodes`` live branches raise :class:`TreeTooLarge` (``depth`` = the levels that fit;
-        ``stop_early``: as soon as the count is exceeded).
+        ``stop_early``: as soon as the count is exceeded). ``poll(what, completed)`` is called per
+        action (the limits in force while the work runs, :func:`apverify.resources.poll`); a level
+        whose kept children and the next action's scratch exceed ``max_bytes`` is stopped
+        (:class:`~apverify.errors.ResourceLimitExceeded`, ``--max-memory``).
         """
-        parts, layout, total = [], [], 0
+        parts, layout, total, held = [], [], 0, 0
         cache = {} if rows is None else None
         for k, a in enumerate(actions):
+            if poll is not None:
+                poll(f"the {what}: building level {depth + 1}", f"{depth} level(s) built")
             T, O, _ = self.kernel(a)
-            post, probs = bayes_update(B if rows is None else B[rows[k]], T, O, cache)
+            Bk = B if rows is None else B[rows[k]]
+            scratch = 3 * 8 * len(Bk) * O.shape[1] * self.n_states     # U, the posteriors, the mask
+            if max_bytes is not None and held + scratch > max_bytes:
+                raise ResourceLimitExceeded(
+                    f"the {what}: level {depth + 1} needs more than --max-memory {max_bytes / 2 ** 20:,.0f} MiB "
+                    f"({(held + scratch) / 2 ** 20:,.0f} MiB held while building it); stopped with {depth} "
+                    "level(s) built; use a shorter horizon or raise --max-memory")
+            post, probs = bayes_update(Bk, T, O, cache)
             live = _positive(probs, min_prob)
             parts.append(post[live])
             layout.append((live, probs))
+            held += parts[-1].nbytes + probs.nbytes
+            del post
             total += len(parts[-1])
             if stop_early and max_nodes is not None and total > max_nodes:
                 break

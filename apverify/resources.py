@@ -27,13 +27,14 @@ from __future__ import annotations
 import math
 import os
 import re
+import time
 
 import numpy as np
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 from apverify.conventions import feasible_set_count, feasible_sizes
-from apverify.errors import ResourceLimitExceeded
+from apverify.errors import ResourceLimitExceeded, TimeLimitExceeded
 from apverify.kernel import bayes_update, is_sensor_model
 
 
@@ -61,7 +62,8 @@ def blas_threads(n: int | None = 1, environ=None):
     with threadpool_limits(limits=int(n)):
         yield
 
-__all__ = ["BLAS_THREAD_VARIABLES", "blas_threads", "Limits", "DEFAULT_MAX_NODES", "DEFAULT_MEMORY_FRACTION", "COPIES", "default_limits",
+__all__ = ["BLAS_THREAD_VARIABLES", "blas_threads", "Limits", "with_deadline", "poll", "time_limit", "seconds_left",
+           "time_message", "DEFAULT_MAX_NODES", "DEFAULT_MEMORY_FRACTION", "COPIES", "default_limits",
            "current", "using", "parse_bytes", "format_bytes", "require", "sensor_set_count",
            "observation_columns", "model_bytes", "pomdp_file_bytes", "spec_shape", "tree_request",
            "pbvi_request", "pbvi_estimate", "tree_estimate", "tangent_count", "simulate_request", "check_model",
@@ -95,11 +97,111 @@ DEFAULT_MAX_WORK = 10**13
 @dataclass(frozen=True)
 class Limits:
     """``max_memory`` in bytes; ``max_nodes`` tree nodes / enumerated sensor sets; ``max_work``
-    multiply-adds of a point-based solve."""
+    multiply-adds of a point-based solve; ``max_seconds`` the wall-clock limit (None: none),
+    ``started`` and ``deadline`` its start and end as ``time.time()`` values (absolute, so that
+    they mean the same in a suite's worker processes; :func:`with_deadline` sets them)."""
 
     max_memory: int
     max_nodes: int = DEFAULT_MAX_NODES
     max_work: int = DEFAULT_MAX_WORK
+    max_seconds: float | None = None
+    started: float | None = None
+    deadline: float | None = None
+    #: the option that set the deadline, named in the message when it passes
+    deadline_flag: str = "--max-seconds"
+
+
+def with_deadline(limits: Limits, seconds: float | None, flag: str = "--max-seconds",
+                  now: float | None = None) -> Limits:
+    """``limits`` with a wall-clock limit of ``seconds`` from ``now`` (the earlier deadline wins
+    when one is already set: a search's share inside a command's ``--max-seconds``)."""
+    import dataclasses
+
+    if seconds is None:
+        return limits
+    now = time.time() if now is None else now
+    end = now + float(seconds)
+    if limits.deadline is not None and limits.deadline <= end:
+        return limits
+    return dataclasses.replace(limits, max_seconds=float(seconds), started=now, deadline=end, deadline_flag=flag)
+
+
+def poll(what: str = "the work", completed: str | None = None) -> None:
+    """Stop the work where it happens once a limit is reached while it runs.
+
+    The engines call it in their loops (the tree's expansion per action and level, its deepest
+    level's blocks, PBVI's backups, exact VI's steps, the bounds' refinement): it raises
+    :class:`~apverify.errors.TimeLimitExceeded` once the deadline in force (``--max-seconds``)
+    has passed, and :class:`~apverify.errors.ResourceLimitExceeded` once the resident size added
+    since the limits were set (:func:`using`) exceeds ``--max-memory`` (read at most every
+    :data:`MEMORY_POLL_SECONDS`; a process that freed memory earlier can reuse it without its
+    resident size growing, so the stop is exact for a command in its own process, and a lower
+    bound of the work's memory in a long-lived one). ``what`` says where it stopped and
+    ``completed`` what was done.
+    Costs a list lookup and a clock read between the memory reads."""
+    if not _CURRENT:
+        return
+    lim = _CURRENT[-1]
+    now = time.time()
+    if now - _MEMORY_POLL[0] >= MEMORY_POLL_SECONDS:
+        _MEMORY_POLL[0] = now
+        rss = resident_bytes()
+        if rss is not None and rss - _BASE_RSS[-1] > lim.max_memory:
+            raise ResourceLimitExceeded(
+                f"--max-memory {format_bytes(lim.max_memory)}: stopped in {what}, the work holding "
+                f"{format_bytes(rss - _BASE_RSS[-1])} (resident, beyond the {format_bytes(_BASE_RSS[-1])} held "
+                f"before it)" + (f"; completed: {completed}" if completed else "")
+                + "; use a smaller request or raise --max-memory")
+    if lim.deadline is None or now <= lim.deadline:
+        return
+    exc = TimeLimitExceeded(time_message(lim, what, completed, now), seconds=lim.max_seconds, completed=completed)
+    exc.flag = lim.deadline_flag
+    raise exc
+
+
+#: Seconds between two reads of the resident size by :func:`poll` (a read of /proc/self/statm).
+MEMORY_POLL_SECONDS = 0.05
+_MEMORY_POLL = [0.0]
+_BASE_RSS: list[int] = [0]
+
+
+def resident_bytes() -> int | None:
+    """This process's resident set size in bytes (Linux ``/proc/self/statm``), or None."""
+    try:
+        with open("/proc/self/statm", "rb") as f:
+            return int(f.read().split()[1]) * _PAGE
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+try:
+    _PAGE = os.sysconf("SC_PAGE_SIZE")
+except (ValueError, OSError, AttributeError):  # pragma: no cover
+    _PAGE = 4096
+
+
+def time_message(lim: Limits, what: str, completed: str | None = None, now: float | None = None) -> str:
+    """``--max-seconds 5: stopped after 5.01 s in WHAT; completed: ...`` (one line)."""
+    now = time.time() if now is None else now
+    took = now - (lim.started or now)
+    return (f"{lim.deadline_flag} {lim.max_seconds:g}: stopped after {took:.2f} s in {what}"
+            + (f"; completed: {completed}" if completed else "; nothing completed"))
+
+
+def seconds_left() -> float | None:
+    """Seconds until the deadline in force (None when there is none; 0 once passed)."""
+    lim = _CURRENT[-1] if _CURRENT else None
+    if lim is None or lim.deadline is None:
+        return None
+    return max(0.0, lim.deadline - time.time())
+
+
+@contextmanager
+def time_limit(seconds: float | None, flag: str = "--max-seconds"):
+    """Run the block with a wall-clock limit of ``seconds`` (nested in the limits in force; the
+    earlier deadline wins): :func:`poll` inside it raises once it has passed."""
+    with using(with_deadline(current(), seconds, flag)) as lim:
+        yield lim
 
 
 def _physical_memory() -> int | None:
@@ -138,10 +240,12 @@ def current() -> Limits:
 def using(limits: Limits):
     """Make ``limits`` the ones :func:`current` returns inside the ``with`` block."""
     _CURRENT.append(limits)
+    _BASE_RSS.append(resident_bytes() or 0)   # poll() charges the work with what it adds
     try:
         yield limits
     finally:
         _CURRENT.pop()
+        _BASE_RSS.pop()
 
 
 _UNITS = {"": 1, "B": 1, "K": 1 << 10, "KB": 1 << 10, "KIB": 1 << 10, "M": 1 << 20, "MB": 1 << 20,
@@ -339,8 +443,11 @@ def tree_request(model, horizon: int, *, roots: int = 1, what: str = "the belief
     belief of S floats (posterior, probabilities and the sort of deduplication: 4 copies).
     From horizon 3 on, the second level is counted exactly (:func:`_second_level`) and the work
     of expanding it, :data:`TREE_CHILD_COST`·(its size)·Σ_𝔞|Z_𝔞|·S multiply-adds, is bounded by
-    ``--max-work``. Deeper
-    levels are checked by the engine itself before each is built (``TreeTooLarge``).
+    ``--max-work``. Then the whole tree's :func:`tree_estimate` (every level, the deepest, scored
+    one included) against ``--max-nodes``, ``--max-memory`` and ``--max-work`` (its work times
+    :data:`TREE_CHILD_COST`): a tree known to be too large is refused before any level is built.
+    Deeper levels are checked by the engine itself before each is built (``TreeTooLarge``; a level
+    over ``--max-memory`` stops it, and it polls ``--max-seconds``' deadline, :func:`poll`).
     """
     sets, cols = _actions_and_columns(model)
     S = model.n_states
@@ -359,6 +466,14 @@ def tree_request(model, horizon: int, *, roots: int = 1, what: str = "the belief
         # action, S multiply-adds per child (an estimate: deduplication may shrink the level)
         require(f"{what} of horizon {horizon}: expanding its second level of {second:,} beliefs",
                 work=TREE_CHILD_COST * second * cols * S, limits=limits)
+    if roots == 1:
+        # the whole tree from the estimate (every level, the deepest one scored included, as at
+        # horizon 1 where the scored children are the nodes): refused before any level is built
+        # (issue 24: horizon 6 of ring (8, 3) was refused after 8.9 s and 1.1 GB, the deepest level of
+        # random:readings=100000 ran out of memory)
+        est = tree_estimate(model, horizon)
+        require(f"{what} of horizon {horizon} (estimate)", nodes=est["nodes"], memory=est["memory"],
+                work=TREE_CHILD_COST * est["work"], limits=limits)
 
 
 #: Floats of the posteriors :func:`tree_estimate` may build to count the tree's levels exactly.
@@ -374,7 +489,7 @@ def _level_counts(model, horizon: int, budget: int = TREE_COUNT_FLOATS, decimals
     L = np.asarray(model.initial_belief, float)[None]
     children, distinct = [], [1]
     for _ in range(int(horizon)):
-        counts = [int(np.count_nonzero((L @ T) @ O > 0)) for T, O in kern]
+        counts = [_live_children(L, T, O, budget) for T, O in kern]
         children.append(sum(counts))
         if len(children) == int(horizon) or sum(counts) * S > budget:
             break
@@ -385,6 +500,18 @@ def _level_counts(model, horizon: int, budget: int = TREE_COUNT_FLOATS, decimals
         L = np.unique(np.round(np.concatenate(nxt), decimals), axis=0)
         distinct.append(len(L))
     return children, distinct
+
+
+def _live_children(L, T, O, budget: int) -> int:
+    """Children of the beliefs ``L`` under one kernel with Pr(z | b) > 0: counted exactly when the
+    (beliefs × readings) table fits in ``budget`` entries, else on the first rows that fit and
+    scaled to all (``random:readings=100000``: 3·10^10 entries are never built)."""
+    Z = O.shape[1]
+    rows = max(1, budget // max(Z, 1))
+    if len(L) <= rows:
+        return int(np.count_nonzero((L @ T) @ O > 0))
+    part = int(np.count_nonzero((L[:rows] @ T) @ O > 0))
+    return int(round(part * len(L) / rows))
 
 
 def tree_estimate(model, horizon: int) -> dict:

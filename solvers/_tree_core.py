@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apverify import resources
 from apverify.conventions import TIE_RTOL, TieRule, admissible_elements, first_max, greedy_rank
 from apverify.errors import TreeTooLarge
 from apverify.kernel import bayes_update, compile_model, framework_of, to_fraction, to_fraction_array
@@ -322,10 +323,26 @@ class Level:
     v0: np.ndarray | None = None                       # V_0 at B, once needed
 
 
+#: Floats of one block of posteriors scored at the deepest level (rows of B × readings × states):
+#: the last level is valued block by block, never held whole (``random:readings=100000`` would
+#: need 894 GiB at once), and the deadline is polled between blocks.
+TERMINAL_BLOCK_FLOATS = 1 << 22
+
+
 def _expected_terminal(view: ModelView, B, T, O, cache=None) -> np.ndarray:
-    post, probs = bayes_update(B, T, O, cache)
-    vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
-    return (probs * vals).sum(axis=1)
+    B = np.asarray(B)
+    rows = max(1, TERMINAL_BLOCK_FLOATS // max(1, O.shape[1] * view.n_states))
+    if len(B) <= rows:
+        post, probs = bayes_update(B, T, O, cache)
+        vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
+        return (probs * vals).sum(axis=1)
+    out = []
+    for i in range(0, len(B), rows):     # cache holds B T for the whole B: each block recomputes its own
+        resources.poll("the belief tree's deepest level", f"{i:,} of {len(B):,} beliefs scored")
+        post, probs = bayes_update(B[i:i + rows], T, O, None)
+        vals = view.terminal_values(post.reshape(-1, view.n_states)).reshape(probs.shape)
+        out.append((probs * vals).sum(axis=1))
+    return np.concatenate(out)
 
 
 def _expected_terminals(view: ModelView, parts) -> list:
@@ -335,9 +352,14 @@ def _expected_terminals(view: ModelView, parts) -> list:
     shared = len({id(B) for B, _ in parts}) == 1
     cache = {} if shared else None
     if not view.exact:
-        return [_expected_terminal(view, B, *view.kernel(a)[:2], cache) for B, a in parts]
+        out = []
+        for i, (B, a) in enumerate(parts):
+            resources.poll("the belief tree's deepest level", f"{i} of {len(parts)} actions scored")
+            out.append(_expected_terminal(view, B, *view.kernel(a)[:2], cache))
+        return out
     posts, layout = [], []
     for B, a in parts:
+        resources.poll("the belief tree's deepest level (exact)")
         post, probs = bayes_update(B, *view.kernel(a)[:2], cache)
         live = (probs > 0).astype(bool)
         posts.append(post[live])
@@ -359,7 +381,8 @@ def _expand(view: ModelView, B, actions, max_nodes: int, depth: int = 0):
 
     Raises :class:`TreeTooLarge` with ``depth`` = the levels that fit (horizons up to ``depth``
     need no larger level: the deepest level is valued on the fly)."""
-    return view.compiled.expand(B, actions, max_nodes=max_nodes, unique=view.unique, depth=depth)
+    return view.compiled.expand(B, actions, max_nodes=max_nodes, unique=view.unique, depth=depth,
+                                poll=resources.poll, max_bytes=resources.current().max_memory)
 
 
 def build_levels(view: ModelView, roots, depth: int, actions, max_nodes: int = DEFAULT_MAX_NODES) -> list[Level]:
@@ -402,6 +425,8 @@ def backward(view: ModelView, levels: list[Level], t: int, actions, maximizer, r
         L = levels[d]
         cols = []
         for k, a in enumerate(actions):
+            if k % 64 == 0:
+                resources.poll(f"the belief tree's backup at level {d}", f"levels {t - 1}..{d + 1} backed up")
             r = view.immediate(L.B, L.rho, a)
             if d < t - 1:
                 cont = _continuation(*L.children[k][::-1], V)
@@ -452,6 +477,7 @@ def _policy_tree(view, roots, depth: int, policy, togo, max_nodes: int, merge: b
     hist = [()] * len(roots)
     root = np.arange(len(roots))
     for d in range(depth):
+        resources.poll(f"the policy tree: level {d}", f"{d} level(s) built")
         groups, r = _policy_level(view, B, togo(d), policy, hist, root, d, record)
         entry = {"B": B, "r": r}
         if d == depth - 1:
@@ -467,7 +493,8 @@ def _policy_tree(view, roots, depth: int, policy, togo, max_nodes: int, merge: b
             rows_of = [np.array(rows) for rows in groups.values()]
             B, kids = view.compiled.expand(B, keys, rows=rows_of, max_nodes=max_nodes,
                                          unique=view.unique if merge else None, what="policy tree",
-                                         depth=d + 1, stop_early=False)
+                                         depth=d + 1, stop_early=False, poll=resources.poll,
+                                         max_bytes=resources.current().max_memory)
             if not merge:
                 nh, nroot = [], []
                 for key, rows, (idx, _) in zip(keys, rows_of, kids):

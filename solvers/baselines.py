@@ -54,7 +54,7 @@ def _decide_one(policy, b):
     return policy.batch(b[None])[0]
 
 
-def _positive_reading_prob(model: ActivePerceptionPOMDP, sensors) -> np.ndarray:
+def _positive_reading_prob(model, sensors) -> np.ndarray:
     """Pr(some sensor of the set reports anything but its last reading | s'), shape (S,)."""
     miss = np.ones(model.n_states)
     for i in sensors:

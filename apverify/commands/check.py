@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from apverify.commands import add_json_flag, add_model_argument, check_finite_options, emit, load_cli_model
@@ -108,12 +109,20 @@ def run(args) -> int:
             if not args.budget_seconds > 0:
                 raise UsageError(f"--budget-seconds: expected a number > 0, found {args.budget_seconds:g}")
             options.setdefault("budget_seconds", args.budget_seconds)
+        left = resources.seconds_left()
+        if left is not None and bounded:   # anytime: --max-seconds caps the bounds' budget (default 120 s)
+            options["budget_seconds"] = max(min(options.get("budget_seconds") or 120.0, 0.9 * left), 1e-3)
         options.setdefault("quiet", bool(args.quiet or getattr(args, "json", False)))
     elif args.budget_seconds is not None:
         raise UsageError(f"--budget-seconds: {args.claim} has no bounds method (it decides on the exhaustive tree)")
-    if "policy" in options:
+    if "policy" in options:            # one loader for value and check (apverify.user_policy)
+        from apverify.user_policy import load_user_policy
+
+        if not isinstance(options["policy"], str):
+            raise UsageError(f"-o policy: expected an alpha-vector file or 'module:attr', found "
+                             f"{json.dumps(options['policy'])[:60]}")
         try:
-            options = with_user_policy(options, claim.check)
+            options = with_user_policy(options, claim.check, load=lambda spec: load_user_policy(spec, model, "-o policy"))
         except ValueError as exc:
             raise UsageError(f"{args.claim}: {exc}") from None
     try:

@@ -16,7 +16,7 @@ from apverify.commands.solve import add_solver_options, build_solver
 from apverify.kernel import compile_model
 from apverify.errors import Interrupted, UsageError
 from apverify.commands.solve import solver_request
-from apverify.policy import load_policy
+from apverify.user_policy import load_user_policy
 
 __all__ = ["NAME", "HELP", "configure", "run"]
 
@@ -45,6 +45,8 @@ def run(args) -> int:
     if args.solver == "bounds":
         return _run_bounds(args, model, b)
     if getattr(args, "policy", None):
+        if getattr(args, "tangents", None):
+            raise UsageError("--tangents: not used with --policy (V^pi is evaluated on the model's own rewards)")
         return _run_policy(args, model, b)
     if getattr(args, "budget_seconds", None) is not None:
         raise UsageError("--budget-seconds: only with --solver bounds")
@@ -92,13 +94,15 @@ def _run_bounds(args, model, b) -> int:
     if getattr(args, "policy", None):
         if args.maximizer not in (None, "exhaustive"):
             raise UsageError("--policy: a policy's value V^pi has no maximizer; drop --maximizer")
-        try:
-            policy = load_policy(args.policy)
-        except (ValueError, OSError) as exc:
-            raise UsageError(f"--policy: {exc}") from None
+        policy = load_user_policy(args.policy, model, "--policy")
     budget = 60.0 if args.budget_seconds is None else args.budget_seconds
     if not budget > 0:
         raise UsageError(f"--budget-seconds: expected a number > 0, found {budget:g}")
+    from apverify.resources import seconds_left
+
+    left = seconds_left()
+    if left is not None:        # anytime: --max-seconds caps the budget, the interval reached is the answer
+        budget = max(min(budget, 0.9 * left), 1e-3)
     try:
         from apverify import resources
 
@@ -132,10 +136,7 @@ def _run_policy(args, model, b) -> int:
 
     if args.horizon is None or args.horizon < 0:
         raise UsageError(f"--horizon: expected an integer >= 0, found {args.horizon}")
-    try:
-        policy = load_policy(args.policy)
-    except (ValueError, OSError) as exc:
-        raise UsageError(f"--policy: {exc}") from None
+    policy = load_user_policy(args.policy, model, "--policy")
     tree = registry.get("solver", "tree")(horizon=args.horizon, terminal=args.terminal)
     try:
         t0 = time.perf_counter()
