@@ -56,9 +56,11 @@ MAX_EXPONENT = 64
 #: Max/Min with more arguments than this are built unevaluated (sympy compares every pair of
 #: arguments, seconds for a few dozen logarithms); exact duplicates are still dropped.
 MAX_EVALUATED_EXTREMA = 8
-#: Wall-clock budget of building one expression (seconds): checked between nodes, so a text
-#: within the size bounds whose sympy simplifications add up is refused, not waited for.
-MAX_BUILD_SECONDS = 1.0
+#: CPU-time budget of building one expression (seconds): checked between nodes, so a text within
+#: the size bounds whose sympy simplifications add up is refused, not waited for (CPU time, so that
+#: a loaded machine does not refuse what an idle one accepts: the largest accepted inputs of the
+#: tests take 0.4–0.9 s).
+MAX_BUILD_SECONDS = 2.0
 #: Characters of the input echoed in a message.
 ECHO = 60
 
@@ -210,10 +212,10 @@ def parse_expression(text, names: dict, *, vector=None, what: str = "expression"
             return None
         return v if cmath.isfinite(v) else None
 
-    deadline = time.perf_counter() + MAX_BUILD_SECONDS
+    deadline = time.process_time() + MAX_BUILD_SECONDS   # CPU time: the machine's load does not refuse an input
 
     def on_time():
-        if time.perf_counter() > deadline:
+        if time.process_time() > deadline:
             raise ExpressionError(f"{label}: took more than {MAX_BUILD_SECONDS:g} s to build (too large an "
                                   "expression; write it with fewer terms or the vector b)")
 

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from apverify.cli import EXIT_USAGE, main
 from apverify.errors import INPUT_ERRORS
-from apverify.expr import MAX_LENGTH, ExpressionError, parse_expression, shorten
+from apverify.expr import MAX_BUILD_SECONDS, MAX_LENGTH, ExpressionError, parse_expression, shorten
 from apverify.rewards import (ExpressionReward, _INDEXED_NAME, parse_reward_expression, renyi_reward,
                               tsallis_reward)
 
@@ -180,10 +180,10 @@ def test_an_expression_within_the_size_bounds_but_slow_to_build_is_refused_on_ti
     build budget, not waited for."""
     text = "+".join(f"Max(log(b1+{i}), log(b2+{i}), log(b3+{i}), log(b1*b2+{i}))" for i in range(100))
     assert len(text) < MAX_LENGTH
-    start = time.perf_counter()
+    start = time.process_time()
     with pytest.raises(ExpressionError, match="took more than"):
         parse_reward_expression(text, 3)
-    assert time.perf_counter() - start < 2.0
+    assert time.process_time() - start < MAX_BUILD_SECONDS + 1.0   # the budget is CPU time, checked between nodes
 
 
 def test_a_max_over_many_states_is_built_fast_and_means_the_max():
