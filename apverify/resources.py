@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 from apverify.conventions import feasible_set_count, feasible_sizes
-from apverify.errors import ResourceLimitExceeded, TimeLimitExceeded
+from apverify.errors import ResourceLimitExceeded, TimeLimitExceeded, UsageError
 from apverify.kernel import bayes_update, is_sensor_model
 
 
@@ -299,7 +299,12 @@ def require(what: str, *, memory: float = 0, nodes: float = 0, work: float = 0,
 
 def sensor_set_count(n: int, k: int, mode: str = "at_most") -> int:
     """|{𝔞 ⊆ N : |𝔞| ≤ K}| = Σ_{j≤K} C(N, j) (``at_most``) or C(N, K) (``exactly``), exactly
-    (:func:`apverify.conventions.feasible_set_count`)."""
+    (:func:`apverify.conventions.feasible_set_count`); an unknown ``mode`` is the user's error (one
+    line, exit 2), checked here because the estimate runs before the model that would refuse it."""
+    from apverify.conventions import BUDGET_MODES
+
+    if mode not in BUDGET_MODES:
+        raise UsageError(f"budget_mode: expected one of {', '.join(map(repr, BUDGET_MODES))}, found {mode!r}")
     return feasible_set_count(n, k, mode)
 
 
