@@ -60,7 +60,7 @@ MAX_EVALUATED_EXTREMA = 8
 #: the size bounds whose sympy simplifications add up is refused, not waited for (CPU time, so that
 #: a loaded machine does not refuse what an idle one accepts: the largest accepted inputs of the
 #: tests take 0.4–0.9 s).
-MAX_BUILD_SECONDS = 2.0
+MAX_BUILD_SECONDS = 1.5
 #: Characters of the input echoed in a message.
 ECHO = 60
 

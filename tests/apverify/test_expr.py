@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from apverify.cli import EXIT_USAGE, main
 from apverify.errors import INPUT_ERRORS
-from apverify.expr import MAX_BUILD_SECONDS, MAX_LENGTH, ExpressionError, parse_expression, shorten
+from apverify.expr import MAX_LENGTH, ExpressionError, parse_expression, shorten
 from apverify.rewards import (ExpressionReward, _INDEXED_NAME, parse_reward_expression, renyi_reward,
                               tsallis_reward)
 
@@ -183,7 +183,7 @@ def test_an_expression_within_the_size_bounds_but_slow_to_build_is_refused_on_ti
     start = time.process_time()
     with pytest.raises(ExpressionError, match="took more than"):
         parse_reward_expression(text, 3)
-    assert time.process_time() - start < MAX_BUILD_SECONDS + 1.0   # the budget is CPU time, checked between nodes
+    assert time.process_time() - start < 2.0   # refused within 2 s: the budget is CPU time, checked between nodes
 
 
 def test_a_max_over_many_states_is_built_fast_and_means_the_max():
