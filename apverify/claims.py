@@ -621,13 +621,19 @@ def _guarded(check):
         try:
             return check(self, model, *args, **options)
         except TreeTooLarge as exc:
-            return CheckResult(claim=self.id, verdict="inconclusive", statement=self.statement, hypotheses=[],
-                               conclusion=None, figures={"resource_limit": str(exc)},
-                               instance=_plain_info(model, horizon=horizon), seed=seed,
-                               notes=[f"stopped: {exc}"], tolerance=dict(self.tolerance),
-                               reason=f"tree too large: {exc}", source=self.source)
+            return limit_result(self, model, exc, horizon=horizon, seed=seed, what="tree too large")
 
     return run
+
+
+def limit_result(claim, model, exc, *, horizon, seed, what: str = "resource limit") -> CheckResult:
+    """The ``inconclusive`` result of a check stopped by a resource limit (``exc``): nothing was
+    decided, and the reason names the limit (a tree too large here; in a suite, any limit a task meets)."""
+    return CheckResult(claim=claim.id, verdict="inconclusive", statement=claim.statement, hypotheses=[],
+                       conclusion=None, figures={"resource_limit": str(exc)},
+                       instance=_plain_info(model, horizon=horizon), seed=seed,
+                       notes=[f"stopped: {exc}"], tolerance=dict(claim.tolerance),
+                       reason=f"{what}: {exc}", source=claim.source)
 
 
 def _plain_info(model, **extra) -> dict:

@@ -52,7 +52,7 @@ from typing import Iterable
 
 from apverify.errors import UsageError
 from apverify import resources
-from apverify.errors import TimeLimitExceeded
+from apverify.errors import ResourceLimitExceeded, TimeLimitExceeded
 from apverify.resources import BLAS_THREAD_VARIABLES  # re-exported
 
 __all__ = ["Task", "default_tasks", "run_task", "run_suite", "read_results", "RESULTS_FILE",
@@ -122,14 +122,17 @@ def run_task(task: Task) -> dict:
     from apverify.registry import load_claim
     from apverify.io import load_model
 
-    from apverify.claims import source_of
+    from apverify.claims import limit_result, source_of
 
     start = time.perf_counter()
     record = {"task": task.to_json(), "source": source_of(task.claim)}
     try:
         claim = load_claim(task.claim)
         model = load_model(task.model)
-        result = claim.check(model, horizon=task.horizon, seed=task.seed, **task.options)
+        try:
+            result = claim.check(model, horizon=task.horizon, seed=task.seed, **task.options)
+        except ResourceLimitExceeded as exc:   # --max-memory/--max-nodes/--max-work met by this task: too large
+            result = limit_result(claim, model, exc, horizon=task.horizon, seed=task.seed)
         record["result"] = result.to_json()
         record["verdict"] = result.verdict
         record["source"] = result.source

@@ -261,3 +261,25 @@ def test_thm5_on_one_sensor_with_3000_readings_decides_its_hypothesis_in_seconds
     hyp = decide_multistep_ci(m, np.array([m.initial_belief]), 2)
     assert time.perf_counter() - t0 < 60
     assert hyp.status in ("holds", "fails", "undecided")
+
+
+def test_a_suite_task_that_meets_a_resource_limit_is_inconclusive_not_an_internal_error(tmp_path):
+    # the tasks meet --max-memory (the memory poll while the tree is built): each is reported as too
+    # large and the suite exits 0; before, each was an "error" record and the suite exited 3 (a crash)
+    out = subprocess.run([sys.executable, "-m", "apverify", "suite", "--claims", "thm4-greedy-bound", "--horizon", "4",
+                          "--workers", "1", "--no-plots", "--no-progress", "--out", str(tmp_path / "s"),
+                          "--max-memory", "5M"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr
+    recs = [json.loads(line) for line in (tmp_path / "s" / "results.jsonl").read_text().splitlines()]
+    assert recs and not any(r["verdict"] == "error" for r in recs)
+    limited = [r for r in recs if "--max-memory" in r["result"]["reason"]]
+    # the memory is polled, so a task small enough to end between two polls may finish: most do not
+    assert len(limited) >= 3 and all(r["verdict"] == "inconclusive" for r in limited)
+    # negative control: with room to work the same suite decides its checks
+    ok = subprocess.run([sys.executable, "-m", "apverify", "suite", "--claims", "thm4-greedy-bound", "--horizon", "2",
+                         "--workers", "1", "--no-plots", "--no-progress", "--out", str(tmp_path / "t")],
+                        capture_output=True, text=True, cwd=ROOT, timeout=300)
+    recs = [json.loads(line) for line in (tmp_path / "t" / "results.jsonl").read_text().splitlines()]
+    assert ok.returncode in (0, 1) and not any(r["verdict"] in ("inconclusive", "error") and
+                                               "--max-memory" in str(r.get("result", {}).get("reason", ""))
+                                               for r in recs)
