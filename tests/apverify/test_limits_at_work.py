@@ -283,3 +283,32 @@ def test_a_suite_task_that_meets_a_resource_limit_is_inconclusive_not_an_interna
     assert ok.returncode in (0, 1) and not any(r["verdict"] in ("inconclusive", "error") and
                                                "--max-memory" in str(r.get("result", {}).get("reason", ""))
                                                for r in recs)
+
+
+MATRIX_COMMANDS = {
+    "value": ["value", "ring:cells=6,k=2", "--horizon", "4"],
+    "solve": ["solve", "ring:cells=6,k=2", "--solver", "tree", "--horizon", "4"],
+    "qtable": ["qtable", "ring:cells=6,k=2", "--horizon", "4"],
+    "check": ["check", "thm4-greedy-bound", "ring:cells=6,k=2", "--horizon", "4", "-o", "method=tree"],
+}
+MATRIX_LIMITS = {"--max-memory": "5M", "--max-nodes": "1000", "--max-work": "1e5", "--max-seconds": "0.3"}
+
+
+@pytest.mark.parametrize("limit", sorted(MATRIX_LIMITS))
+@pytest.mark.parametrize("command", sorted(MATRIX_COMMANDS))
+def test_every_limit_is_enforced_on_every_command_in_one_line(command, limit):
+    """The must-show matrix of issue 24: each command × each limit exits 2 with one error line (the
+    last) naming the limit, and the child's own peak RSS stays within the limit plus the interpreter
+    (memory). The suite's limits are in the two suite tests above."""
+    wrapper = ("import resource, sys\nfrom apverify.cli import main\ntry:\n    rc = main(sys.argv[1:])\n"
+               "except SystemExit as e:\n    rc = e.code\n"
+               "sys.stderr.write('MAXRSS_KB %d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(rc)")
+    argv = MATRIX_COMMANDS[command] + [limit, MATRIX_LIMITS[limit]]
+    out = subprocess.run([sys.executable, "-c", wrapper, *argv], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    lines = [ln for ln in out.stderr.strip().splitlines() if not ln.startswith("MAXRSS_KB ")]
+    assert out.returncode == 2, (argv, out.stderr)
+    errors = [ln for ln in lines if ln.startswith("apverify: error")]   # solve also prints what it starts
+    assert errors == lines[-1:] and limit in errors[0] and "Traceback" not in out.stderr, (argv, out.stderr)
+    if limit == "--max-memory":
+        rss_mb = int(out.stderr.strip().splitlines()[-1].split()[1]) / 1024
+        assert rss_mb < 5 + 200, rss_mb   # the interpreter with numpy, scipy and sympy loaded, plus the limit
