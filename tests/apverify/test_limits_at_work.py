@@ -300,9 +300,12 @@ def test_every_limit_is_enforced_on_every_command_in_one_line(command, limit):
     """The must-show matrix of issue 24: each command × each limit exits 2 with one error line (the
     last) naming the limit, and the child's own peak RSS stays within the limit plus the interpreter
     (memory). The suite's limits are in the two suite tests above."""
-    wrapper = ("import resource, sys\nfrom apverify.cli import main\ntry:\n    rc = main(sys.argv[1:])\n"
+    # VmHWM, the peak RSS of this process's own memory map (ru_maxrss would carry the parent's peak
+    # across fork and exec on Linux)
+    wrapper = ("import sys\nfrom apverify.cli import main\ntry:\n    rc = main(sys.argv[1:])\n"
                "except SystemExit as e:\n    rc = e.code\n"
-               "sys.stderr.write('MAXRSS_KB %d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(rc)")
+               "hwm = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM:')]\n"
+               "sys.stderr.write('MAXRSS_KB %s\\n' % (hwm[0] if hwm else -1))\nsys.exit(rc)")
     argv = MATRIX_COMMANDS[command] + [limit, MATRIX_LIMITS[limit]]
     out = subprocess.run([sys.executable, "-c", wrapper, *argv], capture_output=True, text=True, cwd=ROOT, timeout=120)
     lines = [ln for ln in out.stderr.strip().splitlines() if not ln.startswith("MAXRSS_KB ")]
@@ -312,3 +315,4 @@ def test_every_limit_is_enforced_on_every_command_in_one_line(command, limit):
     if limit == "--max-memory":
         rss_mb = int(out.stderr.strip().splitlines()[-1].split()[1]) / 1024
         assert rss_mb < 5 + 200, rss_mb   # the interpreter with numpy, scipy and sympy loaded, plus the limit
+        assert rss_mb > 10                # it was measured (a negative number: no /proc here)
