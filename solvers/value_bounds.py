@@ -60,6 +60,23 @@ are sound):
    sensors at bT, then none" (a feasible policy); V^G selects exactly min(K, N) sensors, so its
    first step gains at least the K-th smallest :math:`I_{bT}(s; z_i)` (monotonicity of information).
 
+5. **Symmetry.** When the model has transposition automorphisms (:mod:`solvers.symmetry`: sensor
+   pairs (e f) with a state transposition under which T, every O_i, ρ = −H + c, V_0 and the
+   feasible sets are unchanged, all checked exactly), V*_t and Q*_t are invariant under them and so
+   is the set of values V^G can take over tie rules (the hull bounded in part 1). The expansion
+   then (a) maps each belief of V* and V^G to its canonical image (masses sorted within a state
+   component), (b) computes Q at a belief for one set per orbit of the automorphisms that fix it
+   (the count of sensors of the set in each class), and (c) merges greedy branches by the orbit of
+   the set chosen so far. No number is changed, only reused where it is provably equal; V^π of a
+   given policy is never reduced (a policy need not be symmetric). On the static ring every
+   camera is interchangeable with every other at the beliefs that give their cells one mass, so
+   the tree of distinct (canonical) beliefs is small: thm5 on ``ring:cells=20,k=3,stay=1.0`` is
+   exact to h = 5 for V* and V^G.
+
+**Complete.** A refinement is *complete* when every leaf it reached is terminal (V_0, exact) or the
+exact last level; only then are its widths the rounding allowances below (``Bounds.complete``,
+which the checks decide like the tree). It is never inferred from the depth alone.
+
 **Rounding.** All arithmetic is float64. A value at a node is a sum of at most ``S + |Z| + 4``
 products of numbers of magnitude ≤ ``scale`` (the largest |reward| times the number of rewards), so
 its rounding error is below :math:`\gamma_m \cdot scale` with :math:`\gamma_m = m u/(1 - m u)`,
@@ -87,6 +104,7 @@ from apverify import resources
 from apverify.conventions import TIE_RTOL
 from apverify.errors import ResourceLimitExceeded, UsageError
 from apverify.kernel import Kernel, compile_model, readings_sum
+from solvers.symmetry import SensorSymmetry, masks_of, set_of
 
 __all__ = ["BoundsEngine", "BoundsTooLarge", "Bounds", "KINDS", "reward_range"]
 
@@ -205,10 +223,14 @@ class BoundsEngine:
         ``time.monotonic()`` after which refinement stops.
     max_memory : float, optional
         Bytes (``--max-memory``): the beliefs of one refinement are kept to 40 % of it (2 GB at most).
+    symmetry : bool
+        Reuse values across the model's transposition automorphisms (part 5 of the module
+        docstring; :mod:`solvers.symmetry`). False: every belief and set is computed.
     """
 
     def __init__(self, model, *, terminal=None, tie_tol: float = TIE_RTOL, max_nodes: int = 3_000_000,
-                 max_paths: int | None = None, deadline: float | None = None, max_memory: float | None = None):
+                 max_paths: int | None = None, deadline: float | None = None, max_memory: float | None = None,
+                 symmetry: bool = True):
         self.kernel: Kernel = compile_model(model, terminal)
         k = self.kernel
         if k.has_movements:
@@ -234,6 +256,10 @@ class BoundsEngine:
         self._policy = None
         self._raw_policy = None
         self.greedy_fallbacks = 0
+        #: whether the refinement under way used a frontier bound at t ≥ 1 (not exact to the horizon)
+        self._inexact = False
+        #: part 5: the model's transposition automorphisms (None: none, or ``symmetry=False``)
+        self.symmetry = SensorSymmetry.of(k) if symmetry else None
         mag = max(abs(self.rho_min), abs(self.rho_max)) + max(abs(self.r_min), abs(self.r_max))
         self._mag = mag
         self._sensors = self._information_sensors()
@@ -430,26 +456,41 @@ class BoundsEngine:
     # ----------------------------------------------------------------------------- recursion
     def _value(self, B, t: int, kind: str, depth: int) -> tuple[np.ndarray, np.ndarray]:
         if t == 0 or len(B) == 0:
-            return self.frontier(B, t, kind)
+            return self.frontier(B, t, kind)          # V_0: exact
         if depth <= 0:
             # the last decision of V^G or V^π is expanded whatever the depth: its children are terminal,
             # so it costs one greedy pass (about N·K sets) per belief and makes the frontier exact there
-            per = {"optimal": self._children_per_belief, "greedy": self._greedy_children_per_belief,
-                   "policy": lambda: 1}[kind]()
-            if not (t == 1 and len(B) * per <= (self._node_cap - self.nodes) / 4):
-                return self.frontier(B, t, kind)
-            # optional work: if it overruns the node budget (greedy may branch), the frontier stands
-            saved = self.nodes
+            if t != 1:
+                return self._inexact_frontier(B, t, kind)
+            share = (self._node_cap - self.nodes) / 4
+            if self.symmetry is None or kind == "policy":
+                per = {"optimal": self._children_per_belief, "greedy": self._greedy_children_per_belief,
+                       "policy": lambda: 1}[kind]()
+                if len(B) * per > share:
+                    return self._inexact_frontier(B, t, kind)
+            # optional work, capped at a quarter of the budget left (with symmetry the count of children
+            # is not known before): if it overruns, the frontier stands
+            saved, cap = self.nodes, self._node_cap
+            self._node_cap = int(self.nodes + share)
             try:
                 return self._expand(B, t, kind, 1)
             except _Stop as stop:
                 if str(stop) != "nodes":
                     raise
                 self.nodes = saved
-                return self.frontier(B, t, kind)
+                return self._inexact_frontier(B, t, kind)
+            finally:
+                self._node_cap = cap
         return self._expand(B, t, kind, depth)
 
+    def _inexact_frontier(self, B, t, kind):
+        """The frontier bounds at t ≥ 1 (parts 2–4): the refinement is then not exact to the horizon."""
+        self._inexact = True
+        return self.frontier(B, t, kind)
+
     def _expand(self, B, t: int, kind: str, depth: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.symmetry is not None and kind != "policy":
+            B = self.symmetry.canonical_beliefs(B)      # part 5: V* and the V^G hull are invariant
         U_, inv = self._unique(B)
         self._tick(0)
         if kind == "optimal":
@@ -498,11 +539,46 @@ class BoundsEngine:
         n = len(B)
         L = np.full(n, -np.inf)
         U = np.full(n, -np.inf)
+        if self.symmetry is not None:
+            return self._optimal_orbits(B, t, depth, L, U)
         rows = np.arange(n)
         for block in self.kernel.feasible_blocks(block=512):
             for (lq, uq) in self._q_groups(B, [(a, rows) for a in block], t, "optimal", depth):
                 np.maximum(L, lq, out=L)
                 np.maximum(U, uq, out=U)
+        return L, U
+
+    def _orbit_groups(self, lab, pos, rows, masks):
+        """Part 5: the distinct (canonical set, belief) pairs of ``(rows[p], masks[p])`` as Q groups
+        ``[(set, rows)]`` (the classes ``lab, pos`` of every belief), and for each pair p the index of
+        its (set, belief) in the groups' concatenation."""
+        canon = self.symmetry.canonical_masks(lab, pos, rows, masks)
+        key = np.stack([canon, np.asarray(rows, dtype=np.int64)], axis=1)
+        uniq, inv = np.unique(key, axis=0, return_inverse=True)
+        um, first = np.unique(uniq[:, 0], return_index=True)
+        ends = list(first[1:]) + [len(uniq)]
+        N = self.kernel.n_sensors
+        groups = [(set_of(m, N), uniq[a:b, 1].astype(np.intp)) for m, a, b in zip(um.tolist(), first, ends)]
+        return groups, inv.reshape(-1)
+
+    def _optimal_orbits(self, B, t, depth, L, U):
+        """V* over one set per orbit of the automorphisms that fix each belief (part 5)."""
+        n, k = len(B), self.kernel
+        n_sets = sum(math.comb(k.n_sensors, j) for j in k.sizes)
+        chunk = max(1, 2 ** 22 // max(1, n_sets * k.n_sensors))
+        for lo in range(0, n, chunk):
+            rows_c = np.arange(lo, min(n, lo + chunk))
+            lab, pos = self.symmetry.classes(B[rows_c])
+            rs, ms = [], []
+            for block in k.feasible_blocks(block=4096):
+                mk = masks_of(block)
+                rs.append(np.repeat(np.arange(len(rows_c)), len(mk)))
+                ms.append(np.tile(mk, len(rows_c)))
+            groups, _ = self._orbit_groups(lab, pos, np.concatenate(rs), np.concatenate(ms))
+            groups = [(a, rows_c[r]) for a, r in groups]
+            for (a, rows), (lq, uq) in zip(groups, self._q_groups(B, groups, t, "optimal", depth)):
+                L[rows] = np.maximum(L[rows], lq)
+                U[rows] = np.maximum(U[rows], uq)
         return L, U
 
     def _greedy(self, B, t, depth):
@@ -524,10 +600,16 @@ class BoundsEngine:
         pmask = np.zeros(n, dtype=np.int64)
         pL = pU = None
         fallback = np.zeros(n, bool)
+        sym = self.symmetry
+        if sym is not None:
+            lab, pos = sym.classes(B)
         for _ in range(steps):
             free = (pmask[:, None] & bits[None, :]) == 0
             pi, pe = np.nonzero(free)
             rows, masks = prow[pi], pmask[pi] | bits[pe]
+            if sym is not None:
+                # part 5: a set and its image under an automorphism fixing b have one Q and one future
+                masks = sym.canonical_masks(lab, pos, rows, masks)
             # one Q computation per distinct (belief, set), grouped by set
             key = np.stack([masks, rows], axis=1)
             uniq, inv = np.unique(key, axis=0, return_inverse=True)
@@ -568,7 +650,7 @@ class BoundsEngine:
         np.maximum.at(U, prow, pU)
         if fallback.any():
             self.greedy_fallbacks += int(fallback.sum())
-            fL, fU = self.frontier(B[fallback], t)
+            fL, fU = self._inexact_frontier(B[fallback], t, "policy")
             L[fallback], U[fallback] = fL, fU
         return L, U
 
@@ -630,6 +712,7 @@ class BoundsEngine:
         self._set_policy(kind, policy)
         self._node_cap = self.max_nodes
         self.nodes = 0
+        self._inexact = False
         return self._value(self._check_beliefs(B), t, kind, depth)
 
     def q_at_depth(self, B, t: int, sets, kind: str = "optimal", depth: int = 1, policy=None):
@@ -637,10 +720,20 @@ class BoundsEngine:
         self._set_policy(kind, policy)
         self._node_cap = self.max_nodes
         self.nodes = 0
+        self._inexact = False
         B = self._check_beliefs(B)
         if t == 0:
             raise ValueError("Q_t needs t >= 1")
         rows = np.arange(len(B))
+        if self.symmetry is not None and kind != "policy" and len(sets):
+            # part 5: one computation per orbit of the sets under the automorphisms fixing each belief
+            lab, pos = self.symmetry.classes(B)
+            m = len(sets)
+            groups, inv = self._orbit_groups(lab, pos, np.repeat(rows, m), np.tile(masks_of(sets), len(B)))
+            res = self._q_groups(B, groups, t, kind, depth)
+            lo = np.concatenate([r[0] for r in res])
+            hi = np.concatenate([r[1] for r in res])
+            return lo[inv].reshape(len(B), m), hi[inv].reshape(len(B), m)
         res = self._q_groups(B, [(tuple(a), rows) for a in sets], t, kind, depth)
         return np.stack([r[0] for r in res], axis=1), np.stack([r[1] for r in res], axis=1)
 
@@ -649,7 +742,7 @@ class BoundsEngine:
         the deadline allow; return the intersection of the completed intervals (anytime).
 
         Raises :class:`BoundsTooLarge` when not even depth 1 completes."""
-        best, depth_done, notes, complete, interrupted = None, 0, [], True, False
+        best, depth_done, notes, interrupted, exact_done = None, 0, [], False, False
         prev_nodes = None
         for d in range(1, max(1, max_depth) + 1):
             t0 = time.monotonic()
@@ -657,15 +750,15 @@ class BoundsEngine:
                 L, U = fn(d)
             except _Stop as stop:
                 notes.append(f"depth {d} stopped ({'node budget' if str(stop) == 'nodes' else 'deadline'})")
-                complete = False
                 break
             except KeyboardInterrupt:
                 notes.append(f"depth {d} interrupted (Ctrl-C); the intervals of depth {d - 1} stand")
-                complete, interrupted = False, True
+                interrupted = True
                 if best is None:
                     raise
                 break
             secs = time.monotonic() - t0
+            exact = not self._inexact
             L, U = np.asarray(L, float), np.asarray(U, float)
             if best is None:
                 best = (L, U)
@@ -674,6 +767,10 @@ class BoundsEngine:
             depth_done = d
             if progress is not None:
                 progress(d, best)
+            if exact:
+                # every leaf was terminal (or the exact last level): the widths are rounding allowances
+                exact_done = True
+                break
             if d >= max_depth or float(np.max(best[1] - best[0], initial=0.0)) == 0.0:
                 break
             # the next depth grows by about the same factor as this one did: skip it when that is
@@ -686,11 +783,9 @@ class BoundsEngine:
             prev_nodes = max(self.nodes, 1)
             if nxt_nodes > self.max_nodes:
                 notes.append(f"depth {d + 1} would expand about {nxt_nodes:.3g} beliefs (--max-nodes {self.max_nodes})")
-                complete = False
                 break
             if self.deadline is not None and time.monotonic() + nxt_secs > self.deadline:
                 notes.append(f"depth {d + 1} would take about {nxt_secs:.3g} s, beyond the time budget")
-                complete = False
                 break
         if best is None and fallback is not None:
             # not even one exact level in the budget: the frontier bounds themselves (always sound, cheap)
@@ -704,8 +799,10 @@ class BoundsEngine:
         if best is None:
             raise BoundsTooLarge(f"bounds: not even one exact level fits in --max-nodes {self.max_nodes} "
                                  "or the time budget")
-        return Bounds(best[0], best[1], depth_done, self.nodes, complete and depth_done >= max_depth, notes,
-                      interrupted)
+        # complete: one refinement reached a terminal value (or the exact last level) at every leaf,
+        # so the widths are rounding allowances only; never inferred from the depth alone (a greedy
+        # node may have fallen back to the frontier)
+        return Bounds(best[0], best[1], depth_done, self.nodes, exact_done, notes, interrupted)
 
     def values(self, B, t: int, kind: str = "optimal", *, policy=None, max_depth: int | None = None,
                progress=None) -> Bounds:
