@@ -196,6 +196,21 @@ class BoundedRun:
             self._bar.set_postfix(width=f"{float(np.max(out.width)):.3g}", depth=out.depth)
         return out
 
+    def again(self, fn):
+        """A second attempt at a task with all the time left (after every task had its share), or None."""
+        if self.interrupted or time.monotonic() > self.deadline - 0.05:
+            return None
+        saved, n_notes = (self.n_tasks, self.done), len(self.notes)
+        self.n_tasks, self.done = 1.0, 0.0          # the task's share is then the whole time left
+        bar, self._bar = self._bar, None
+        try:
+            out = self._run(fn, 1.0)
+        finally:
+            (self.n_tasks, self.done), self._bar = saved, bar
+        if out is None and not self.interrupted:
+            del self.notes[n_notes:]                # the first attempt's intervals stand: nothing to report
+        return out
+
     def values(self, B, t: int, kind: str, policy=None, weight: float = 1.0):
         """:class:`solvers.value_bounds.Bounds` of V_t at B, or None (out of time, too large, interrupted)."""
         return self._run(lambda: self.engine.values(B, t, kind, policy=policy), weight)
@@ -223,17 +238,33 @@ def kind_of(spec) -> tuple[str, object]:
 def interval_cases(run: BoundedRun, beliefs, horizon: int, specs, sets) -> tuple[list, list]:
     """Every (t, belief, value function) case of Q_t on ``sets`` as an :class:`IntervalCase`;
     and the cases that could not be bounded (out of time or too large), as ``(t, spec)`` pairs."""
-    cases, missing = [], []
     B = np.asarray(beliefs, float)
+    done: dict = {}
     for t in range(1, horizon + 1):
-        for spec in specs:
+        for j, spec in enumerate(specs):
             kind, pol = kind_of(spec)
-            bd = run.q_values(B, t, sets, kind, pol, weight=len(B))
-            if bd is None:
-                missing.extend((t, spec.name, i) for i in range(len(B)))
-                continue
-            cases.extend(IntervalCase(t, i, b, spec, bd.lower[i], bd.upper[i], bd.depth, bool(bd.complete))
-                         for i, b in enumerate(B))
+            done[t, j] = run.q_values(B, t, sets, kind, pol, weight=len(B))
+    # every task had its share of the time; the time the quick ones left goes to the others, the
+    # smallest t first (the intersection of two sound intervals is sound)
+    for (t, j), bd in sorted(done.items()):
+        if bd is not None and bd.complete:
+            continue
+        kind, pol = kind_of(specs[j])
+        nb = run.again(lambda: run.engine.q_values(B, t, sets, kind, policy=pol))
+        if nb is None:
+            continue
+        if bd is not None:
+            nb.lower, nb.upper = np.maximum(bd.lower, nb.lower), np.minimum(bd.upper, nb.upper)
+            nb.depth, nb.complete = max(bd.depth, nb.depth), bool(bd.complete or nb.complete)
+        done[t, j] = nb
+    cases, missing = [], []
+    for (t, j), bd in sorted(done.items()):
+        spec = specs[j]
+        if bd is None:
+            missing.extend((t, spec.name, i) for i in range(len(B)))
+            continue
+        cases.extend(IntervalCase(t, i, b, spec, bd.lower[i], bd.upper[i], bd.depth, bool(bd.complete))
+                     for i, b in enumerate(B))
     return cases, missing
 
 

@@ -100,10 +100,30 @@ class MyopicPolicy:
     def __call__(self, belief, steps_to_go):
         return self.batch(np.asarray(belief, float)[None], steps_to_go)[0]
 
+    def _symmetry(self):
+        """The model's transposition automorphisms (:mod:`solvers.symmetry`), or None."""
+        if not hasattr(self, "_sym"):
+            from apverify.kernel import compile_model
+            from solvers.symmetry import SensorSymmetry
+
+            try:
+                self._sym = SensorSymmetry.of(compile_model(self.model))
+            except Exception:       # a model the kernel does not compile here: no reduction
+                self._sym = None
+        return self._sym
+
     def batch(self, B, steps_to_go, check=None) -> list:
         """The actions at each belief of ``B``: E_z ρ(b^{a,z}) for every action, vectorised over
-        beliefs, then the maximizer's tie rule; ``check()`` is called between actions (a deadline)."""
+        beliefs, then the maximizer's tie rule; ``check()`` is called between actions (a deadline).
+
+        With transposition automorphisms (:mod:`solvers.symmetry`) the one-step value is computed
+        once per orbit of the sets under the automorphisms that fix the belief: its members have one
+        value (the same number is given to each), and the tie rule then picks among them by index."""
         B = np.asarray(B, float)
+        sym = self._symmetry()
+        if sym is not None:
+            V = self._orbit_values(B, sym, check)
+            return [self.actions[int(j)] for j in self.maximizer.ties.first(V, axis=1)]
         V = np.empty((len(B), len(self.actions)))
         T_prev, P = None, None
         for j, a in enumerate(self.actions):
@@ -115,6 +135,35 @@ class MyopicPolicy:
             if check is not None and j % 64 == 63:
                 check()
         return [self.actions[int(j)] for j in self.maximizer.ties.first(V, axis=1)]
+
+    def _orbit_values(self, B, sym, check=None) -> np.ndarray:
+        from solvers.symmetry import masks_of, set_of
+
+        n, m, N = len(B), len(self.actions), sym.n_sensors
+        masks = masks_of(self.actions)
+        P = predict(B, np.asarray(self.model.transition(()), float))
+        lab, pos = sym.classes(B)
+        V = np.empty((n, m))
+        chunk = max(1, 2 ** 22 // max(1, m * N))
+        done = 0
+        for lo in range(0, n, chunk):
+            rows = np.arange(lo, min(n, lo + chunk))
+            r = np.repeat(rows, m)
+            canon = sym.canonical_masks(lab, pos, r, np.tile(masks, len(rows)))
+            uniq, inv = np.unique(np.stack([canon, r], axis=1), axis=0, return_inverse=True)
+            vals = np.empty(len(uniq))
+            um, first = np.unique(uniq[:, 0], return_index=True)
+            ends = list(first[1:]) + [len(uniq)]
+            for c, a, b in zip(um.tolist(), first, ends):
+                rr = uniq[a:b, 1]
+                O = np.asarray(self.model.observation(set_of(c, N)), float)
+                post, probs = normalize_posteriors(P[rr][:, None, :] * O.T, P[rr][:, None, :])
+                vals[a:b] = (probs * np.asarray(self.model.belief_reward.value(post), float)).sum(axis=1)
+                done += 1
+                if check is not None and done % 64 == 0:
+                    check()
+            V[rows] = vals[inv.reshape(-1)].reshape(len(rows), m)
+        return V
 
 
 def family_option(policies) -> tuple[str, ...]:
