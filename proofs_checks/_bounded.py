@@ -257,6 +257,9 @@ def interval_cases(run: BoundedRun, beliefs, horizon: int, specs, sets) -> tuple
             nb.lower, nb.upper = np.maximum(bd.lower, nb.lower), np.minimum(bd.upper, nb.upper)
             nb.depth, nb.complete = max(bd.depth, nb.depth), bool(bd.complete or nb.complete)
         done[t, j] = nb
+    if all(bd is not None for bd in done.values()):
+        # a first attempt that got nothing in its share was bounded by the second: nothing is missing
+        run.notes[:] = [x for x in run.notes if not x.startswith("bounds: not even one exact level")]
     cases, missing = [], []
     for (t, j), bd in sorted(done.items()):
         spec = specs[j]

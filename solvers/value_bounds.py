@@ -74,8 +74,10 @@ are sound):
    exact to h = 5 for V* and V^G.
 
 **Complete.** A refinement is *complete* when every leaf it reached is terminal (V_0, exact) or the
-exact last level; only then are its widths the rounding allowances below (``Bounds.complete``,
-which the checks decide like the tree). It is never inferred from the depth alone.
+exact last level, and no greedy node kept branches of different values (a tie that the intervals
+cannot resolve and no automorphism explains: the hull over tie rules is then a real width); only
+then are its widths the rounding allowances below (``Bounds.complete``, which the checks decide
+like the tree). It is never inferred from the depth alone.
 
 **Rounding.** All arithmetic is float64. A value at a node is a sum of at most ``S + |Z| + 4``
 products of numbers of magnitude ≤ ``scale`` (the largest |reward| times the number of rewards), so
@@ -648,6 +650,13 @@ class BoundsEngine:
         U = np.full(n, -np.inf)
         np.minimum.at(L, prow, pL)
         np.maximum.at(U, prow, pU)
+        # branches with different values (a tie within the band that no automorphism explains): the
+        # hull is the set of values V^G takes over tie rules, wider than any one branch's rounding, so
+        # the interval is not "complete" (its width is not a rounding allowance)
+        bw = np.zeros(n)
+        np.maximum.at(bw, prow, pU - pL)
+        if np.any(U - L > 2 * bw + self._margin(t, self.S)):
+            self._inexact = True
         if fallback.any():
             self.greedy_fallbacks += int(fallback.sum())
             fL, fU = self._inexact_frontier(B[fallback], t, "policy")

@@ -124,7 +124,8 @@ def test_bounds_with_symmetry_contain_the_tree_at_reachable_beliefs(model, seed,
                 L, U = eng.values_at_depth(B, t, kind, d)
                 assert contains(L, exact, U), (kind, t, d, L, exact, U)
             bd = eng.values(B, t, kind)
-            assert bd.complete and np.all(bd.upper - bd.lower < 1e-8)
+            # complete means rounding widths only (V^G's hull over a genuine tie is not complete)
+            assert (bd.complete or kind == "greedy") and (not bd.complete or np.all(bd.upper - bd.lower < 1e-8))
             tab = np.asarray(q_table(model, B, t, kind, terminal=terminal).values, float)
             QL, QU = eng.q_at_depth(B, t, sets, kind, t)
             assert contains(QL, tab, QU), (kind, t)
@@ -158,3 +159,55 @@ def test_negative_control_a_false_symmetry_is_caught_by_the_containment_test():
         L, U = eng.values_at_depth(B, 3, kind, 3)
         caught |= not contains(L, exact, U)
     assert caught
+
+
+@pytest.mark.parametrize("spec", [dict(cells=8, k=3, stay=1.0), dict(cells=6, k=2, stay=1.0, false_positive=0.1)])
+def test_myopic_policy_on_orbits_chooses_what_the_direct_computation_chooses(spec):
+    from proofs_checks._policies import MyopicPolicy
+
+    m = ring_tracking(**spec)
+    B = np.vstack([np.asarray(m.initial_belief)[None], sample_reachable(m, 200, 3, seed=5)])
+    fast = MyopicPolicy(m)
+    assert fast._symmetry() is not None
+    slow = MyopicPolicy(m)
+    slow._sym = None
+    assert fast.batch(B, 2) == slow.batch(B, 2)
+
+
+def test_a_second_pass_completes_an_interval_and_intersects_with_the_first():
+    from proofs_checks._bounded import interval_cases
+    from proofs_checks._policies import PolicySpec
+    from solvers.value_bounds import Bounds
+
+    class Run:
+        def __init__(self):
+            self.engine = self
+
+        def q_values(self, B, t, sets, kind, policy=None, weight=1.0):
+            return Bounds(np.full((len(B), len(sets)), -1.0), np.full((len(B), len(sets)), 1.0), 1, 0, False, [])
+
+        def again(self, fn):
+            b = fn()
+            b.lower, b.upper, b.complete = b.lower - 5.0, b.upper - 1.5, True   # sound, and tighter above
+            return b
+
+    spec = PolicySpec("optimal", "optimal", "optimal", "V*")
+    cases, missing = interval_cases(Run(), np.array([[0.5, 0.5]]), 1, [spec], [(), (0,)])
+    assert not missing and len(cases) == 1
+    c = cases[0]
+    assert c.complete and np.all(c.lower == -1.0) and np.all(c.upper == -0.5)
+
+
+def test_a_greedy_hull_over_a_genuine_tie_is_not_complete():
+    # cameras on cells 0 and 1 tie at the uniform belief of two cells, but camera 2 duplicates camera 1,
+    # so the tie is no automorphism: greedy ends at {0, 1} or {1, 2} by its tie rule, two values
+    m = mixing_cameras(2, [0.85, 0.85], [0.1, 0.1], 1.0, 2, duplicate=1)
+    eng = BoundsEngine(m)
+    assert eng.symmetry is not None and eng.symmetry.always == [(1, 2)] and not eng.symmetry.unit
+    b = np.array([[0.5, 0.5]])
+    bd = eng.values(b, 1, "greedy")
+    exact = values(m, b, 1, "greedy")
+    assert contains(bd.lower, exact, bd.upper)
+    assert not bd.complete and float(bd.upper[0] - bd.lower[0]) > 1e-4
+    # V* has no tie rule: complete, rounding widths only
+    assert eng.values(b, 1, "optimal").complete
