@@ -211,7 +211,11 @@ class Kernel:
         ρ or a POMDP-IR's predictions (what ``terminal="rho"`` needs).
     R : ndarray (S, A) or None
         Float state reward of a flat model (zeros when there is none; None for a sensor model).
+    horizon : int or None
+        The horizon of a model wrapped by :func:`apverify.horizon.fixhorizon` (:func:`compile_model`).
     """
+
+    horizon = None
 
     def __init__(self, model, terminal=None, *, exact=False, gamma_rho=None):
         self.model = model
@@ -554,7 +558,13 @@ def compile_model(model, terminal=None, *, exact=False, gamma_rho=None, views: b
     ``terminal``: "rho", "zero", None (:func:`apverify.conventions.resolve_terminal`), α-vectors or
     a callable; ``gamma_rho``: a PWLC Γρ that stands for ρ (a tangent set of −H, PBVI);
     ``views``: accept a framework view (else a view is refused: compile the model it wraps).
+    A model wrapped by :func:`apverify.horizon.fixhorizon` (it has ``fixes_horizon``) is compiled
+    with its own V_0 (a different explicit ``terminal`` is refused in one line) and the kernel
+    keeps its ``horizon``; else ``kernel.horizon`` is None.
     """
+    horizon = None
+    if getattr(model, "fixes_horizon", False):
+        model, horizon, terminal = model.bind(None, terminal)
     for attr in ("n_states", "discount"):
         if not hasattr(model, attr):
             raise UsageError(f"model: expected an object with {attr!r} (the apverify.model.Model protocol), "
@@ -562,4 +572,6 @@ def compile_model(model, terminal=None, *, exact=False, gamma_rho=None, views: b
     if not views and hasattr(model, "unwrap") and model.unwrap() is not model:
         raise UsageError(f"model: {type(model).__name__} is a view of another model (a ρPOMDP or POMDP-IR "
                          "reduction); compile the model it wraps, or use the tree for the view")
-    return Kernel(model, terminal, exact=exact, gamma_rho=gamma_rho)
+    kernel = Kernel(model, terminal, exact=exact, gamma_rho=gamma_rho)
+    kernel.horizon = horizon
+    return kernel

@@ -48,6 +48,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from apverify.horizon import fixhorizon, is_fixed, split
 from apverify.model import POMDP, ActivePerceptionPOMDP
 from apverify.results import AlphaVectorPolicy, SolveResult
 from apverify.rewards import PWLCReward
@@ -144,7 +145,15 @@ def _check_policies(res: SolveResult, model, h: int) -> None:
 
 
 def _solve(solver, model, h):
+    """Solve ``model`` to horizon ``h``: a wrapped model (:func:`apverify.horizon.fixhorizon`) as
+    given (re-wrapped at ``h`` for a factory's smaller horizons); a bare model as given to a solver
+    with a horizon, wrapped at ``h`` (with the solver's terminal) for one whose ``horizon`` is None."""
     s = solver(h) if (callable(solver) and not hasattr(solver, "solve")) else solver
+    if is_fixed(model):
+        if model.horizon != h:
+            model = fixhorizon(model.model, h, model.terminal)
+    elif hasattr(s, "horizon") and s.horizon is None:
+        model = fixhorizon(model, h, getattr(s, "terminal", None))
     return s, s.solve(model)
 
 
@@ -172,6 +181,8 @@ class _Run:
 
     def __init__(self, solver, tree_cls, model, horizons, seed):
         self.solver, self.tree_cls, self.model = solver, tree_cls, model
+        if is_fixed(model):     # a wrapped model is checked at its own horizon and the smaller ones asked
+            horizons = sorted({t for t in horizons if t <= model.horizon} | {model.horizon})
         self.horizons, self.seed = tuple(horizons), seed
         self._results = self._ref = self._again = None
 
@@ -194,8 +205,10 @@ class _Run:
     def reference(self):
         if self._ref is None:
             first = self.results()[max(self.horizons)]
-            terminal = first.params.get("terminal") or getattr(self.solver, "terminal", None)
-            self._ref = self.tree_cls(horizon=max(self.horizons), terminal=terminal, q_tables=False).solve(self.model)
+            model, _, terminal = split(self.model)
+            if terminal is None:
+                terminal = first.params.get("terminal") or getattr(self.solver, "terminal", None)
+            self._ref = self.tree_cls(horizon=max(self.horizons), terminal=terminal, q_tables=False).solve(model)
         return self._ref
 
 
@@ -224,8 +237,12 @@ def check_solver(solver, models=None, horizons=(1, 2, 3), atol: float = 1e-9, *,
     solver : object with ``solve(model) -> SolveResult``, or a callable ``horizon -> solver``
         A solver instance is solved once per model and must plan for at least ``max(horizons)``
         steps (V_t for smaller t is read from the same result); a factory is called per horizon.
+        An instance whose ``horizon`` is None takes it from the model: it is given
+        ``fixhorizon(model, max(horizons), solver.terminal)`` (:mod:`apverify.horizon`).
     models : list, optional
-        Models to check (:func:`default_models` by default).
+        Models to check (:func:`default_models` by default). A model wrapped by
+        :func:`apverify.horizon.fixhorizon` is solved as given (its horizon and V_0; the tree's
+        reference with the same), at its horizon and at the smaller ones of ``horizons``.
     horizons : tuple of int
     atol : float
         Absolute tolerance on values (1e-9: rounding of a few hundred float operations).

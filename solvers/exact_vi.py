@@ -56,6 +56,7 @@ import numpy as np
 
 from apverify import resources
 from apverify.errors import Interrupted, UsageError
+from apverify.horizon import bind, missing_horizon
 from apverify.kernel import compile_model
 from apverify.results import AlphaVectorPolicy, SolveResult
 from solvers.prune import DEFAULT_EPSILON, _upper_hull, prune, prune_cross_sum
@@ -301,10 +302,12 @@ class ExactVISolver:
 
     Parameters
     ----------
-    horizon : int
-        h; policies for t = 0..h are returned.
-    terminal : {"rho", "zero"} or None
-        Γ_0 = Γ_ρ or {0}; None: "rho" when the model has a belief reward, else "zero".
+    horizon : int or None
+        h; policies for t = 0..h are returned. None: the model gives it and V_0
+        (:func:`apverify.horizon.fixhorizon`, the primary form); the parameters are the
+        backward-compatible path, and ones that conflict with the wrapper's are refused.
+    terminal : {"rho", "zero"}, α-vectors (m, S) or None
+        Γ_0 = Γ_ρ or {0}; None: the wrapper's, else "rho" when the model has a belief reward, else "zero".
     epsilon : float or None
         Absolute margin δ (reward units) at or below which a vector is pruned; finite and >= 0
         (ValueError otherwise). ``apverify value/solve --epsilon`` sets it. None (the default): from
@@ -323,7 +326,7 @@ class ExactVISolver:
 
     name = "exact-vi"
 
-    def __init__(self, horizon: int, terminal: str | None = None,
+    def __init__(self, horizon: int | None = None, terminal: str | None = None,
                  epsilon: float | None = None, max_vectors: int = 200_000):
         if epsilon is not None and (isinstance(epsilon, bool)
                                     or not isinstance(epsilon, (int, float, np.integer, np.floating))
@@ -336,15 +339,16 @@ class ExactVISolver:
 
     def _setup(self, model):
         """(the compiled model, Γρ or None): the terminal convention resolved by the kernel."""
-        h = self.horizon
-        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
-            raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
+        missing_horizon(self.horizon)
         kernel = compile_model(model, self.terminal, views=True)
         return kernel, _rho_vectors(kernel)
 
     def margin(self, model, horizon: int | None = None) -> tuple[float, str]:
         """(ε, its source) for a solve of ``model`` to ``horizon`` (default: the solver's):
         ``epsilon`` if given ("--epsilon"), else :func:`model_epsilon` ("model precision")."""
+        bound = bind(self, model)                # fixhorizon(model, h, terminal): the wrapper's h and V_0
+        if bound is not None:
+            return bound[0].margin(bound[1], horizon)
         if self.epsilon is not None:
             return self.epsilon, "--epsilon"
         kernel, rho = self._setup(model)
@@ -361,6 +365,10 @@ class ExactVISolver:
 
         Lets a caller (a benchmark with a time budget) stop between horizons.
         """
+        bound = bind(self, model)
+        if bound is not None:
+            yield from bound[0].iterate(bound[1], horizon)
+            return
         kernel, rho = self._setup(model)
         h = self.horizon if horizon is None else horizon
         flat = kernel.flat_arrays()
@@ -398,6 +406,9 @@ class ExactVISolver:
     def solve(self, model) -> SolveResult:
         """V_0..V_h. A Ctrl-C raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt)
         whose ``partial`` holds V_0..V_t of the horizons completed."""
+        bound = bind(self, model)
+        if bound is not None:
+            return bound[0].solve(bound[1])
         kernel, rho = self._setup(model)
         terminal = kernel.terminal
         margin = self._margin(kernel, rho, self.horizon)

@@ -36,6 +36,7 @@ import numpy as np
 from apverify import resources
 from apverify.conventions import TERMINALS, TIE_RTOL, first_max
 from apverify.errors import Interrupted
+from apverify.horizon import bind, missing_horizon
 from apverify.results import AlphaVectorPolicy, SolveResult, ValueTable
 from solvers.backup import BackupModel, as_maximizer, maximizer_name, pbvi_backup
 from solvers.backup_kernels import first_distinct_rows
@@ -51,8 +52,10 @@ class PBVISolver:
 
     Parameters
     ----------
-    horizon : int
-        h, the number of backups (decisions). The paper uses h = 10, γ = 0.99.
+    horizon : int or None
+        h, the number of backups (decisions). The paper uses h = 10, γ = 0.99. None: the model
+        gives h and V_0 (:func:`apverify.horizon.fixhorizon`, the primary form); ``horizon`` and
+        ``terminal`` are the backward-compatible path, refused when they conflict with the wrapper's.
     maximizer : {"exhaustive", "greedy", "lazy"} or a maximizer object
         The argmax over actions (plain POMDPs: exhaustive only): a name of
         :data:`solvers.backup.MAXIMIZERS` or an object with ``select(ctx)``
@@ -90,7 +93,7 @@ class PBVISolver:
 
     name = "pbvi"
 
-    def __init__(self, horizon: int, maximizer: str = "exhaustive", beliefs=None,
+    def __init__(self, horizon: int | None = None, maximizer: str = "exhaustive", beliefs=None,
                  expansion: str = "reachable", n_beliefs: int = 100, tangents=None, terminal=None,
                  discount=None, seed=0, decomposed: bool = True, sparse: bool = True,
                  prune: bool = True, tie_tol: float = TIE_RTOL, max_expansion_actions: int = 64):
@@ -111,9 +114,7 @@ class PBVISolver:
 
     def _validate(self):
         """Check the parameters; return the maximizer object (built once per solve)."""
-        h = self.horizon
-        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 0:
-            raise ValueError(f"horizon: expected an integer >= 0, found {h!r}")
+        missing_horizon(self.horizon)
         mx = as_maximizer(self.maximizer)      # a name in MAXIMIZERS or an object with select()
         if self.expansion not in EXPANSIONS:
             raise ValueError(f"expansion: expected one of {', '.join(EXPANSIONS)}, found {self.expansion!r}")
@@ -145,6 +146,9 @@ class PBVISolver:
         """Run h backups at B; ``policies[t]`` represents V_t, t = 0..h. A Ctrl-C during the
         backups raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt) carrying V_0..V_t
         of the horizons completed."""
+        bound = bind(self, model)                # fixhorizon(model, h, terminal): the wrapper's h and V_0
+        if bound is not None:
+            return bound[0].solve(bound[1])
         mx = self._validate()
         start = time.perf_counter()
         bm = BackupModel(model, self.tangents, self.sparse, terminal=self.terminal)

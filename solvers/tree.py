@@ -53,6 +53,7 @@ import time
 import numpy as np
 
 from apverify.conventions import TIE_RTOL, as_horizons, check_horizon
+from apverify.horizon import bind, missing_horizon, split
 from apverify.resources import DEFAULT_MAX_NODES
 from apverify.kernel import framework_of
 from apverify.policy import as_policy
@@ -215,10 +216,14 @@ class TreeSolver:
 
     Parameters
     ----------
-    horizon : int
-        h, the number of decisions.
-    terminal : {"rho", "zero"} or None
-        V_0 = ρ (paper) or V_0 = 0 (pomdp-solve); None: "rho" with a belief reward, else "zero".
+    horizon : int or None
+        h, the number of decisions. None: the model gives it (:func:`apverify.horizon.fixhorizon`,
+        the primary form: ``TreeSolver().solve(fixhorizon(model, h, terminal=...))``); the
+        parameter is the backward-compatible path, and one that conflicts with the wrapper's is
+        refused.
+    terminal : {"rho", "zero"}, None, α-vectors (m, S) or callable
+        V_0 = ρ (paper) or V_0 = 0 (pomdp-solve); None: the wrapper's, else "rho" with a belief
+        reward, else "zero".
     maximizer : {"exhaustive", "greedy"}
         V* (max over the feasible actions) or V^G (Algorithm 1 in every backup).
     exact : bool or None
@@ -241,7 +246,7 @@ class TreeSolver:
 
     name = "tree"
 
-    def __init__(self, horizon: int, terminal: str | None = None, maximizer: str = "exhaustive",
+    def __init__(self, horizon: int | None = None, terminal: str | None = None, maximizer: str = "exhaustive",
                  exact: bool | None = None, q_tables: bool = True,
                  max_nodes: int = DEFAULT_MAX_NODES, tie_tol: float = TIE_RTOL, decimals: int = 12):
         self.horizon = horizon
@@ -252,10 +257,11 @@ class TreeSolver:
         self.max_nodes = max_nodes
         self.tie_tol = tie_tol
         self.decimals = decimals
-        self._validate()
+        self._validate(model_given=False)
 
-    def _validate(self):
-        check_horizon(self.horizon)
+    def _validate(self, model_given: bool = True):
+        if self.horizon is not None or model_given:
+            missing_horizon(self.horizon)
         if self.maximizer not in ("exhaustive", "greedy"):
             raise ValueError(f"maximizer: expected 'exhaustive' or 'greedy', found {self.maximizer!r}")
 
@@ -267,6 +273,9 @@ class TreeSolver:
         return ModelView(model, self.terminal, self.exact, self.decimals)
 
     def solve(self, model) -> SolveResult:
+        bound = bind(self, model)                # fixhorizon(model, h, terminal): the wrapper's h and V_0
+        if bound is not None:
+            return bound[0].solve(bound[1])
         self._validate()
         start = time.perf_counter()
         view = self._view(model)
@@ -305,15 +314,17 @@ class TreeSolver:
     def q_table(self, model, beliefs=None, t: int | None = None, kind: str | None = None,
                 policy=None) -> QTable:
         """Q_t over every subset at ``beliefs`` (this solver's horizon and kind by default)."""
-        return q_table(model, beliefs, self.horizon if t is None else t, kind or self.kind, policy,
-                       terminal=self.terminal, exact=self.exact, tie_tol=self.tie_tol,
+        model, horizon, terminal = split(model, self.horizon, self.terminal)
+        return q_table(model, beliefs, missing_horizon(horizon) if t is None else t, kind or self.kind, policy,
+                       terminal=terminal, exact=self.exact, tie_tol=self.tie_tol,
                        max_nodes=self.max_nodes, decimals=self.decimals)
 
     def evaluate(self, model, policy, beliefs=None, t: int | None = None) -> np.ndarray:
         """V^π_t of ``policy`` (anything :func:`apverify.policy.as_policy` accepts) at ``beliefs``
         (the initial belief by default), t = this solver's horizon by default."""
-        t = self.horizon if t is None else t
-        return values(model, beliefs, t, "policy", policy, terminal=self.terminal, exact=self.exact,
+        model, horizon, terminal = split(model, self.horizon, self.terminal)
+        t = missing_horizon(horizon) if t is None else t
+        return values(model, beliefs, t, "policy", policy, terminal=terminal, exact=self.exact,
                       max_nodes=self.max_nodes, decimals=self.decimals)
 
     def __repr__(self) -> str:

@@ -741,11 +741,12 @@ class BoundsSolver:
     max_nodes : int
     """
 
-    def __init__(self, horizon: int, terminal=None, maximizer=None, budget_seconds: float = 60.0,
+    def __init__(self, horizon: int | None = None, terminal=None, maximizer=None, budget_seconds: float = 60.0,
                  max_nodes: int = 3_000_000, max_memory: float | None = None):
         from apverify.conventions import check_horizon
 
-        self.horizon = check_horizon(horizon)
+        # None: the model gives h and V_0 (apverify.horizon.fixhorizon), read in interval()
+        self.horizon = None if horizon is None else check_horizon(horizon)
         self.terminal = terminal
         if maximizer not in (None, "exhaustive", "greedy"):
             raise ValueError(f"maximizer: the bounds solver bounds V* (exhaustive) or V^G (greedy), found {maximizer!r}")
@@ -759,11 +760,14 @@ class BoundsSolver:
     def interval(self, model, belief, policy=None) -> dict:
         """``{"lower", "upper", "depth", "complete", "nodes", "kind", "terminal", "seconds"}`` at ``belief``
         (of V^π when ``policy`` is given)."""
+        from apverify.horizon import missing_horizon, split
+
         t0 = time.monotonic()
-        eng = BoundsEngine(model, terminal=self.terminal, max_nodes=self.max_nodes,
+        model, horizon, terminal = split(model, self.horizon, self.terminal)   # fixhorizon's h and V_0
+        eng = BoundsEngine(model, terminal=terminal, max_nodes=self.max_nodes,
                            deadline=t0 + self.budget_seconds, max_memory=self.max_memory)
         kind = "policy" if policy is not None else ("greedy" if self.maximizer == "greedy" else "optimal")
-        b = eng.values(np.asarray(belief, float)[None], self.horizon, kind, policy=policy)
+        b = eng.values(np.asarray(belief, float)[None], missing_horizon(horizon), kind, policy=policy)
         return {"lower": float(b.lower[0]), "upper": float(b.upper[0]), "width": float(b.width[0]),
                 "depth": b.depth, "complete": b.complete, "nodes": int(eng.nodes), "kind": kind,
                 "value_of": {"optimal": "V*", "greedy": "V^G", "policy": "V^pi"}[kind], "terminal": eng.kernel.terminal,
