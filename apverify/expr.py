@@ -136,6 +136,11 @@ _SYMBOLIC = object()  # the float shadow of an expression that depends on a stat
 def parse_expression(text, names: dict, *, vector=None, what: str = "expression"):
     """Build the sympy expression that ``text`` denotes in the grammar above.
 
+    Three steps, each refusing in one line: :func:`_syntax_tree` (type, size, syntax, the nodes
+    and names of the grammar, :func:`_check_shape`), :func:`_check_names` (every name is known),
+    then :class:`_Builder` (the sympy expression node by node, with its float shadow, the
+    constant bounds and the CPU-time budget :data:`MAX_BUILD_SECONDS`), and :func:`_finished`.
+
     Parameters
     ----------
     text : str
@@ -161,6 +166,29 @@ def parse_expression(text, names: dict, *, vector=None, what: str = "expression"
     """
     import sympy as sp
 
+    tree, label, source_text = _syntax_tree(text, what)
+    known = dict(names)
+    known.update(pi=sp.pi, E=sp.E)
+    functions = _functions()
+    vec, components = vector if vector is not None else (None, ())
+    if vec is not None:
+        known[vec.name] = vec
+    _check_names(tree, label, names, known, functions, vec)
+    builder = _Builder(label, source_text, known, functions, vec, components)
+    try:
+        expr, _ = builder.build(tree)
+    except ExpressionError:
+        raise
+    except (TypeError, ValueError, ArithmeticError, RecursionError) as exc:  # sympy's own refusals
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        raise ExpressionError(f"{label}: {shorten(detail, 80)[1:-1]}") from None
+    return _finished(expr, label)
+
+
+def _syntax_tree(text, what: str):
+    """``(tree, label, source)``: the text checked (a non-empty string within :data:`MAX_LENGTH`),
+    parsed by :func:`ast.parse` (``'^'`` read as ``'**'``; nothing evaluated) and its shape checked
+    (:func:`_check_shape`); ``label`` names the input in messages."""
     if not isinstance(text, str):
         raise ExpressionError(f"{what}: expected a string, found {type(text).__name__}")
     label = f"{what} {shorten(text)}"
@@ -176,198 +204,227 @@ def parse_expression(text, names: dict, *, vector=None, what: str = "expression"
     except (RecursionError, MemoryError, ValueError):
         raise ExpressionError(f"{label} does not parse: nested too deeply") from None
     _check_shape(tree, label)
+    return tree, label, source.strip()
 
-    known = dict(names)
-    known.update(pi=sp.pi, E=sp.E)
-    shadows = {"pi": complex(math.pi), "E": complex(math.e)}
-    functions = _functions()
-    vec, components = vector if vector is not None else (None, ())
-    if vec is not None:
-        known[vec.name] = vec
+
+def _check_names(tree, label: str, names: dict, known: dict, functions: dict, vec) -> None:
+    """Refuse a name that is neither given, a constant, a function nor (with a vector) a vector function."""
     unknown = sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} - set(known) - set(functions)
                      - (set(VECTOR_FUNCTIONS) if vec is not None else set()))
     if unknown:
         raise ExpressionError(f"{label}: unknown symbols {[shorten(u, 20)[1:-1] for u in unknown[:5]]}; "
                               f"expected only {_describe(names, vec)}")
-    source_text = source.strip()
 
-    def refuse(node, reason):
-        raise ExpressionError(f"{label}: {reason}")
 
-    def check_constant(node, expr, value):
-        """The float shadow of a constant: refuse what is not finite or too large."""
-        if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
-            refuse(node, "not finite (it contains a division by zero or an infinity)")
-        if value is None or not abs(value) <= MAX_CONSTANT or (
-                expr.is_Rational and max(expr.p.bit_length(), expr.q.bit_length()) > MAX_RATIONAL_BITS):
-            segment = ast.get_source_segment(source_text, node) or "a constant"
-            refuse(node, f"the constant {shorten(segment, 30)} is not a number of magnitude between "
-                         f"1/{MAX_CONSTANT:g} and {MAX_CONSTANT:g} (or 0)")
-        return expr, value
+def _finished(expr, label: str):
+    """The built expression, refused when it is not a finite scalar."""
+    import sympy as sp
 
-    def shadow(fn, *values):
-        try:
-            v = complex(fn(*values))
-        except (OverflowError, ZeroDivisionError, ValueError, TypeError):
-            return None
-        return v if cmath.isfinite(v) else None
-
-    deadline = time.process_time() + MAX_BUILD_SECONDS   # CPU time: the machine's load does not refuse an input
-
-    def on_time():
-        if time.process_time() > deadline:
-            raise ExpressionError(f"{label}: took more than {MAX_BUILD_SECONDS:g} s to build (too large an "
-                                  "expression; write it with fewer terms or the vector b)")
-
-    def extremum(fn, args):
-        if len(args) <= MAX_EVALUATED_EXTREMA:
-            return fn(*args)
-        return fn(*dict.fromkeys(args), evaluate=False)
-
-    def build(node):
-        """(sympy expression, float shadow or _SYMBOLIC) of ``node``."""
-        on_time()
-        if isinstance(node, ast.Expression):
-            return build(node.body)
-        if isinstance(node, ast.Constant):
-            return literal(node)
-        if isinstance(node, ast.Name):
-            if node.id not in known:
-                refuse(node, f"the function {node.id} used without arguments")
-            expr = known[node.id]
-            return expr, shadows.get(node.id, _SYMBOLIC)
-        if isinstance(node, ast.UnaryOp):
-            if not isinstance(node.op, (ast.USub, ast.UAdd)):
-                refuse(node, f"the operator {_op_name(node.op)!r} is not allowed (only + - * / ** ^)")
-            expr, value = build(node.operand)
-            if isinstance(node.op, ast.UAdd):
-                return expr, value
-            return -expr, (value if value is _SYMBOLIC else -value)
-        if isinstance(node, ast.BinOp):
-            return binary(node)
-        if isinstance(node, ast.Call):
-            return call(node)
-        if isinstance(node, (ast.List, ast.Tuple)):
-            refuse(node, "a list or tuple is allowed only as the one argument of "
-                         f"{'/'.join(VECTOR_FUNCTIONS)}")
-        refuse(node, f"{_REFUSED.get(type(node), type(node).__name__)} not allowed")
-
-    def literal(node):
-        value = node.value
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            kind = "complex numbers" if isinstance(value, complex) else f"the literal {shorten(repr(value), 30)}"
-            refuse(node, f"{kind} not allowed (only integer and decimal numbers)")
-        segment = (ast.get_source_segment(source_text, node) or repr(value)).replace("_", "")
-        if isinstance(value, int):
-            if value > MAX_CONSTANT:
-                refuse(node, f"the number {shorten(segment, 30)} exceeds magnitude {MAX_CONSTANT:g}")
-            return sp.Integer(value), complex(value)
-        try:
-            exact = Decimal(segment)
-        except InvalidOperation:  # pragma: no cover - ast already read it as a float
-            refuse(node, f"the number {shorten(segment, 30)} is not a decimal")
-        if not exact.is_finite() or exact.adjusted() > 300 or exact.adjusted() < -300:
-            refuse(node, f"the number {shorten(segment, 30)} exceeds magnitude {MAX_CONSTANT:g}")
-        exact = Fraction(exact)
-        return sp.Rational(exact.numerator, exact.denominator), complex(float(exact))
-
-    def binary(node):
-        """A chain ``a + b - c + ...`` (or of * and /) is built left to right without recursion."""
-        chain = [node]
-        family = _family(node.op)
-        while family is not None and isinstance(chain[-1].left, ast.BinOp) and _family(chain[-1].left.op) == family:
-            chain.append(chain[-1].left)
-        acc = build(chain[-1].left)
-        for link in reversed(chain):
-            acc = apply(link, acc)
-        return acc
-
-    def apply(node, built_left):
-        op = _BINARY.get(type(node.op))
-        if op is None:
-            refuse(node, f"the operator {_op_name(node.op)!r} is not allowed (only + - * / ** ^)")
-        left, lv = built_left
-        right, rv = build(node.right)
-        symbolic = lv is _SYMBOLIC or rv is _SYMBOLIC
-        if op == "**":
-            if lv is _SYMBOLIC and rv is not _SYMBOLIC and not abs(rv) <= MAX_EXPONENT:
-                segment = ast.get_source_segment(source_text, node.right) or "the exponent"
-                refuse(node, f"the exponent {shorten(segment, 30)} exceeds magnitude {MAX_EXPONENT}")
-            if not symbolic:  # both numbers: bound the size before sympy computes it exactly
-                if left.is_Rational and right.is_Rational and left != 0:
-                    bits = abs(float(right)) * max(math.log2(abs(left.p)), math.log2(left.q))
-                    too_large = bits > MAX_RATIONAL_BITS
-                else:
-                    too_large = shadow(lambda a, b: a ** b, lv, rv) is None and not (lv == 0 and rv.real < 0)
-                if too_large:
-                    segment = ast.get_source_segment(source_text, node) or "a power"
-                    refuse(node, f"the constant {shorten(segment, 30)} is not a number of magnitude between "
-                                 f"1/{MAX_CONSTANT:g} and {MAX_CONSTANT:g} (or 0)")
-        fn = {"+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b,
-              "/": lambda a, b: a / b, "**": lambda a, b: a ** b}[op]
-        expr = fn(left, right)
-        if symbolic:
-            return expr, _SYMBOLIC
-        return check_constant(node, expr, shadow(fn, lv, rv))
-
-    def call(node):
-        if not isinstance(node.func, ast.Name):
-            refuse(node, "calls only of named functions "
-                         f"({', '.join(FUNCTIONS + (VECTOR_FUNCTIONS if vec is not None else ()))})")
-        name = node.func.id
-        if node.keywords:
-            refuse(node, f"keyword arguments not allowed ({name}(..., {node.keywords[0].arg or '**'}=...))")
-        if vec is not None and name in VECTOR_FUNCTIONS:
-            return vector_call(node, name)
-        if name not in functions:
-            allowed = FUNCTIONS + (VECTOR_FUNCTIONS if vec is not None else ())
-            refuse(node, f"the function {shorten(name, 30)} is not allowed; allowed: {', '.join(allowed)}")
-        fn, low, high, float_fn = functions[name]
-        if not low <= len(node.args) <= (high if high is not None else len(node.args)):
-            count = str(low) if high == low else f"{low} to {high}" if high else f"at least {low}"
-            refuse(node, f"{name} takes {count} argument{'' if count in ('1', 'at least 1') else 's'}, found {len(node.args)}")
-        built = [build(a) for a in node.args]
-        args = [e for e, _ in built]
-        expr = extremum(fn, args) if fn in (sp.Max, sp.Min) else fn(*args)
-        if any(v is _SYMBOLIC for _, v in built):
-            return expr, _SYMBOLIC
-        return check_constant(node, expr, shadow(float_fn, *[v for _, v in built]))
-
-    def vector_call(node, name):
-        combine = {"sum": sp.Add, "prod": sp.Mul, "max": sp.Max, "min": sp.Min}[name]
-        args = node.args
-        if len(args) == 1 and isinstance(args[0], (ast.List, ast.Tuple)):
-            args = args[0].elts
-        if not args:
-            refuse(node, f"{name} takes at least 1 argument, found 0")
-        built = [build(a) for a in args]
-        if len(built) != 1:
-            exprs = [e for e, _ in built]
-        else:
-            exprs = []
-            for s in components:
-                exprs.append(built[0][0].subs(vec, s))
-                on_time()
-        expr = extremum(combine, exprs) if combine in (sp.Max, sp.Min) else combine(*exprs)
-        if any(v is _SYMBOLIC for _, v in built):
-            return expr, _SYMBOLIC
-        float_fn = {"sum": lambda *xs: sum(xs), "prod": lambda *xs: math.prod(xs),
-                    "max": lambda *xs: max(_real(x) for x in xs), "min": lambda *xs: min(_real(x) for x in xs)}[name]
-        values = [v for _, v in built] if len(built) != 1 else [built[0][1]] * len(components)
-        return check_constant(node, expr, shadow(float_fn, *values))
-
-    try:
-        expr, _ = build(tree)
-    except ExpressionError:
-        raise
-    except (TypeError, ValueError, ArithmeticError, RecursionError) as exc:  # sympy's own refusals
-        detail = " ".join(str(exc).split()) or type(exc).__name__
-        raise ExpressionError(f"{label}: {shorten(detail, 80)[1:-1]}") from None
     if not isinstance(expr, sp.Expr):  # pragma: no cover - every allowed node builds an Expr
         raise ExpressionError(f"{label}: expected a scalar expression, found {type(expr).__name__}")
     if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
         raise ExpressionError(f"{label}: not finite (it contains a division by zero or an infinity)")
     return expr
+
+
+def _shadow(fn, *values):
+    """``fn`` of the float shadows ``values`` as a complex, or None (overflow, a pole, not finite)."""
+    try:
+        v = complex(fn(*values))
+    except (OverflowError, ZeroDivisionError, ValueError, TypeError):
+        return None
+    return v if cmath.isfinite(v) else None
+
+
+_ARITHMETIC = {"+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b,
+               "/": lambda a, b: a / b, "**": lambda a, b: a ** b}
+_VECTOR_SHADOWS = {"sum": lambda *xs: sum(xs), "prod": lambda *xs: math.prod(xs),
+                   "max": lambda *xs: max(_real(x) for x in xs), "min": lambda *xs: min(_real(x) for x in xs)}
+
+
+class _Builder:
+    """The walk of a checked syntax tree: ``build(node)`` is ``(sympy expression, float shadow or
+    _SYMBOLIC)``. Every constant is followed in floating point as it is built and refused past
+    :data:`MAX_CONSTANT`; the CPU-time budget :data:`MAX_BUILD_SECONDS` starts at construction and
+    is checked at every node. Only whitelisted nodes build anything: the text is never evaluated."""
+
+    def __init__(self, label: str, source_text: str, known: dict, functions: dict, vec, components):
+        import sympy as sp
+
+        self.sp = sp
+        self.label, self.source_text = label, source_text
+        self.known, self.functions = known, functions
+        self.vec, self.components = vec, components
+        self.shadows = {"pi": complex(math.pi), "E": complex(math.e)}
+        self.deadline = time.process_time() + MAX_BUILD_SECONDS   # CPU time: the machine's load does not refuse an input
+
+    # -- refusals and bounds ---------------------------------------------------------------------------
+    def refuse(self, node, reason):
+        raise ExpressionError(f"{self.label}: {reason}")
+
+    def segment(self, node, default: str) -> str:
+        return ast.get_source_segment(self.source_text, node) or default
+
+    def check_constant(self, node, expr, value):
+        """The float shadow of a constant: refuse what is not finite or too large."""
+        sp = self.sp
+        if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+            self.refuse(node, "not finite (it contains a division by zero or an infinity)")
+        if value is None or not abs(value) <= MAX_CONSTANT or (
+                expr.is_Rational and max(expr.p.bit_length(), expr.q.bit_length()) > MAX_RATIONAL_BITS):
+            self.refuse(node, f"the constant {shorten(self.segment(node, 'a constant'), 30)} is not a number of "
+                              f"magnitude between 1/{MAX_CONSTANT:g} and {MAX_CONSTANT:g} (or 0)")
+        return expr, value
+
+    def on_time(self):
+        if time.process_time() > self.deadline:
+            raise ExpressionError(f"{self.label}: took more than {MAX_BUILD_SECONDS:g} s to build (too large an "
+                                  "expression; write it with fewer terms or the vector b)")
+
+    def extremum(self, fn, args):
+        if len(args) <= MAX_EVALUATED_EXTREMA:
+            return fn(*args)
+        return fn(*dict.fromkeys(args), evaluate=False)
+
+    # -- nodes -----------------------------------------------------------------------------------------
+    def build(self, node):
+        """(sympy expression, float shadow or _SYMBOLIC) of ``node``."""
+        self.on_time()
+        if isinstance(node, ast.Expression):
+            return self.build(node.body)
+        if isinstance(node, ast.Constant):
+            return self.literal(node)
+        if isinstance(node, ast.Name):
+            if node.id not in self.known:
+                self.refuse(node, f"the function {node.id} used without arguments")
+            return self.known[node.id], self.shadows.get(node.id, _SYMBOLIC)
+        if isinstance(node, ast.UnaryOp):
+            return self.unary(node)
+        if isinstance(node, ast.BinOp):
+            return self.binary(node)
+        if isinstance(node, ast.Call):
+            return self.call(node)
+        if isinstance(node, (ast.List, ast.Tuple)):
+            self.refuse(node, "a list or tuple is allowed only as the one argument of "
+                              f"{'/'.join(VECTOR_FUNCTIONS)}")
+        self.refuse(node, f"{_REFUSED.get(type(node), type(node).__name__)} not allowed")
+
+    def unary(self, node):
+        if not isinstance(node.op, (ast.USub, ast.UAdd)):
+            self.refuse(node, f"the operator {_op_name(node.op)!r} is not allowed (only + - * / ** ^)")
+        expr, value = self.build(node.operand)
+        if isinstance(node.op, ast.UAdd):
+            return expr, value
+        return -expr, (value if value is _SYMBOLIC else -value)
+
+    def literal(self, node):
+        sp, value = self.sp, node.value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            kind = "complex numbers" if isinstance(value, complex) else f"the literal {shorten(repr(value), 30)}"
+            self.refuse(node, f"{kind} not allowed (only integer and decimal numbers)")
+        segment = self.segment(node, repr(value)).replace("_", "")
+        if isinstance(value, int):
+            if value > MAX_CONSTANT:
+                self.refuse(node, f"the number {shorten(segment, 30)} exceeds magnitude {MAX_CONSTANT:g}")
+            return sp.Integer(value), complex(value)
+        try:
+            exact = Decimal(segment)
+        except InvalidOperation:  # pragma: no cover - ast already read it as a float
+            self.refuse(node, f"the number {shorten(segment, 30)} is not a decimal")
+        if not exact.is_finite() or exact.adjusted() > 300 or exact.adjusted() < -300:
+            self.refuse(node, f"the number {shorten(segment, 30)} exceeds magnitude {MAX_CONSTANT:g}")
+        exact = Fraction(exact)
+        return sp.Rational(exact.numerator, exact.denominator), complex(float(exact))
+
+    def binary(self, node):
+        """A chain ``a + b - c + ...`` (or of * and /) is built left to right without recursion."""
+        chain = [node]
+        family = _family(node.op)
+        while family is not None and isinstance(chain[-1].left, ast.BinOp) and _family(chain[-1].left.op) == family:
+            chain.append(chain[-1].left)
+        acc = self.build(chain[-1].left)
+        for link in reversed(chain):
+            acc = self.apply(link, acc)
+        return acc
+
+    def apply(self, node, built_left):
+        op = _BINARY.get(type(node.op))
+        if op is None:
+            self.refuse(node, f"the operator {_op_name(node.op)!r} is not allowed (only + - * / ** ^)")
+        left, lv = built_left
+        right, rv = self.build(node.right)
+        symbolic = lv is _SYMBOLIC or rv is _SYMBOLIC
+        if op == "**":
+            self.check_power(node, left, lv, right, rv)
+        fn = _ARITHMETIC[op]
+        expr = fn(left, right)
+        if symbolic:
+            return expr, _SYMBOLIC
+        return self.check_constant(node, expr, _shadow(fn, lv, rv))
+
+    def check_power(self, node, left, lv, right, rv):
+        """Bound a power before sympy computes it: a numeric exponent of an expression in the states
+        within :data:`MAX_EXPONENT`; a power of two numbers within the constant bounds."""
+        if lv is _SYMBOLIC and rv is not _SYMBOLIC and not abs(rv) <= MAX_EXPONENT:
+            self.refuse(node, f"the exponent {shorten(self.segment(node.right, 'the exponent'), 30)} exceeds "
+                              f"magnitude {MAX_EXPONENT}")
+        if lv is _SYMBOLIC or rv is _SYMBOLIC:
+            return
+        if left.is_Rational and right.is_Rational and left != 0:
+            bits = abs(float(right)) * max(math.log2(abs(left.p)), math.log2(left.q))
+            too_large = bits > MAX_RATIONAL_BITS
+        else:
+            too_large = _shadow(lambda a, b: a ** b, lv, rv) is None and not (lv == 0 and rv.real < 0)
+        if too_large:
+            self.refuse(node, f"the constant {shorten(self.segment(node, 'a power'), 30)} is not a number of "
+                              f"magnitude between 1/{MAX_CONSTANT:g} and {MAX_CONSTANT:g} (or 0)")
+
+    def call(self, node):
+        sp, vec = self.sp, self.vec
+        if not isinstance(node.func, ast.Name):
+            self.refuse(node, "calls only of named functions "
+                              f"({', '.join(FUNCTIONS + (VECTOR_FUNCTIONS if vec is not None else ()))})")
+        name = node.func.id
+        if node.keywords:
+            self.refuse(node, f"keyword arguments not allowed ({name}(..., {node.keywords[0].arg or '**'}=...))")
+        if vec is not None and name in VECTOR_FUNCTIONS:
+            return self.vector_call(node, name)
+        if name not in self.functions:
+            allowed = FUNCTIONS + (VECTOR_FUNCTIONS if vec is not None else ())
+            self.refuse(node, f"the function {shorten(name, 30)} is not allowed; allowed: {', '.join(allowed)}")
+        fn, low, high, float_fn = self.functions[name]
+        if not low <= len(node.args) <= (high if high is not None else len(node.args)):
+            count = str(low) if high == low else f"{low} to {high}" if high else f"at least {low}"
+            self.refuse(node, f"{name} takes {count} argument{'' if count in ('1', 'at least 1') else 's'}, "
+                              f"found {len(node.args)}")
+        built = [self.build(a) for a in node.args]
+        args = [e for e, _ in built]
+        expr = self.extremum(fn, args) if fn in (sp.Max, sp.Min) else fn(*args)
+        if any(v is _SYMBOLIC for _, v in built):
+            return expr, _SYMBOLIC
+        return self.check_constant(node, expr, _shadow(float_fn, *[v for _, v in built]))
+
+    def vector_call(self, node, name):
+        sp = self.sp
+        combine = {"sum": sp.Add, "prod": sp.Mul, "max": sp.Max, "min": sp.Min}[name]
+        args = node.args
+        if len(args) == 1 and isinstance(args[0], (ast.List, ast.Tuple)):
+            args = args[0].elts
+        if not args:
+            self.refuse(node, f"{name} takes at least 1 argument, found 0")
+        built = [self.build(a) for a in args]
+        if len(built) != 1:
+            exprs = [e for e, _ in built]
+        else:
+            exprs = []
+            for s in self.components:
+                exprs.append(built[0][0].subs(self.vec, s))
+                self.on_time()
+        expr = self.extremum(combine, exprs) if combine in (sp.Max, sp.Min) else combine(*exprs)
+        if any(v is _SYMBOLIC for _, v in built):
+            return expr, _SYMBOLIC
+        values = [v for _, v in built] if len(built) != 1 else [built[0][1]] * len(self.components)
+        return self.check_constant(node, expr, _shadow(_VECTOR_SHADOWS[name], *values))
 
 
 def _check_shape(tree, label: str) -> None:
