@@ -104,6 +104,11 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
            check_seed: int = 0, options: dict | None = None) -> SearchResult:
     """Look for instances on which ``claim_id`` fails; see the module docstring.
 
+    The steps are :class:`_Search`'s: per family, :meth:`_Search.find_in` (hypothesis's find under
+    the family's deadline, its predicate :meth:`_Search.fails`, each check by
+    :meth:`_Search.evaluate`), then :meth:`_Search.record` (the counterexample, saved and with its
+    replay command).
+
     Parameters
     ----------
     claim_id : str
@@ -124,101 +129,126 @@ def search(claim_id: str, families=("ring", "random", "xor"), *, budget_seconds:
         The ``seed`` passed to each check.
     """
     from apverify.registry import load_claim
-    from apverify.io import load_model, save_model
 
     claim = load_claim(claim_id)
-    options = dict(options or {})
     families = list(families)
     for f in families:
         family_strategy(f)
-    res = SearchResult(claim_id, seed, budget_seconds)
+    run = _Search(claim, SearchResult(claim_id, seed, budget_seconds), dict(options or {}), include_vacuous,
+                  check_seed)
     share = budget_seconds / max(1, len(families))
     rng = random.Random(seed)
-    cache: dict = {}
+    for fam in families:
+        tried_before = run.res.examples_tried
+        found = run.find_in(fam, max_horizon, time.time() + share, random.Random(rng.random()))
+        if found is None:
+            run.res.per_family[fam] = {"found": False, "tried": run.res.examples_tried - tried_before,
+                                       "stopped": run.stopped_in(fam)}
+            continue
+        run.record(fam, *found, tried_before, out_dir)
+    return run.res
 
-    stopped = {"outer": None, "by_family": {}}
 
-    def evaluate(item, fam=None, deadline=None):
-        if item in cache:
-            return cache[item]
+class _Search:
+    """The state of one :func:`search`: the claim and its options, the result being filled, the
+    checks' cache, and the stops (a family's checks stopped at its deadline; the command's
+    ``--max-seconds``, which stops the whole search)."""
+
+    def __init__(self, claim, res: SearchResult, options: dict, include_vacuous: bool, check_seed: int):
+        self.claim, self.res, self.options = claim, res, options
+        self.include_vacuous, self.check_seed = include_vacuous, check_seed
+        self.cache: dict = {}
+        self.outer = None                   # the command's TimeLimitExceeded, raised again after find()
+        self.by_family: dict = {}           # checks stopped at a family's deadline
+
+    def stopped_in(self, fam) -> int:
+        return self.by_family.get(fam, 0)
+
+    def evaluate(self, item, fam=None, deadline=None):
+        """The claim's result on ``(spec, horizon)`` (cached), or None: not buildable, stopped at the
+        family's deadline, or raised (reported in ``res.errors``)."""
+        from apverify.io import load_model
+
+        if item in self.cache:
+            return self.cache[item]
         spec, h = item
         try:
             model = load_model(spec)
         except Exception:  # noqa: BLE001 - e.g. a budget larger than the sensor count
-            cache[item] = None
+            self.cache[item] = None
             return None
         left = None if deadline is None else max(deadline - time.time(), 1e-3)
         try:
             with resources.time_limit(left, "--budget-seconds"):
-                out = claim.check(model, horizon=h, seed=check_seed, **options)
+                out = self.claim.check(model, horizon=h, seed=self.check_seed, **self.options)
         except TimeLimitExceeded as exc:
             if getattr(exc, "flag", None) != "--budget-seconds":
                 raise                       # the command's --max-seconds: the whole search stops
-            stopped["by_family"][fam] = stopped["by_family"].get(fam, 0) + 1
+            self.by_family[fam] = self.by_family.get(fam, 0) + 1
             out = None                      # the family's share ran out inside this check
         except Exception as exc:  # noqa: BLE001 - reported, not hidden
-            res.errors.append(f"{spec} h={h}: {type(exc).__name__}: {exc}")
+            self.res.errors.append(f"{spec} h={h}: {type(exc).__name__}: {exc}")
             out = None
-        res.examples_tried += 1
-        cache[item] = out
+        self.res.examples_tried += 1
+        self.cache[item] = out
         return out
 
-    for fam in families:
-        deadline = time.time() + share
+    def fails(self, item, fam, deadline, found_during: list) -> bool:
+        """hypothesis's predicate: the claim is violated on ``item`` (or, with ``include_vacuous``,
+        its conclusion fails); past the deadline or after a ``--max-seconds`` stop, find() is stopped."""
+        if self.outer is not None or time.time() > deadline:
+            raise _OutOfTime()   # hypothesis would go on drawing up to max_examples: stop find()
+        try:
+            out = self.evaluate(item, fam, deadline)
+        except TimeLimitExceeded as exc:   # --max-seconds: stop, raised again after find()
+            self.outer = exc
+            return False
+        if out is None:
+            return False
+        bad = out.verdict == "violated" or (self.include_vacuous and out.conclusion is False)
+        if bad:
+            found_during.append(item)
+        return bad
+
+    def find_in(self, fam, max_horizon: int, deadline: float, rnd: random.Random):
+        """The smallest failing ``(spec, horizon)`` of family ``fam`` found by its deadline, or None."""
         found_during: list = []
-
-        def failing(item, deadline=deadline, found_during=found_during, fam=fam):
-            if stopped["outer"] is not None or time.time() > deadline:
-                raise _OutOfTime()   # hypothesis would go on drawing up to max_examples: stop find()
-            try:
-                out = evaluate(item, fam, deadline)
-            except TimeLimitExceeded as exc:   # --max-seconds: stop, raised again after find()
-                stopped["outer"] = exc
-                return False
-            if out is None:
-                return False
-            bad = out.verdict == "violated" or (include_vacuous and out.conclusion is False)
-            if bad:
-                found_during.append(item)
-            return bad
-
         cfg = settings(max_examples=10_000, deadline=None, database=None,
                        phases=[Phase.generate, Phase.shrink],
                        suppress_health_check=list(HealthCheck))
-        tried_before = res.examples_tried
         try:
-            spec, h = find(family_strategy(fam, max_horizon), failing, settings=cfg,
-                           random=random.Random(rng.random()))
+            found = find(family_strategy(fam, max_horizon), lambda item: self.fails(item, fam, deadline, found_during),
+                         settings=cfg, random=rnd)
         except _OutOfTime:
-            if stopped["outer"] is not None:
-                raise stopped["outer"] from None
-            if found_during:            # the share ended while shrinking: the smallest example so far
-                spec, h = found_during[-1]
-            else:
-                res.per_family[fam] = {"found": False, "tried": res.examples_tried - tried_before,
-                                       "stopped": stopped["by_family"].get(fam, 0)}
-                continue
+            if self.outer is not None:
+                raise self.outer from None
+            # the share ended while shrinking: the smallest example so far
+            return found_during[-1] if found_during else None
         except (NoSuchExample, Unsatisfiable):
-            if stopped["outer"] is not None:
-                raise stopped["outer"]
-            res.per_family[fam] = {"found": False, "tried": res.examples_tried - tried_before,
-                                   "stopped": stopped["by_family"].get(fam, 0)}
-            continue
-        if stopped["outer"] is not None:
-            raise stopped["outer"]
-        out = evaluate((spec, h))
+            if self.outer is not None:
+                raise self.outer
+            return None
+        if self.outer is not None:
+            raise self.outer
+        return found
+
+    def record(self, fam, spec, h, tried_before: int, out_dir) -> None:
+        """The counterexample on ``(spec, h)``: saved under ``out_dir`` (when given) with its replay command."""
+        from apverify.io import load_model, save_model
+
+        claim_id, check_seed = self.res.claim, self.check_seed
+        out = self.evaluate((spec, h))
         cx = Counterexample(claim_id, fam, spec, h, out.verdict, out.to_json())
         if out_dir is not None:
             d = Path(out_dir)
             d.mkdir(parents=True, exist_ok=True)
-            path = d / f"{claim_id}-{fam}-{len(res.counterexamples)}.json"
+            path = d / f"{claim_id}-{fam}-{len(self.res.counterexamples)}.json"
             save_model(load_model(spec), path)
             cx.model_file = str(path)
-            opt = "".join(f" -o {k}={v}" for k, v in options.items())
+            opt = "".join(f" -o {k}={v}" for k, v in self.options.items())
             cx.replay = f"apverify check {claim_id} {path} --horizon {h} --seed {check_seed}{opt}"
         else:
             cx.replay = f"apverify check {claim_id} {spec} --horizon {h} --seed {check_seed}"
-        res.counterexamples.append(cx)
-        res.per_family[fam] = {"found": True, "tried": res.examples_tried - tried_before, "spec": spec,
-                               "horizon": h, "stopped": stopped["by_family"].get(fam, 0)}
-    return res
+        self.res.counterexamples.append(cx)
+        self.res.per_family[fam] = {"found": True, "tried": self.res.examples_tried - tried_before, "spec": spec,
+                                    "horizon": h, "stopped": self.stopped_in(fam)}
