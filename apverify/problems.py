@@ -22,7 +22,7 @@ __all__ = ["ring_tracking", "random_active_perception", "xor_sensors", "parity_d
 
 def ring_tracking(cells: int = 5, k: int = 2, p: float = 0.7, stay: float = 0.7,
                   false_positive: float = 0.0, mode: str = "at_most", discount: float = 0.99,
-                  offset: float = 0.0) -> ActivePerceptionPOMDP:
+                  offset: float = 0.0, reward: str = "entropy", exact: bool = False) -> ActivePerceptionPOMDP:
     """The person-tracking problem of the paper's Section 7 (Figure 3), on a ring.
 
     A person walks on ``cells`` cells arranged in a ring. Each step she stays with probability
@@ -46,37 +46,64 @@ def ring_tracking(cells: int = 5, k: int = 2, p: float = 0.7, stay: float = 0.7,
         Pr(stay in the same cell); the paper uses 0.9, 0.7 and 0.5.
     false_positive : float
         Pr(detect | person in another cell).
+    reward : {"entropy", "max"}
+        ρ = −H + offset (the paper), or the PWLC ρ(b) = max_s b(s) + offset (Γρ = the unit
+        vectors: the probability of guessing the cell; ``ring:reward=max``).
+    exact : bool
+        Every number a ``Fraction``, floats read as the decimals they print as (0.7 → 7/10):
+        the rational ring the exact tree values without rounding (``ring:reward=max,exact=1``;
+        needs ``reward="max"``: −H is not rational). Equal to the float ring to float precision.
     """
-    from apverify.rewards import NegativeEntropy
+    from apverify.rewards import NegativeEntropy, PWLCReward
 
     if cells < 1:
         raise UsageError(f"ring: cells must be >= 1, found {cells}")
     for key, val in (("p", p), ("stay", stay), ("false_positive", false_positive)):
         if not 0.0 <= val <= 1.0:
             raise UsageError(f"ring: {key} must be a probability in [0, 1], found {val}")
+    if reward not in ("entropy", "max"):
+        raise UsageError(f"ring: reward must be 'entropy' (rho = -H) or 'max' (rho = max_s b(s)), found {reward!r}")
+    if exact and reward != "max":
+        raise UsageError("ring: exact=1 needs reward=max (rho = -H is not rational)")
+    name = (f"ring:cells={cells},k={k},p={p},stay={stay}"
+            + (f",false_positive={false_positive}" if false_positive else "")
+            + (f",mode={mode}" if mode != "at_most" else "")
+            + (f",reward={reward}" if reward != "entropy" else "") + (",exact=1" if exact else ""))
+    num = _decimal if exact else float
     n = cells
-    T = np.zeros((n, n))
+    if exact:
+        stay, p, false_positive, offset, discount = map(_decimal, (stay, p, false_positive, offset, discount))
+    T = np.full((n, n), num(0), dtype=object if exact else float)
     idx = np.arange(n)
     if n == 1:
-        T[0, 0] = 1.0
+        T[0, 0] = num(1)
     elif n == 2:
         T[idx, idx] = stay
-        T[idx, 1 - idx] = 1.0 - stay
+        T[idx, 1 - idx] = 1 - stay
     else:
         T[idx, idx] = stay
-        T[idx, (idx + 1) % n] += (1.0 - stay) / 2
-        T[idx, (idx - 1) % n] += (1.0 - stay) / 2
+        T[idx, (idx + 1) % n] += (1 - stay) / 2
+        T[idx, (idx - 1) % n] += (1 - stay) / 2
     sensors = []
     for i in range(n):
         detect = np.where(idx == i, p, false_positive)
-        sensors.append(np.stack([detect, 1.0 - detect], axis=1))
+        sensors.append(np.stack([detect, 1 - detect], axis=1))
+    if reward == "max":
+        unit = np.array([[num(int(i == j)) for j in range(n)] for i in range(n)], dtype=object if exact else float)
+        rho = PWLCReward(unit + offset)
+    else:
+        rho = NegativeEntropy(offset)
+    extra = {"initial_belief": np.array([num(1) / n] * n, dtype=object)} if exact else {}
     return ActivePerceptionPOMDP(
-        T, sensors, budget=k, budget_mode=mode, discount=discount,
-        belief_reward=NegativeEntropy(offset), states=[f"cell{i}" for i in range(n)],
-        sensor_names=[f"cam{i}" for i in range(n)],
-        name=f"ring:cells={cells},k={k},p={p},stay={stay}"
-             + (f",false_positive={false_positive}" if false_positive else "")
-             + (f",mode={mode}" if mode != "at_most" else ""))
+        T, sensors, budget=k, budget_mode=mode, discount=discount, belief_reward=rho,
+        states=[f"cell{i}" for i in range(n)], sensor_names=[f"cam{i}" for i in range(n)], name=name, **extra)
+
+
+def _decimal(x):
+    """A number as the Fraction of the decimal it prints as (0.7 → 7/10, 1 → 1)."""
+    from apverify.kernel import to_fraction
+
+    return to_fraction(x)
 
 
 def random_active_perception(states: int = 4, sensors: int = 3, k: int = 1, readings: int = 2,

@@ -30,7 +30,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -81,20 +80,10 @@ def _ring(N, K):
 
 
 def _exact_ring(N, K):
-    from apverify.model import ActivePerceptionPOMDP
-    from apverify.rewards import PWLCReward
+    """The rational ring with the unit-vector Γρ (``ring:reward=max,exact=1``)."""
+    from apverify.problems import ring_tracking
 
-    F = Fraction
-    T = np.full((N, N), F(0), dtype=object)
-    for i in range(N):
-        T[i, i] += F(7, 10)
-        T[i, (i + 1) % N] += F(3, 20)
-        T[i, (i - 1) % N] += F(3, 20)
-    sensors = [np.array([[F(7, 10), F(3, 10)] if s == i else [F(0), F(1)] for s in range(N)], dtype=object)
-               for i in range(N)]
-    eye = np.array([[F(int(i == j)) for j in range(N)] for i in range(N)], dtype=object)
-    return ActivePerceptionPOMDP(T, sensors, budget=K, discount=F(9, 10), belief_reward=PWLCReward(eye),
-                                 initial_belief=np.array([F(1, N)] * N, dtype=object))
+    return ring_tracking(cells=N, k=K, discount=0.9, reward="max", exact=True)
 
 
 def _linear_policy(model, seed=0):

@@ -15,8 +15,8 @@ import pytest
 
 from apverify import registry
 from apverify.io import load_model
-from apverify.model import ActivePerceptionPOMDP, Model
-from apverify.rewards import PWLCReward
+from apverify.model import Model
+from apverify.problems import ring_tracking
 from solvers import tree
 from solvers.exact_vi import ExactVISolver
 from solvers.pbvi import PBVISolver
@@ -26,17 +26,8 @@ PEER = "tests/data/peer-models/"
 
 
 def exact_ring(N=3, K=2):
-    F = Fraction
-    T = np.full((N, N), F(0), dtype=object)
-    for i in range(N):
-        T[i, i] += F(7, 10)
-        T[i, (i + 1) % N] += F(3, 20)
-        T[i, (i - 1) % N] += F(3, 20)
-    sensors = [np.array([[F(7, 10), F(3, 10)] if s == i else [F(0), F(1)] for s in range(N)], dtype=object)
-               for i in range(N)]
-    eye = np.array([[F(int(i == j)) for j in range(N)] for i in range(N)], dtype=object)
-    return ActivePerceptionPOMDP(T, sensors, budget=K, discount=F(9, 10), belief_reward=PWLCReward(eye),
-                                 initial_belief=np.array([F(1, N)] * N, dtype=object))
+    """The rational ring (Fractions, Γρ the unit vectors): ``ring:reward=max,exact=1`` of apverify.problems."""
+    return ring_tracking(N, K, discount=0.9, reward="max", exact=True)
 
 
 @pytest.fixture(scope="module")

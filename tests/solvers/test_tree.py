@@ -363,24 +363,8 @@ def test_infeasible_policy_action_is_an_error():
 
 
 def _exact_ring(n=3, k=2):
-    T = np.empty((n, n), dtype=object)
-    T[...] = F(0)
-    for i in range(n):
-        T[i, i] = F(7, 10)
-        T[i, (i + 1) % n] += F(3, 20)
-        T[i, (i - 1) % n] += F(3, 20)
-    sensors = []
-    for i in range(n):
-        o = np.empty((n, 2), dtype=object)
-        for s in range(n):
-            o[s] = [F(7, 10), F(3, 10)] if s == i else [F(0), F(1)]
-        sensors.append(o)
-    unit = np.empty((n, n), dtype=object)
-    unit[...] = F(0)
-    for i in range(n):
-        unit[i, i] = F(1)
-    return ActivePerceptionPOMDP(T, sensors, budget=k, discount=F(9, 10), belief_reward=PWLCReward(unit),
-                                 initial_belief=[F(1, n)] * n)
+    """The rational ring with the unit-vector Γρ (``ring:reward=max,exact=1``)."""
+    return ring_tracking(n, k, discount=0.9, reward="max", exact=True)
 
 
 def test_exact_mode_on_fraction_models():

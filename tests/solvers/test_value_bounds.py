@@ -228,18 +228,10 @@ def test_ctrl_c_in_a_bounded_check_keeps_the_intervals_completed(monkeypatch):
 
 
 def _rational_ring(cells=3, k=1):
-    from fractions import Fraction as F
+    """The rational ring (stay 1/2, Γρ the unit vectors): ``ring:stay=0.5,reward=max,exact=1``."""
+    from apverify.problems import ring_tracking
 
-    from apverify.model import ActivePerceptionPOMDP
-    from apverify.rewards import PWLCReward
-
-    stay = F(1, 2)
-    T = [[stay if i == j else ((1 - stay) / 2 if (i - j) % cells in (1, cells - 1) else F(0))
-          for j in range(cells)] for i in range(cells)]
-    sensors = [[[F(7, 10), F(3, 10)] if s == i else [F(0), F(1)] for s in range(cells)] for i in range(cells)]
-    rho = PWLCReward([[F(int(i == j)) for j in range(cells)] for i in range(cells)])   # the unit vectors
-    return ActivePerceptionPOMDP(T, sensors, budget=k, discount=F(9, 10), belief_reward=rho,
-                                 initial_belief=[F(1, cells)] * cells)
+    return ring_tracking(cells, k, stay=0.5, discount=0.9, reward="max", exact=True)
 
 
 @pytest.mark.parametrize("terminal", ["rho", "zero"])
