@@ -37,6 +37,7 @@ so on a symmetric instance all three name the same set.
 
 from __future__ import annotations
 
+import abc
 import heapq
 from dataclasses import dataclass
 from numbers import Number
@@ -52,7 +53,7 @@ __all__ = [
     "GreedyResult", "ExhaustiveResult", "OnlineBound",
     "greedy_argmax", "lazy_greedy_argmax", "partition_matroid", "greedy_argmax_partition_matroid",
     "exhaustive_argmax", "online_upper_bound", "ChainState", "greedy_chain",
-    "SetMaximizer", "Greedy", "LazyGreedy", "Exhaustive", "PartitionMatroidGreedy", "MAXIMIZERS", "as_set_maximizer",
+    "SetMaximizer", "Greedy", "LazyGreedy", "Exhaustive", "PartitionMatroidGreedy", "MAXIMIZERS", "as_set_maximizer", "lookup_maximizer",
 ]
 
 
@@ -371,7 +372,7 @@ def online_upper_bound(f: SetFunction, result: GreedyResult, K: int | None = Non
 
 # --------------------------------------------------------------------------- the protocol
 
-class SetMaximizer:
+class SetMaximizer(abc.ABC):
     """The maximizer protocol every maximizer of apverify implements (:mod:`apverify.maximize` over set
     functions, the tree's over Q tables, PBVI's batched kernels in :mod:`solvers.backup`).
 
@@ -379,20 +380,21 @@ class SetMaximizer:
     (:class:`~apverify.conventions.TieRule`; the convention's by default) and its cost estimate
     :meth:`set_evaluations`, and maximizes a set function with :meth:`maximize`. ``elementwise`` says
     whether it builds its set one element at a time (greedy, lazy) or enumerates the feasible sets.
+    An abstract base: a subclass that lacks either method cannot be instantiated.
     """
 
     name = "maximizer"
     elementwise = False
     ties: TieRule = TIE_RULE
 
+    @abc.abstractmethod
     def set_evaluations(self, n: int, k: int, mode: str = "at_most", movements: int = 0) -> int:
         """Sets whose value one maximization evaluates (per belief) for ``n`` sensors, budget ``k``
         and ``movements`` movement actions: the resource model's count (:mod:`apverify.resources`)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def maximize(self, f: SetFunction, K: int, *, mode: str = "at_most", feasible: Feasible = None):
         """The maximizer's set for ``f`` under the budget ``K`` (and ``feasible``)."""
-        raise NotImplementedError
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -455,15 +457,22 @@ class PartitionMatroidGreedy(Greedy):
 MAXIMIZERS = {"exhaustive": Exhaustive, "greedy": Greedy, "lazy": LazyGreedy}
 
 
+def lookup_maximizer(maximizer, registry: dict, method: str, what: str):
+    """A maximizer from its name in ``registry`` (a fresh instance of the class registered), or the
+    object itself when it has a callable ``method``; else ValueError naming the registry's names and
+    ``what`` an object must be. The one lookup of :func:`as_set_maximizer` (:data:`MAXIMIZERS`) and
+    PBVI's ``solvers.backup.as_maximizer`` (its batched kernels)."""
+    if isinstance(maximizer, str):
+        cls = registry.get(maximizer)
+        if cls is None:
+            raise ValueError(f"maximizer: expected one of {', '.join(registry)}, found {maximizer!r}")
+        return cls()
+    if not callable(getattr(maximizer, method, None)):
+        raise ValueError(f"maximizer: expected a name ({', '.join(registry)}) or {what}, found {maximizer!r}")
+    return maximizer
+
+
 def as_set_maximizer(maximizer) -> SetMaximizer:
     """A maximizer from its name in :data:`MAXIMIZERS`, or the object itself when it has
     ``set_evaluations`` (any implementation of the protocol, PBVI's included)."""
-    if isinstance(maximizer, str):
-        cls = MAXIMIZERS.get(maximizer)
-        if cls is None:
-            raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {maximizer!r}")
-        return cls()
-    if not callable(getattr(maximizer, "set_evaluations", None)):
-        raise ValueError(f"maximizer: expected a name ({', '.join(MAXIMIZERS)}) or a maximizer object, "
-                         f"found {maximizer!r}")
-    return maximizer
+    return lookup_maximizer(maximizer, MAXIMIZERS, "set_evaluations", "a maximizer object")

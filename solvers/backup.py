@@ -173,16 +173,9 @@ MAXIMIZERS["exhaustive"] = Exhaustive
 
 
 def as_maximizer(maximizer) -> Maximizer:
-    """A maximizer object from its name (``MAXIMIZERS``) or an object with ``select``."""
-    if isinstance(maximizer, str):
-        cls = MAXIMIZERS.get(maximizer)
-        if cls is None:
-            raise ValueError(f"maximizer: expected one of {', '.join(MAXIMIZERS)}, found {maximizer!r}")
-        return cls()
-    if not callable(getattr(maximizer, "select", None)):
-        raise ValueError(f"maximizer: expected a name ({', '.join(MAXIMIZERS)}) or an object with "
-                         f"select(ctx), found {maximizer!r}")
-    return maximizer
+    """A maximizer object from its name (``MAXIMIZERS``) or an object with ``select``
+    (:func:`apverify.maximize.lookup_maximizer` over PBVI's registry)."""
+    return maximize.lookup_maximizer(maximizer, MAXIMIZERS, "select", "an object with select(ctx)")
 
 
 def maximizer_name(maximizer) -> str:

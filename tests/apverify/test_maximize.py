@@ -136,3 +136,40 @@ def test_partition_matroid_tight_half_example_and_bound():
     b = online_upper_bound(f, r)
     assert b.per_step == (2, 2, 2) and b.bound == opt.value  # element 1's gain counts after step 1
 
+
+
+# -- the protocol's base and the one name lookup -------------------------------------------------------
+
+def test_the_protocol_base_is_abstract_and_every_registered_maximizer_implements_it():
+    from apverify import maximize
+    from solvers import backup
+
+    class NoMaximize(maximize.SetMaximizer):          # negative control: a method missing
+        def set_evaluations(self, n, k, mode="at_most", movements=0):
+            return 1
+
+    with pytest.raises(TypeError, match="abstract"):
+        NoMaximize()
+    with pytest.raises(TypeError, match="abstract"):
+        maximize.SetMaximizer()
+    for registry in (maximize.MAXIMIZERS, backup.MAXIMIZERS):
+        for name, cls in registry.items():
+            mx = cls()
+            assert isinstance(mx, maximize.SetMaximizer) and mx.name == name
+
+
+@pytest.mark.parametrize("lookup,method", [("set", "set_evaluations"), ("pbvi", "select")])
+def test_one_name_lookup_serves_both_registries(lookup, method):
+    from apverify import maximize
+    from solvers import backup
+
+    find = maximize.as_set_maximizer if lookup == "set" else backup.as_maximizer
+    registry = maximize.MAXIMIZERS if lookup == "set" else backup.MAXIMIZERS
+    for name, cls in registry.items():
+        assert type(find(name)) is cls
+    obj = find("greedy")
+    assert find(obj) is obj                                   # an object with the method is itself
+    with pytest.raises(ValueError, match=r"^maximizer: expected one of exhaustive, greedy, lazy, found 'gredy'$"):
+        find("gredy")
+    with pytest.raises(ValueError, match=r"^maximizer: expected a name \(exhaustive, greedy, lazy\) or "):
+        find(object())
