@@ -13,8 +13,10 @@ name). It checks that
    per vector, and every action of t ≥ 1 an action of the model;
 4. solving twice with the same seed gives the same values and vectors (determinism).
 
-The tree uses the terminal convention the solver reports in ``result.params["terminal"]``
-(else the solver's ``terminal`` attribute, else the model's default).
+The tree uses the terminal convention of a model wrapped by :func:`apverify.horizon.fixhorizon`,
+else the one the solver reports in ``result.params["terminal"]`` (else the solver's ``terminal``
+attribute, else the model's default). A solver whose ``horizon`` is None is given each model
+wrapped (``fixhorizon(model, max(horizons), solver.terminal)``).
 
 A failure raises :class:`AssertionError` whose message names the check, the model, the horizon
 and the numbers; success returns a report dict.

@@ -9,6 +9,7 @@ the fingerprint tells two conventions apart (so the comparison can fail), and a 
 horizon or terminal next to a wrapped model is refused in one line by every solver.
 """
 
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -177,6 +178,8 @@ def test_the_wrapper_reads_through_and_nests():
     with pytest.raises(UsageError):
         fixhorizon(w, 4)
     assert "fixhorizon(" in repr(w)
+    again = pickle.loads(pickle.dumps(w))                     # the suite's processes pickle models
+    assert split(again)[1:] == (3, "zero") and again.n_states == m.n_states
 
 
 def test_check_solver_takes_a_solver_without_horizon_and_wrapped_models():
