@@ -182,6 +182,7 @@ def test_a_second_pass_completes_an_interval_and_intersects_with_the_first():
     class Run:
         def __init__(self):
             self.engine = self
+            self.notes = ["bounds: not even one exact level fits in --max-nodes 1 or the time budget"]
 
         def q_values(self, B, t, sets, kind, policy=None, weight=1.0):
             return Bounds(np.full((len(B), len(sets)), -1.0), np.full((len(B), len(sets)), 1.0), 1, 0, False, [])
@@ -192,10 +193,12 @@ def test_a_second_pass_completes_an_interval_and_intersects_with_the_first():
             return b
 
     spec = PolicySpec("optimal", "optimal", "optimal", "V*")
-    cases, missing = interval_cases(Run(), np.array([[0.5, 0.5]]), 1, [spec], [(), (0,)])
+    run = Run()
+    cases, missing = interval_cases(run, np.array([[0.5, 0.5]]), 1, [spec], [(), (0,)])
     assert not missing and len(cases) == 1
     c = cases[0]
     assert c.complete and np.all(c.lower == -1.0) and np.all(c.upper == -0.5)
+    assert run.notes == []          # every task bounded: the first pass's refusal is not reported
 
 
 def test_a_greedy_hull_over_a_genuine_tie_is_not_complete():
