@@ -35,6 +35,7 @@ EXPECTED = {
     "thm6-nonnegative": "paper",       # Theorem 6 (th:core)
     "lemma-eps-submodular": "paper",   # Lemma 8 (etasubmod)
     "lemma9-eps-greedy": "paper",      # Lemma 9 (oneappG)
+    "lemma-eoptimal2": "paper",        # Lemma eoptimal2 (appendix, results of subsection 6.1; issue 26)
     "ci-multistep": "diagnostic",      # eq. 16 => Theorem 5's hypothesis: the paper does not state it
     "thm7-approx-bound": "diagnostic",  # Theorem 7 says "bounded"; the measured inequality is apverify's write-out
     "matroid-greedy": "diagnostic",    # Section 6.4 states no inequality ("beyond the scope of this article")
