@@ -219,8 +219,11 @@ class LemmaEOptimal2(Claim):
         w = min(records, key=lambda r: r.margin) if records else None
         text = (f"smallest slack B^G V^pi - (1-1/e)(1-eps) B^G V* = {w.margin:.4g} at {w.witness['q']}, t = "
                 f"{w.witness['t']}, b{w.witness['belief_index']}" if w else "no case")
+        domain = (f"lemma index t = 1..{horizon - 1} (backups of t + 1 <= {horizon} decisions); {len(B)} beliefs (the "
+                  f"initial belief and {len(B) - 1} reachable, seed {seed}); value functions "
+                  + ", ".join(s.name for s in specs))
         return self.result(model, hyps, conclusion, horizon=horizon, seed=seed, figures=figures, witness=witness,
-                           notes=notes, conclusion_text=text, beliefs=len(B), belief_set=B,
+                           notes=notes, conclusion_text=text, beliefs=len(B), belief_set=B, domain=domain,
                            tolerance=dict(self.tolerance, value=1e-10 if tol is None else tol))
 
     def _cases_at(self, model, B, t, spec, *, c, eps_mode, tol, terminal, inject, rho_status, floor, structure):

@@ -49,7 +49,7 @@ from apverify.rewards import NegativeEntropy
 from proofs_checks._common import (beliefs_and_policies, case_witness, element_names, fl, lattice_check,
                                    q_cases, reject_options)
 
-__all__ = ["Theorem5Submodular", "lemma4_terms"]
+__all__ = ["Theorem5Submodular", "lemma4_terms", "literal_features_figure"]
 
 #: Witness preference: a violation of Q* is reported before one of Q^G, open-loop or adaptive Q^π.
 _FAMILY_ORDER = ("optimal", "greedy", "open-loop", "adaptive")
@@ -90,6 +90,22 @@ def lemma4_terms(model, belief, M, N) -> dict:
             "paper_identity_error": fl(lhs - (hm + hn + Hzi_s + bracket)),
             "true_identity_error": fl(lhs - (hm + hn + bracket)),
             "inequality_holds": bool(lhs >= hm + hn - 1e-12)}
+
+
+def literal_features_figure(model, specs, horizon: int, terminal=None) -> dict:
+    r"""The hypothesis under the paper's literal features (unselected readings are ∅), measured per value
+    function at the initial belief (:func:`proofs_checks._literal_features.literal_feature_dependence`): a
+    figure, not the verdict's reading (:data:`apverify.independence.READING`, docs/claims.md). Per policy,
+    the largest |Pr(f, f' | s^k) − Pr(f | s^k) Pr(f' | s^k)| over pairs of features of the reading steps."""
+    from apverify.independence import reading_steps
+    from proofs_checks._literal_features import literal_feature_dependence
+
+    steps = reading_steps(horizon, terminal)
+    by = {s.name: literal_feature_dependence(model, s, model.initial_belief, horizon, steps) for s in specs}
+    return {"reading": "literal features: a sensor's reading at a step if the policy selected it, else none; "
+                       "independence given s^k of every pair (not the verdict's reading)",
+            "belief": "b0", "reading_steps": steps, "by_policy": by,
+            "dependent_policies": [k for k, v in by.items() if v["dependence"] > 1e-12]}
 
 
 class Theorem5Submodular(Claim):
@@ -177,6 +193,8 @@ class Theorem5Submodular(Claim):
                    "beliefs": len(B), "policies": [s.name for s in specs]}
         if model.n_sensors >= 3 and ci.holds and not getattr(model, "has_movements", False):
             figures["lemma4_at_initial_belief"] = lemma4_terms(model, model.initial_belief, (0, 1), (1, 2))
+        if not getattr(model, "has_movements", False):
+            figures["literal_features"] = literal_features_figure(model, specs, horizon, terminal)
         witness = None
         if wcase is not None:
             witness = case_witness(model, wcase, wres.witness, violation=worst)

@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 
 from apverify.problems import from_spec
@@ -128,3 +130,71 @@ def test_cli_bad_options_exit_2(capsys):
     assert main(["check", "thm5-submodular", "ring:cells=3,k=1", "-o", "bogus=1"]) == 2
     assert main(["check", "thm5-submodular", "ring:cells=3,k=1", "-o", "policies=bogus"]) == 2
     assert "unknown family" in capsys.readouterr().err
+
+
+def _literal_dependence_brute_force(model, spec, h):
+    """Theorem 5's literal features computed from the sensor model alone (static world, T = I): draw the
+    state s ~ b0 and every sensor's reading at every step independently from O_i[s, .]; the policy (asked
+    through policy_action) selects sets from beliefs updated here by Bayes' rule on the selected readings;
+    a feature is the selected reading or none. Returns the largest |Pr(f, f'|s) - Pr(f|s)Pr(f'|s)| and every
+    (Pr(f, f'|s), Pr(f|s)Pr(f'|s)) by ((sensor, step, value), (sensor, step, value), state)."""
+    import itertools
+    from proofs_checks._literal_features import policy_action
+
+    N, S = model.n_sensors, model.n_states
+    O = [np.asarray(o, float) for o in model.sensors]
+    b0 = np.asarray(model.initial_belief, float)
+    cache, law = {}, {}
+    grids = [range(O[i].shape[1]) for _ in range(h) for i in range(N)]
+    for s in range(S):
+        for r in itertools.product(*grids):
+            reading = {(i, j): r[(j - 1) * N + i] for j in range(1, h + 1) for i in range(N)}
+            p = b0[s] * np.prod([O[i][s, reading[(i, j)]] for (i, j) in reading])
+            if p == 0:
+                continue
+            b, feats = b0.copy(), {}
+            for j in range(1, h + 1):
+                a = policy_action(model, spec, b, h - j + 1, cache)
+                like = np.prod([O[i][:, reading[(i, j)]] for i in a], axis=0) if a else np.ones(S)
+                b = b * like / float(b @ like)
+                for i in range(N):
+                    feats[(i, j)] = reading[(i, j)] if i in a else -1
+            law[(s, tuple(sorted(feats.items())))] = law.get((s, tuple(sorted(feats.items()))), 0.0) + p
+    best, table = 0.0, {}
+    keys = [(i, j) for j in range(1, h + 1) for i in range(N)]
+    for fa, fb in itertools.combinations(keys, 2):
+        for s in range(S):
+            ps = sum(p for (st, _), p in law.items() if st == s)
+            if ps == 0:
+                continue
+            vals = {(dict(f)[fa], dict(f)[fb]) for (st, f) in law if st == s}
+            for x, y in vals:
+                pj = sum(p for (st, f), p in law.items() if st == s and dict(f)[fa] == x and dict(f)[fb] == y) / ps
+                pa = sum(p for (st, f), p in law.items() if st == s and dict(f)[fa] == x) / ps
+                pb = sum(p for (st, f), p in law.items() if st == s and dict(f)[fb] == y) / ps
+                best = max(best, abs(pj - pa * pb))
+                table[((fa[0], fa[1], "none" if x < 0 else x), (fb[0], fb[1], "none" if y < 0 else y), s)] = (pj, pa * pb)
+    return best, table
+
+
+def test_literal_features_dependence_matches_a_brute_force_over_every_reading():
+    """Issue 26: under the literal features an adaptive pi makes them dependent (pi* on the static ring:
+    0.9 vs 0.81), computed independently from the sensor model; open-loop policies keep them independent."""
+    from proofs_checks._common import policy_set
+
+    m = from_spec("ring:cells=4,k=1,p=0.9,stay=1.0")
+    r = Theorem5Submodular().check(m, horizon=2, seed=0)
+    fig = r.figures["literal_features"]["by_policy"]
+    for spec in policy_set(m, 2, 0):
+        d, table = _literal_dependence_brute_force(m, spec, 2)
+        got = fig[spec.name]
+        assert got["dependence"] == pytest.approx(d, abs=1e-12)
+        if d > 0:   # the pair reported has the brute force's probabilities
+            fa, fb = ((m.sensor_names.index(f["sensor"]), f["step"], f["value"]) for f in got["features"])
+            st = m.states.index(got["given_state"])
+            want = table.get((fa, fb, st)) or table[(fb, fa, st)]
+            assert (got["pr_joint"], got["pr_product"]) == pytest.approx(want, abs=1e-12)
+    assert (fig["optimal"]["pr_joint"], fig["optimal"]["pr_product"]) == pytest.approx((0.9, 0.81), abs=1e-12)
+    assert fig["open-loop-0"]["dependence"] == 0.0 and "optimal" in r.figures["literal_features"]["dependent_policies"]
+    # the verdict still rests on the sensor-model reading, which holds structurally (T = I)
+    assert r.verdict == "violated" and r.hypotheses[0].scope["reading"].startswith("sensor model")
