@@ -26,16 +26,61 @@ paper's claims.
 
 from __future__ import annotations
 
+from itertools import combinations
+
+import numpy as np
+
 from apverify.claims import Claim, Hypothesis
 from apverify.independence import NAME, decide_multistep_ci, per_step_ci_exact, reading_steps
-from proofs_checks._common import belief_set, reject_options
+from proofs_checks._common import belief_set, fl, reject_options
 
-__all__ = ["MultiStepIndependence", "VIOLATED_MEANING"]
+__all__ = ["MultiStepIndependence", "VIOLATED_MEANING", "cross_step_witness"]
 
 #: The reason of a ``violated`` verdict: a diagnostic, not a counterexample to the paper.
 VIOLATED_MEANING = ("eq. 16 holds but the multi-step hypothesis of Theorems 5-7 (z^{t:k} conditionally independent "
                     "given s^k) fails, so Theorems 5-7 do not apply to this model; this is not a counterexample "
                     "to them")
+
+
+def cross_step_witness(model, beliefs, steps: int) -> dict:
+    r"""The most dependent pair of readings of **different** steps given :math:`s^k`, the pairs a policy
+    selecting one sensor per step (K = 1, the paper's experiments) can collect; the witness of
+    :func:`apverify.independence.decide_multistep_ci` may pair two sensors of one step, a set of two
+    sensors that K = 1 never selects. A pair (step j < step l) given :math:`s_m` is independent when
+    l = m (the later reading observes :math:`s_m` itself, the earlier one only through :math:`s_j`), so a
+    cross-step dependence needs m ≥ 3 reading steps: ``None`` below that. The shortest span with a
+    dependence is reported; the float winner is confirmed in rational arithmetic (``exact``)."""
+    from apverify.independence import _frac, _pair_dependence, _transitions
+
+    names, sensors = list(model.sensor_names), [np.asarray(o, float) for o in model.sensors]
+    if steps < 3:
+        return {"status": "none", "span": None, "reason": f"{steps} reading step(s): a cross-step pair (j < l) is "
+                "independent given s_m when l = m, so a dependence needs a span of at least 3 steps"}
+    B = np.asarray(beliefs, float)
+    for m in range(3, steps + 1):
+        best = None
+        for mv, T in _transitions(model):
+            for bi, b in enumerate(B):
+                feats = [(i, j) for j in range(1, m) for i in range(len(sensors))]
+                for (i, ja), (k, jb) in combinations(feats, 2):
+                    if ja == jb:
+                        continue
+                    d, arg = _pair_dependence(b, np.asarray(T, float), sensors[i], ja, sensors[k], jb, m, False)
+                    if arg is not None and abs(d) > 1e-12 and (best is None or abs(d) > abs(best[0])):
+                        best = (d, arg, mv, T, bi, i, ja, k, jb)
+        if best is None:
+            continue
+        d, arg, mv, T, bi, i, ja, k, jb = best
+        dx, (x, y, s, pj, pa, pb) = _pair_dependence(_frac(B[bi]), _frac(T), _frac(model.sensors[i]), ja,
+                                                     _frac(model.sensors[k]), jb, m, True, only=arg[:2])
+        if dx == 0:
+            continue
+        return {"status": "dependent", "span": m, "belief_index": bi, "belief": [fl(v) for v in B[bi]],
+                "readings": [[names[i], int(x), int(ja)], [names[k], int(y), int(jb)]], "movement": mv,
+                "given_state": model.states[s], "pr_joint": fl(float(pj)), "pr_product": fl(float(pa * pb)),
+                "method": "exact"}
+    return {"status": "none", "span": None,
+            "reason": f"no pair of readings of different steps is dependent given s^k over spans 3..{steps}"}
 
 
 class MultiStepIndependence(Claim):
@@ -67,8 +112,17 @@ class MultiStepIndependence(Claim):
         conclusion = {"holds": True, "fails": False, "undecided": None}[multi.status]
         figures = {"multistep": {"status": multi.status, "method": multi.method, "scope": multi.scope,
                                  "reason": multi.reason}, "reading_steps": steps, "beliefs": len(B)}
+        if model.budget == 1 and multi.status == "fails":
+            # K = 1 selects one sensor per step: name the dependence such a policy can collect (issue 26)
+            figures["cross_step_witness"] = cross_step_witness(model, B, steps)
         witness = {"name": NAME, **multi.scope, "reason": multi.reason} if conclusion is False else None
-        notes = [f"reading steps 1..{steps} ({'V_0 = 0' if terminal == 'zero' else 'V_0 = rho'}: the last rewarded "
+        notes = []
+        if "cross_step_witness" in figures:
+            cw = figures["cross_step_witness"]
+            notes.append("K = 1: the witness of two sensors of one step lies outside the feasible sets; cross-step "
+                         + (f"witness over span {cw['span']}: {cw['readings']} given {cw['given_state']}"
+                            if cw["status"] == "dependent" else f"pairs: none ({cw['reason']})"))
+        notes += [f"reading steps 1..{steps} ({'V_0 = 0' if terminal == 'zero' else 'V_0 = rho'}: the last rewarded "
                  "posterior)", "exact: joint law of two readings and the later state from b, T and the sensors' "
                  "matrices, in Fraction arithmetic"]
         text = multi.reason.split(";")[0] if conclusion is False else f"{multi.status} ({multi.method})"

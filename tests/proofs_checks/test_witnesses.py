@@ -152,6 +152,41 @@ def test_ci_multistep_witness_rederived_with_numpy():
     assert pa * pb == pytest.approx(0.0587924, abs=1e-7)  # the number in docs/claims.md
 
 
+def test_ci_multistep_k1_names_cross_step_pairs_rederived_over_state_paths():
+    """Issue 26: with K = 1 the witness pairs two cameras of one step (a set K = 1 never selects); the result
+    also names the most dependent pair of readings of *different* steps, which needs a span of 3 steps:
+    re-derived here by summing over every path s0 -> s1 -> s2 -> s3, and none at horizon 2."""
+    import itertools
+
+    from apverify.problems import from_spec
+    from proofs_checks.ci_multistep import MultiStepIndependence
+    m = from_spec("ring:cells=3,k=1")
+    r2 = MultiStepIndependence().check(m, horizon=2)
+    assert r2.witness["readings"][0][2] == r2.witness["readings"][1][2] == 1     # one step, two cameras
+    assert r2.figures["cross_step_witness"]["status"] == "none"
+    r = MultiStepIndependence().check(m, horizon=3)
+    w = r.figures["cross_step_witness"]
+    assert w["status"] == "dependent" and w["span"] == 3
+    (ni, x, ja), (nk, y, jb) = w["readings"]
+    assert ja != jb and max(ja, jb) < 3
+    b, T = np.asarray(w["belief"], float), np.asarray(m.transition(()), float)
+    O = {n: np.asarray(m.sensors[m.sensor_names.index(n)], float) for n in (ni, nk)}
+    s3 = m.states.index(w["given_state"])
+    joint = pa = pb = ps = 0.0
+    S = m.n_states
+    for s0, s1, s2 in itertools.product(range(S), repeat=3):
+        p = b[s0] * T[s0, s1] * T[s1, s2] * T[s2, s3]
+        st = {1: s1, 2: s2}
+        fa, fb = O[ni][st[ja], x], O[nk][st[jb], y]
+        ps += p
+        pa += p * fa
+        pb += p * fb
+        joint += p * fa * fb
+    assert joint / ps == pytest.approx(w["pr_joint"], abs=1e-10)
+    assert (pa / ps) * (pb / ps) == pytest.approx(w["pr_product"], abs=1e-10)
+    assert abs(joint / ps - (pa / ps) * (pb / ps)) > 1e-3
+
+
 def test_thm5_adaptive_policy_witness_rederived_by_a_direct_recursion():
     """`apverify check thm5-submodular ring:cells=4,k=2,stay=1.0 --horizon 2` (T = I: every hypothesis
     holds structurally): Q^pi_2(b, a) = rho(b) + g sum_z Pr(z) Q_1(b^z, pi(b^z, 1)) by hand, with the
