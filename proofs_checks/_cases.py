@@ -111,6 +111,8 @@ class Case:
     values: np.ndarray
     movement: int | None = None
     extra: dict = field(default_factory=dict)
+    #: the proven rounding of the tree's values (:func:`proofs_checks._rounding.tree_rounding`), or None
+    rounding: object = None
 
     @property
     def label(self) -> str:
@@ -141,13 +143,16 @@ def sensor_lattices(model, row):
 def q_cases(model, beliefs, horizon: int, policies: Sequence[PolicySpec], *, terminal=None, inject=None,
             name: str = "Q", t_values=None) -> list[Case]:
     """Every case (t = 1..horizon, belief, policy, movement) of Q_t on the sensor lattice."""
+    from proofs_checks._rounding import tree_rounding
+
     cases = []
     for t in (range(1, horizon + 1) if t_values is None else t_values):
+        rounding = tree_rounding(model, t, terminal=terminal)
         for spec in policies:
             rows, _ = q_rows(model, beliefs, t, spec, terminal=terminal, inject=inject, name=name)
             for i, row in enumerate(rows):
                 for m, vals in sensor_lattices(model, row):
-                    cases.append(Case(t, i, np.asarray(beliefs[i], float), spec, vals, m))
+                    cases.append(Case(t, i, np.asarray(beliefs[i], float), spec, vals, m, rounding=rounding))
     return cases
 
 

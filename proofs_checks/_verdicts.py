@@ -22,21 +22,27 @@ from proofs_checks._format import element_names, fl
 
 # --------------------------------------------------------------------------- lattice checks
 
-def lattice_check(values, prop: str, *, shift: float = 0.0, tol=None, max_size=None, claimed=0, family=None):
+def lattice_check(values, prop: str, *, shift: float = 0.0, tol=None, max_size=None, claimed=0, family=None,
+                  rounding=None):
     """A :mod:`apverify.setfun` check of ``values + shift`` over the lattice (NaN sets excluded);
-    ``family`` (bool array over masks) restricts the sets that may appear in an inequality."""
+    ``family`` (bool array over masks) restricts the sets that may appear in an inequality. ``rounding``
+    (:class:`proofs_checks._rounding.TreeRounding`, e.g. a case's) sets the operation count of the
+    rounding floor from the computation that produced the values; without it setfun's default applies."""
     vals = np.asarray(values, float)
     defined = ~np.isnan(vals)
     if family is not None:
         defined &= np.asarray(family, bool)
     f = setfun.SetFunction(np.where(defined, vals + shift, 0.0))
     feas = None if defined.all() else defined
+    n_terms = 2 if prop == "monotone" else 4
+    n_ops = None if rounding is None else rounding.n_ops(f.scale(), n_terms)
     if prop == "submodular":
-        return setfun.check_submodular(f, tol=tol, feasible=feas, max_size=max_size)
+        return setfun.check_submodular(f, tol=tol, feasible=feas, max_size=max_size, n_ops=n_ops)
     if prop == "monotone":
-        return setfun.check_monotone(f, tol=tol, feasible=feas, max_size=max_size)
+        return setfun.check_monotone(f, tol=tol, feasible=feas, max_size=max_size, n_ops=n_ops)
     if prop == "epsilon":
-        return setfun.epsilon_submodularity(f, claimed=claimed, tol=tol, feasible=feas, max_size=max_size)
+        return setfun.epsilon_submodularity(f, claimed=claimed, tol=tol, feasible=feas, max_size=max_size,
+                                            n_ops=n_ops)
     raise ValueError(f"lattice_check.prop: unknown {prop!r}")
 
 

@@ -92,8 +92,8 @@ class Lemma9EpsGreedy(Claim):
         for case in cases:
             vals = case.values + c * shift_weight(model, case.t, terminal)
             scale = 1e-10 * max(1.0, float(np.max(np.abs(vals))))
-            mono = lattice_check(vals, "monotone", tol=tol)
-            found = float(lattice_check(vals, "epsilon", tol=tol).figures["epsilon"])
+            mono = lattice_check(vals, "monotone", tol=tol, rounding=case.rounding)
+            found = float(lattice_check(vals, "epsilon", tol=tol, rounding=case.rounding).figures["epsilon"])
             e = found if eps == "measured" else eps_prime(g, eta_for(eta, eta_rho, g, case.t))
             gset, gval, oset, oval = greedy_vs_optimum(vals, model.budget, model.budget_mode)
             bound = eps_greedy_bound(oval, e, K)

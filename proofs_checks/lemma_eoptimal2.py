@@ -63,6 +63,7 @@ from proofs_checks._common import (PolicySpec, Record, beliefs_and_policies, cas
                                    lattice_check, lattice_status, lemma4_structure, per_case_verdict,
                                    policy_values, q_rows, reject_options, reward_floor, shift_amount, shift_weight)
 from proofs_checks._cases import Case
+from proofs_checks._rounding import tree_rounding
 from proofs_checks.thm3_nemhauser import greedy_vs_optimum
 
 __all__ = ["LemmaEOptimal2", "HYPOTHESES", "greedy_backups", "eps_needed", "theorem4_eps"]
@@ -247,8 +248,10 @@ class LemmaEOptimal2(Claim):
         if spec.kind == "optimal" and eps_mode == "measured":
             e = 0.0
         # the statement's Q^pi_t hypotheses, "for all b": refuted at a checked belief, else by structure at t = 1
-        mono_rows = [lattice_status(lattice_check(q_stmt[i], "monotone", tol=tol)) for i in range(len(B))]
-        sub_rows = [lattice_status(lattice_check(q_stmt[i], "submodular", tol=tol)) for i in range(len(B))]
+        r_t, r_next = tree_rounding(model, t, terminal=terminal), tree_rounding(model, t + 1, terminal=terminal)
+        mono_rows = [lattice_status(lattice_check(q_stmt[i], "monotone", tol=tol, rounding=r_t)) for i in range(len(B))]
+        sub_rows = [lattice_status(lattice_check(q_stmt[i], "submodular", tol=tol, rounding=r_t))
+                    for i in range(len(B))]
         q_scale = max(1.0, float(np.nanmax(np.abs(q_stmt))))
         nonneg = ("holds" if rho_status == "holds" else
                   setfun.decide_at_most(-float(np.nanmin(q_stmt)), 0.0, q_scale, tol=tol))
@@ -286,8 +289,8 @@ class LemmaEOptimal2(Claim):
             qsc = max(1.0, float(np.nanmax(np.abs(qn))))
             ph = {"rho >= 0": hyp["rho >= 0"], "eq. assum at the posteriors of a^G_*": "holds" if fits else "fails",
                   "Q^pi_(t+1) non-negative": setfun.decide_at_most(-float(np.nanmin(qn)), 0.0, qsc, tol=tol),
-                  "Q^pi_(t+1) monotone": lattice_status(lattice_check(qn, "monotone", tol=tol)),
-                  "Q^pi_(t+1) submodular": lattice_status(lattice_check(qn, "submodular", tol=tol))}
+                  "Q^pi_(t+1) monotone": lattice_status(lattice_check(qn, "monotone", tol=tol, rounding=r_next)),
+                  "Q^pi_(t+1) submodular": lattice_status(lattice_check(qn, "submodular", tol=tol, rounding=r_next))}
             pok = conclusion_of(setfun.decide_at_most(rhs_loc, lhs, sc, tol=tol))
             proof.append(Record(ph, pok, lhs - rhs_loc, dict(w, eps=fl(e_loc), bound=fl(rhs_loc)), spec.family))
             off += n

@@ -41,6 +41,7 @@ from apverify.claims import Claim
 from apverify.errors import UsageError
 from proofs_checks._approx import ETA_MODES, approximate, eta_for
 from apverify import setfun
+from proofs_checks._rounding import tree_rounding
 from proofs_checks._common import (Case, Record, beliefs_and_policies, case_witness, conclusion_of, fl, lattice_check,
                                    lattice_status, per_case_verdict, q_rows, reject_options, sensor_lattices)
 
@@ -118,8 +119,9 @@ class LemmaEpsSubmodular(Claim):
                                                                   terminal=terminal, inject=inject):
             e = eta_for(eta, eta_rho, g, t)
             allowed = eps_prime(g, e)
-            sub = lattice_check(q, "submodular", tol=tol)
-            eps = lattice_check(qt, "epsilon", tol=tol, claimed=allowed)
+            sub = lattice_check(q, "submodular", tol=tol, rounding=tree_rounding(model, t, terminal=terminal))
+            eps = lattice_check(qt, "epsilon", tol=tol, claimed=allowed,
+                                rounding=tree_rounding(approx, t, terminal=terminal))
             found = float(eps.figures["epsilon"])
             scale = 1e-10 * max(1.0, float(np.nanmax(np.abs(qt))))
             proven = spec.kind != "greedy" and e >= eta_for("horizon", eta_rho, g, t) * (1 - 1e-12)

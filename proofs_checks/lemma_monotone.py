@@ -31,6 +31,7 @@ import numpy as np
 
 from apverify import setfun
 from apverify.claims import Claim
+from proofs_checks._rounding import FLOOR_TEXT
 from proofs_checks._common import (Record, beliefs_and_policies, case_witness, fl, jensen_chord,
                                    lattice_check, midpoint_convexity, per_case_verdict, policy_values,
                                    q_cases, reject_options, rho_convex)
@@ -50,7 +51,7 @@ class LemmaMonotone(Claim):
     statement = ("If V^pi_t is convex over the belief space for all t, then Q^pi_t(b, a) is monotone in a: "
                  "Q^pi_t(b, a_M) <= Q^pi_t(b, a_N) for all b and a_M ⊆ a_N (Lemma lem:mono)")
     reference = "Appendix, results from subsection 6.2, Lemma lem:mono"
-    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each monotonicity inequality, scaled by max |Q|"}
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each monotonicity inequality, scaled by max |Q|", "floor": FLOOR_TEXT}
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, policies="all", n_open_loop=2, n_adaptive=3,
               n_pairs=40, tol=None, terminal=None, assume=(), inject=None, method="auto", budget_seconds=None,
@@ -89,7 +90,7 @@ class LemmaMonotone(Claim):
                 worst, wcase, wres, chords, near = -np.inf, None, None, [], 0
                 value_fn = lambda X, t=t, spec=spec: policy_values(model, X, t - 1, spec, terminal=terminal)
                 for c in cases:
-                    r = lattice_check(c.values, "monotone", tol=tol)
+                    r = lattice_check(c.values, "monotone", tol=tol, rounding=c.rounding)
                     v = float(r.figures.get("max_violation", 0.0))
                     near += r.verdict == "undecided"
                     if r.verdict == "violated":

@@ -27,6 +27,7 @@ from apverify import maximize, setfun
 from apverify.conventions import within_budget
 from apverify.bounds import partition_matroid_ratio
 from apverify.claims import Claim
+from proofs_checks._rounding import tree_rounding
 from proofs_checks._common import (Record, beliefs_and_policies, conclusion_of, element_names, fl, lattice_check,
                                    lattice_status, per_case_verdict, q_rows, reject_options, shift_amount, shift_weight)
 
@@ -82,14 +83,15 @@ class MatroidGreedy(Claim):
                                         n_open_loop=n_open_loop, n_adaptive=n_adaptive)
         records, ratios = [], []
         for t in range(1, horizon + 1):
+            rounding = tree_rounding(model, t, terminal=terminal)
             for spec in specs:
                 rows, _ = q_rows(model, B, t, spec, terminal=terminal, inject=inject)
                 for i, row in enumerate(rows):
                     vals = row + c * shift_weight(model, t, terminal)
                     fam = indep & ~np.isnan(vals)
                     scale = float(np.nanmax(np.abs(vals[fam])))
-                    mono = lattice_check(vals, "monotone", tol=tol, family=fam)
-                    sub = lattice_check(vals, "submodular", tol=tol, family=fam)
+                    mono = lattice_check(vals, "monotone", tol=tol, family=fam, rounding=rounding)
+                    sub = lattice_check(vals, "submodular", tol=tol, family=fam, rounding=rounding)
                     f = setfun.SetFunction(np.where(fam, vals, 0.0))
                     g = greedy.maximize(f)
                     best = int(np.flatnonzero(fam)[int(np.argmax(vals[fam]))])

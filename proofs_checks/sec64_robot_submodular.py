@@ -33,6 +33,7 @@ import numpy as np
 from apverify.claims import Claim, Hypothesis
 from apverify.independence import decide_multistep_ci, reading_steps
 from apverify.rewards import NegativeEntropy
+from proofs_checks._rounding import FLOOR_TEXT, tree_rounding
 from proofs_checks._common import (beliefs_and_policies, element_names, fl, lattice_check, q_rows, reject_options,
                                    sensor_lattices)
 from proofs_checks.matroid_greedy import matroid_blocks
@@ -53,7 +54,8 @@ class RobotSubmodular(Claim):
                  "independent a_M ⊆ a_N, e ∉ a_N (Section 6.4)")
     reference = "Section 6.4 (General Active Perception POMDPs), last paragraph; Section 6.2, Theorem 5"
     tolerance = {"value": 1e-10, "kind": "relative",
-                 "applies_to": "each submodularity inequality over independent sets, scaled by max |Q|"}
+                 "applies_to": "each submodularity inequality over independent sets, scaled by max |Q|",
+                 "floor": FLOOR_TEXT}
 
     def default_instances(self):
         return ["robot:cells=3,k=2,stay=1.0", "robot:cells=3,k=1,stay=1.0", "robot:cells=3,k=2"]
@@ -80,15 +82,16 @@ class RobotSubmodular(Claim):
         n_cases, n_bad, n_near, worst, witness = 0, 0, 0, 0.0, None
         fixed_worst, fixed_bad = 0.0, 0   # the same Q with the movement held fixed (sensor lattices only)
         for t in range(1, horizon + 1):
+            rounding = tree_rounding(model, t, terminal=terminal)
             for spec in specs:
                 rows, _ = q_rows(model, B, t, spec, terminal=terminal)
                 for i, row in enumerate(rows):
                     fam = indep & ~np.isnan(row)
                     for _, vals in sensor_lattices(model, row):
-                        rf = lattice_check(vals, "submodular", tol=tol)
+                        rf = lattice_check(vals, "submodular", tol=tol, rounding=rounding)
                         fixed_bad += rf.verdict == "violated"
                         fixed_worst = max(fixed_worst, float(rf.figures.get("max_violation", 0.0)))
-                    r = lattice_check(row, "submodular", tol=tol, family=fam)
+                    r = lattice_check(row, "submodular", tol=tol, family=fam, rounding=rounding)
                     n_cases += 1
                     n_near += r.verdict == "undecided"
                     if r.verdict != "violated":

@@ -46,8 +46,8 @@ def lattice_records(model, cases, *, shift, tol, ratio, terminal=None):
     for c in cases:
         s = shift * shift_weight(model, c.t, terminal)
         vals = c.values + s
-        mono = lattice_check(vals, "monotone", tol=tol)
-        sub = lattice_check(vals, "submodular", tol=tol)
+        mono = lattice_check(vals, "monotone", tol=tol, rounding=c.rounding)
+        sub = lattice_check(vals, "submodular", tol=tol, rounding=c.rounding)
         scale = float(np.max(np.abs(vals)))
         nonneg = setfun.decide_at_most(-float(vals.min()), 0.0, scale, tol=tol)
         gset, gval, oset, oval = greedy_vs_optimum(vals, K, model.budget_mode)

@@ -129,7 +129,7 @@ def q_hypotheses(model, beliefs, horizon, specs, *, shift, tol=None, terminal=No
         min_q = min(min_q, float(np.nanmin(c.values)) + s)
         max_q = max(max_q, float(np.nanmax(c.values)) + s)
         for prop in bad:
-            r = lattice_check(c.values, prop, tol=tol)
+            r = lattice_check(c.values, prop, tol=tol, rounding=c.rounding)
             if r.verdict == "violated":
                 bad[prop].append((float(r.figures["max_violation"]), c))
             elif r.verdict == "undecided":

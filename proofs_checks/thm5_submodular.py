@@ -46,6 +46,7 @@ import numpy as np
 from apverify.claims import Claim, Hypothesis
 from apverify.independence import decide_multistep_ci, reading_steps
 from apverify.rewards import NegativeEntropy
+from proofs_checks._rounding import FLOOR_TEXT
 from proofs_checks._common import (beliefs_and_policies, case_witness, element_names, fl, lattice_check,
                                    q_cases, reject_options)
 
@@ -119,7 +120,7 @@ class Theorem5Submodular(Claim):
                  "Q^pi_t(b, a) is submodular in a for all pi: Q(b, a_M + e) - Q(b, a_M) >= "
                  "Q(b, a_N + e) - Q(b, a_N) for a_M ⊆ a_N, e ∉ a_N (Theorem 5, Section 6.2)")
     reference = "Section 6.2, Theorem 5 (th:submod); appendix Lemmas lem:GcondEnt, Lemma4, Lemma2"
-    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each submodularity inequality, scaled by max |Q|"}
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each submodularity inequality, scaled by max |Q|", "floor": FLOOR_TEXT}
 
     def default_instances(self):
         return ["ring:cells=3,k=1", "ring:cells=4,k=2", "parity:k=1", "xor:states=2,k=2"]
@@ -167,7 +168,7 @@ class Theorem5Submodular(Claim):
         by_family, by_t, bad_by_t, in_budget = {}, {}, {}, -np.inf
         n_bad, n_near = 0, 0
         for c in cases:
-            r = lattice_check(c.values, "submodular", tol=tol)
+            r = lattice_check(c.values, "submodular", tol=tol, rounding=c.rounding)
             v = float(r.figures.get("max_violation", 0.0))
             by_family[c.policy.family] = max(by_family.get(c.policy.family, -np.inf), v)
             by_t[c.t] = max(by_t.get(c.t, -np.inf), v)
@@ -175,7 +176,7 @@ class Theorem5Submodular(Claim):
             if r.verdict == "violated":
                 n_bad += 1
                 bad_by_t[c.t] = bad_by_t.get(c.t, 0) + 1
-                rb = lattice_check(c.values, "submodular", tol=tol, max_size=K + 1)
+                rb = lattice_check(c.values, "submodular", tol=tol, max_size=K + 1, rounding=c.rounding)
                 in_budget = max(in_budget, float(rb.figures.get("max_violation", 0.0)))
                 # the witness: the largest violation of the most basic value function that has one
                 rank = _FAMILY_ORDER.index(c.policy.family) if c.policy.family in _FAMILY_ORDER else 9

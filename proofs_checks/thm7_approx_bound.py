@@ -125,10 +125,11 @@ class Theorem7ApproxBound(Claim):
         measured, steps = {}, {"QG~ monotone": True, "QG~ eps-submodular within eps'": True}
         for case in cases:
             vals = case.values + c * shift_weight(model, case.t, terminal)
-            e = float(lattice_check(vals, "epsilon", tol=tol).figures["epsilon"])
+            e = float(lattice_check(vals, "epsilon", tol=tol, rounding=case.rounding).figures["epsilon"])
             measured[case.t] = max(measured.get(case.t, 0.0), e)
             if case.policy.kind == "greedy":
-                steps["QG~ monotone"] &= lattice_check(vals, "monotone", tol=tol).verdict in ("holds", "vacuous")
+                steps["QG~ monotone"] &= lattice_check(vals, "monotone", tol=tol,
+                                                       rounding=case.rounding).verdict in ("holds", "vacuous")
                 steps["QG~ eps-submodular within eps'"] &= e <= eps_prime(g, eta_for(eta, eta_rho, g, case.t)) + 1e-9
         eps_t = {"lemma": {}, "measured": {}}
         for t in table:

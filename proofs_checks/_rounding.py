@@ -1,0 +1,118 @@
+r"""The rounding of a value computed by the exhaustive tree, bounded from the model and the computation,
+so that a lattice inequality on Q tables is never judged finer than it (issue 26, deliverable 1).
+
+:func:`apverify.setfun.rounding_floor` bounds a difference of k values of magnitude ≤ M, each produced
+by n float operations, by :math:`(k\gamma_n + \gamma_{k-1})kM` (:math:`\gamma_n = nu/(1-nu)`,
+u = 2⁻⁵³), with n = 256 when nobody says. :func:`tree_rounding` derives n and a proven bound on the
+error of each value of :math:`Q_t(b, \cdot)` or :math:`V_t(b)` as the tree computes them.
+
+**Operations along a path** (the standard model :math:`\mathrm{fl}(x\circ y) = (x\circ y)(1+\delta)`,
+:math:`|\delta| \le u`; Higham, *Accuracy and Stability of Numerical Algorithms*, Lemmas 3.1 and 3.3:
+a product of n factors :math:`(1+\delta_i)^{\pm 1}` is :math:`1+\theta_n`, :math:`|\theta_n| \le \gamma_n`,
+and :math:`(1+\theta_j)(1+\theta_k) = 1+\theta_{j+k}`). One decision from a belief b with a set 𝔞
+(|𝔞| ≤ N sensors, at most Z joint observations):
+
+* prediction :math:`(bT)(s') = \sum_s b(s)T(s,s')`: an inner product of |S| terms, |S| roundings;
+* the joint observation :math:`O_{\mathfrak a}(s', \mathbf z) = \prod_{i\in\mathfrak a} O_i(s', z_i)`:
+  at most N − 1; the unnormalised posterior :math:`u_{\mathbf z} = (bT)\odot O_{\mathfrak a,\mathbf z}`: 1;
+* :math:`\Pr(\mathbf z) = \sum_{s'} u_{\mathbf z}(s')`: |S| − 1 (non-negative terms: a relative error);
+  the posterior :math:`u_{\mathbf z}/\Pr(\mathbf z)`: 1.
+
+So every posterior component at depth d carries a relative error :math:`\theta_{d(2|S|+N)}` (its
+inputs' errors propagate through non-negative linear maps and divisions). Backing up one level,
+:math:`\rho(b) + \gamma\sum_{\mathbf z}\Pr(\mathbf z)V(b^{\mathbf z})` adds Z + 2 roundings (the products,
+the sum of Z terms, γ, ρ); a max over actions or a greedy comparison adds none (the choices are taken
+as made: a float comparison may pick another set among near ties, which is a different computation, not
+its rounding). ρ = −H at a belief: |S| + 2 (the log, the product, |S| − 1 additions). Every term of
+the expanded expression for a value with t decisions therefore carries at most
+
+.. math:: n_t = t\,(2|S| + N + Z + 3) + |S| + 2
+
+factors :math:`(1+\delta)^{\pm1}`, and the sum of the terms' magnitudes is at most
+:math:`W_t R` with :math:`W_t = \sum_{k\le t}\gamma^k` (t + 1 rewards with V_0 = ρ, t with V_0 = 0) and
+R a bound on |ρ(b)| + |R(s, 𝔞)| (ln|S| + |offset| for −H, the largest entry for a PWLC ρ or a state
+reward). The logarithm of a perturbed argument adds an *absolute* error: :math:`\ln(x(1+\theta)) =
+\ln x + \ln(1+\theta)`, at most :math:`\gamma` times the probability mass, 1 per reward. Hence each
+computed value is off by at most
+
+.. math:: E_t = \gamma_{n_t}\, W_t\, (R + 1),
+
+and a difference of k values by :math:`kE_t + \gamma_{k-1} k M` (M the largest |value| compared; the
+shift a check adds is one more rounding of at most uM per value). :meth:`TreeRounding.n_ops` is the
+operation count that makes :func:`~apverify.setfun.rounding_floor` at least that bound for a table of
+magnitude M, so the lattice checks of :mod:`apverify.setfun` use it unchanged.
+
+Assumptions stated: beliefs merged by the tree at 12 decimals are the same belief (the merge is exact
+when they are mathematically equal, as in every model here); a ρ other than −H, a PWLC ρ or a state
+reward gets no derived count (:func:`tree_rounding` returns ``None``, and the default 256 applies).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from apverify.rewards import NegativeEntropy, PWLCReward
+from apverify.setfun import UNIT_ROUNDOFF, gamma_n
+
+__all__ = ["TreeRounding", "tree_rounding", "FLOOR_TEXT"]
+
+#: The ``floor`` line of a result's tolerance where the lattice checks use :func:`tree_rounding`.
+FLOOR_TEXT = ("rounding floor of each lattice inequality derived from the computation (proofs_checks._rounding): "
+              "n_t = t(2|S| + N + Z + 3) + |S| + 2 operations per value, E_t = gamma_(n_t) W_t (R + 1) per value")
+
+
+@dataclass(frozen=True)
+class TreeRounding:
+    """A proven bound on the rounding of each tree value: ``n_chain`` operations along any term's path,
+    ``error`` = E_t the absolute bound per value (module docstring)."""
+
+    n_chain: int
+    error: float
+
+    def n_ops(self, scale: float, n_terms: int) -> int:
+        r"""The n with :math:`(k\gamma_n + \gamma_{k-1})kM \ge kE_t + \gamma_{k-1}kM + kuM` for M = ``scale``,
+        k = ``n_terms``: :math:`\gamma_n \ge E_t/(kM) + u/k` (γ grows at least linearly in n)."""
+        k, M = max(int(n_terms), 1), abs(float(scale))
+        if M == 0:
+            return self.n_chain
+        need = self.error / (k * M) + UNIT_ROUNDOFF / k
+        n = max(self.n_chain + 1, int(math.ceil(need / UNIT_ROUNDOFF)) + 1)
+        while gamma_n(n) < need:   # pragma: no cover - the ceil above already suffices for nu << 1
+            n *= 2
+        return n
+
+
+def _reward_bound(model):
+    """R: a bound on |ρ(b)| plus |R(s, 𝔞)| over beliefs and sets, or None when it is not derived here."""
+    rho = getattr(model, "belief_reward", None)
+    if rho is None:
+        total, extra = 0.0, 0
+    elif isinstance(rho, NegativeEntropy):
+        total, extra = math.log(model.n_states) + abs(float(rho.offset)), 0
+    elif isinstance(rho, PWLCReward):
+        total, extra = float(np.max(np.abs(np.asarray(rho.vectors, float)))), model.n_states
+    else:
+        return None
+    R = getattr(model, "state_reward", None)
+    if R is not None:
+        total += float(np.max(np.abs(np.asarray(R, float))))
+    return total, extra
+
+
+def tree_rounding(model, t: int, *, terminal=None) -> TreeRounding | None:
+    """The :class:`TreeRounding` of the tree's V_t(b) and Q_t(b, ·) on ``model`` (module docstring), or
+    ``None`` when the reward is of a kind the derivation does not cover."""
+    rb = _reward_bound(model)
+    if rb is None or not hasattr(model, "n_sensors"):
+        return None
+    R, extra = rb
+    S, N = int(model.n_states), int(model.n_sensors)
+    Z = int(np.prod([np.asarray(o).shape[1] for o in model.sensors])) if N else 1
+    t = max(int(t), 0)
+    n = t * (2 * S + N + Z + 3) + S + 2 + extra
+    g = float(model.discount)
+    W = float(sum(g ** k for k in range(t if terminal == "zero" else t + 1)))
+    return TreeRounding(n, gamma_n(n) * W * (R + 1.0))
