@@ -34,7 +34,7 @@ EMPTY = -1
 
 
 def policy_action(model, spec, belief, steps_to_go: int, cache: dict):
-    """π(b, k) for a :class:`~proofs_checks._policies.PolicySpec`: π\* the feasible set of largest
+    r"""π(b, k) for a :class:`~proofs_checks._policies.PolicySpec`: π\* the feasible set of largest
     Q\*_k(b, ·) (the exhaustive maximizer's tie rule), π^G Algorithm 1 on Q^G_k(b, ·), else the policy's own."""
     b = np.asarray(belief, float)
     key = (spec.name, int(steps_to_go), tuple(np.round(b, 12)))
