@@ -28,20 +28,31 @@ from apverify.maximize import Exhaustive
 from proofs_checks._format import element_names, fl
 from solvers.tree import q_table
 
-__all__ = ["literal_feature_dependence", "policy_action"]
+__all__ = ["literal_feature_dependence", "policy_action", "MAX_HISTORIES"]
 
 EMPTY = -1
+#: Histories enumerated at most per policy (the largest joint observation count to the power of the steps);
+#: beyond it the figure says so instead of being computed.
+MAX_HISTORIES = 4096
 
 
-def policy_action(model, spec, belief, steps_to_go: int, cache: dict):
+def policy_action(model, spec, belief, steps_to_go: int, cache: dict, history: tuple = ()):
     r"""π(b, k) for a :class:`~proofs_checks._policies.PolicySpec`: π\* the feasible set of largest
-    Q\*_k(b, ·) (the exhaustive maximizer's tie rule), π^G Algorithm 1 on Q^G_k(b, ·), else the policy's own."""
+    Q\*_k(b, ·) (the exhaustive maximizer's tie rule), π^G Algorithm 1 on Q^G_k(b, ·), else the policy's own
+    (:func:`apverify.policy.as_policy`, asked ``action(belief, k, history)``; ``history`` is the tuple of
+    (sensor set, joint observation index) pairs from the root)."""
+    from apverify.policy import as_policy
+
     b = np.asarray(belief, float)
-    key = (spec.name, int(steps_to_go), tuple(np.round(b, 12)))
+    pol = as_policy(spec.fn) if spec.kind == "policy" else None
+    key = (spec.name, int(steps_to_go), tuple(np.round(b, 12)),
+           history if getattr(pol, "uses_history", False) else None)
     if key in cache:
         return cache[key]
-    if spec.kind == "policy":
-        a = spec.fn(b, steps_to_go)
+    if pol is not None:
+        a = pol.action(b, steps_to_go, history)
+        if isinstance(a, (int, np.integer)):
+            a = model.action_list()[int(a)]
     else:
         row = np.asarray(q_table(model, b[None], steps_to_go, spec.kind).values, float)[0]
         if spec.kind == "greedy":
@@ -56,14 +67,14 @@ def policy_action(model, spec, belief, steps_to_go: int, cache: dict):
 
 
 def _histories(model, spec, belief, horizon: int, steps: int, cache):
-    """``[(Pr(h, s_m) over S, {(sensor, step): reading or EMPTY})]`` for every history of ``steps`` readings."""
+    """``[(Pr(h, s_m) over S, {(sensor, step): reading or EMPTY}, h)]`` for every history h of ``steps`` readings."""
     N = model.n_sensors
-    branches = [(np.asarray(belief, float), {})]
+    branches = [(np.asarray(belief, float), {}, ())]
     for j in range(1, steps + 1):
         nxt = []
-        for alpha, feats in branches:
+        for alpha, feats, hist in branches:
             mass = float(alpha.sum())
-            a = policy_action(model, spec, alpha / mass, horizon - j + 1, cache)
+            a = policy_action(model, spec, alpha / mass, horizon - j + 1, cache, hist)
             pred = alpha @ np.asarray(model.transition(a), float)
             O = np.asarray(model.observation_matrix(a), float)
             labels = model.observation_labels(a)
@@ -76,7 +87,7 @@ def _histories(model, spec, belief, horizon: int, steps: int, cache):
                     f[(i, j)] = EMPTY
                 for pos, i in enumerate(a):
                     f[(i, j)] = int(labels[z][pos])
-                nxt.append((u, f))
+                nxt.append((u, f, hist + ((a, z),)))
         branches = nxt
     return branches
 
@@ -86,17 +97,20 @@ def literal_feature_dependence(model, spec, belief, horizon: int, steps: int) ->
     features of ``steps`` reading steps under ``spec``'s policy from ``belief`` (module docstring), with
     the pair, the values (``"none"`` for ∅), the state and both probabilities."""
     cache: dict = {}
+    z_max = max(int(np.asarray(model.observation_matrix(a)).shape[1]) for a in model.action_list())
+    if z_max ** steps > MAX_HISTORIES:
+        return {"dependence": None, "not_computed": f"up to {z_max}^{steps} histories > {MAX_HISTORIES}"}
     H = _histories(model, spec, belief, horizon, steps, cache)
     names = element_names(model)
     keys = sorted(H[0][1]) if H else []
     S = model.n_states
-    ps = np.sum([a for a, _ in H], axis=0)
+    ps = np.sum([a for a, _, _ in H], axis=0)
     best = {"dependence": 0.0}
     for fa, fb in combinations(keys, 2):
         joint: dict = {}
         ma: dict = {}
         mb: dict = {}
-        for alpha, f in H:
+        for alpha, f, _ in H:
             x, y = f[fa], f[fb]
             joint[(x, y)] = joint.get((x, y), 0.0) + alpha
             ma[x] = ma.get(x, 0.0) + alpha

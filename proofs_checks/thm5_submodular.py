@@ -106,7 +106,7 @@ def literal_features_figure(model, specs, horizon: int, terminal=None) -> dict:
     return {"reading": "literal features: a sensor's reading at a step if the policy selected it, else none; "
                        "independence given s^k of every pair (not the verdict's reading)",
             "belief": "b0", "reading_steps": steps, "by_policy": by,
-            "dependent_policies": [k for k, v in by.items() if v["dependence"] > 1e-12]}
+            "dependent_policies": [k for k, v in by.items() if (v["dependence"] or 0.0) > 1e-12]}
 
 
 class Theorem5Submodular(Claim):
