@@ -29,7 +29,7 @@ def test_plain_words_are_text_or_bools(k, word):
     if word in ("nan", "inf", "infinity"):
         assert isinstance(value, float)
     else:
-        assert value == {"true": True, "false": False}.get(word, word)
+        assert value == {"true": True, "false": False, "null": None}.get(word, word)   # null is JSON (docstring)
 
 
 def test_typing():
