@@ -135,7 +135,8 @@ def _values_at(model, points, t, spec, shift, terminal):
 
 
 class LemmaEOptimal2(Claim):
-    """Lemma eoptimal2: ρ ≥ 0, V^π_t ≥ (1−ε)V*_t, Q^π_t non-negative monotone submodular ⇒ B^G V^π_t ≥ (1−1/e)(1−ε) B^G V*_t."""
+    """Lemma eoptimal2: ρ ≥ 0, V^π_t ≥ (1−ε)V*_t, Q^π_t non-negative monotone submodular
+    ⇒ B^G V^π_t ≥ (1−1/e)(1−ε) B^G V*_t."""
 
     id = "lemma-eoptimal2"
     #: a statement the paper makes (appendix, results from subsection 6.1)

@@ -3,16 +3,22 @@ fail. Each mutation monkeypatches the fixed code back to its old, naive behaviou
 the repository's history); the test then asserts that the row's check gives the old, wrong answer and that the
 row's test in ``test_issue26_rows.py`` fails. Without the mutation that row test passes (it runs in the suite).
 
-| row | fix | mutation (old behaviour) | named row test |
-|---|---|---|---|
-| 1 | rounding floor | ``setfun.rounding_floor`` = 0 | ``test_a_tiny_tol_cannot_go_below_the_rounding_floor`` |
-| 2 | tol < 0 / tol = 0 refused | the ``tol`` option and ``setfun.check_tolerance`` accept anything | ``test_negative_tol_is_refused`` |
-| 3 | assumptions conditional | ``claims.decide`` without ``violated-if-assumed`` | ``test_an_assumed_hypothesis_is_never_a_counterexample`` |
-| 4 | Theorem 6's shift decided | the shift hypothesis is ``isinstance(rho, NegativeEntropy)`` | ``test_thm6_is_never_violated_by_a_shift_other_than_the_papers`` |
-| 5 | nested belief samples | one ``sample_reachable(model, n, depth, seed)`` draw | ``test_belief_samples_are_nested`` |
-| 6 | one exactness rule | ``Fraction(float)`` and no tolerance for floats summed by the model | ``test_thm5_and_ci_multistep_are_not_vacuous_on_the_einsum_model`` |
-| 7 | ``-o`` validated first | ``Claim.validate_options`` does nothing | ``test_ci_multistep_no_longer_reads_an_unknown_terminal_as_rho`` |
-| 8 | ``terminal=rho`` refused | ``resolve_terminal`` returns what it is given | ``test_terminal_rho_without_a_belief_reward_is_refused_by_every_solver`` |
+Row, fix — the mutation (old behaviour) — the named row test:
+
+1. rounding floor — ``setfun.rounding_floor`` = 0 — ``test_a_tiny_tol_cannot_go_below_the_rounding_floor``;
+2. tol < 0 and tol = 0 refused — the ``tol`` option and ``setfun.check_tolerance`` accept anything —
+   ``test_negative_tol_is_refused``;
+3. assumptions are conditional — ``claims.decide`` without ``violated-if-assumed`` —
+   ``test_an_assumed_hypothesis_is_never_a_counterexample``;
+4. Theorem 6's shift is decided — the shift hypothesis is ``isinstance(rho, NegativeEntropy)`` —
+   ``test_thm6_is_never_violated_by_a_shift_other_than_the_papers``;
+5. nested belief samples — one ``sample_reachable(model, n, depth, seed)`` draw — ``test_belief_samples_are_nested``;
+6. one exactness rule — ``Fraction(float)``, no tolerance for floats the model summed —
+   ``test_thm5_and_ci_multistep_are_not_vacuous_on_the_einsum_model``;
+7. ``-o`` validated before any work — ``Claim.validate_options`` does nothing —
+   ``test_ci_multistep_no_longer_reads_an_unknown_terminal_as_rho``;
+8. ``terminal=rho`` refused without a belief reward — ``resolve_terminal`` returns what it is given —
+   ``test_terminal_rho_without_a_belief_reward_is_refused_by_every_solver``.
 """
 
 from __future__ import annotations
@@ -24,23 +30,13 @@ import pytest
 
 import tests.proofs_checks.test_issue26_rows as rows
 from apverify.claims import CONDITIONAL, Claim, Hypothesis, Option
-from apverify.io import save_model
-from apverify.model import ActivePerceptionPOMDP
 from apverify.problems import from_spec
 from apverify.registry import load_claim
 from apverify.rewards import NegativeEntropy
 from tests.proofs_checks._claim_helpers import run_cli
 
 
-@pytest.fixture(scope="module")
-def static_blind(tmp_path_factory):
-    """The model of rows 1-2 (``test_issue26_rows.static_blind``): T = I, one informative, two blind sensors."""
-    informative = np.eye(3) * 0.7 + 0.1
-    blind = np.full((3, 2), 0.5)
-    model = ActivePerceptionPOMDP(np.eye(3), [informative, blind, blind], budget=3, name="static-blind")
-    path = tmp_path_factory.mktemp("m") / "M.json"
-    save_model(model, path)
-    return str(path)
+from tests.proofs_checks.test_issue26_rows import static_blind  # noqa: E402,F401  (the rows' model M, a fixture)
 
 
 def _fails(test, *args):
