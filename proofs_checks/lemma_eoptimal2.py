@@ -275,7 +275,8 @@ class LemmaEOptimal2(Claim):
             n = len(posts[i])
             lhs, rhs = float(bg["bg_pi"][i]), _RATIO * (1 - e) * float(bg["bg_star"][i])
             sc = max(1.0, float(np.nanmax(np.abs(bg["Qpi"][i]))), float(np.nanmax(np.abs(bg["Qstar"][i]))))
-            ok = conclusion_of(setfun.decide_at_most(rhs, lhs, sc, tol=tol))
+            ops = r_next.n_ops(sc, 2) if r_next is not None else None   # both backups have t + 1 decisions
+            ok = conclusion_of(setfun.decide_at_most(rhs, lhs, sc, tol=tol, n_ops=ops))
             case = Case(t, i, np.asarray(b, float), spec, bg["Qpi"][i])
             w = case_witness(model, case, greedy_set_pi=list(mask_to_set(bg["mask_pi"][i])),
                              greedy_set_star=list(mask_to_set(bg["mask_star"][i])), BG_V_pi=lhs,
@@ -292,7 +293,7 @@ class LemmaEOptimal2(Claim):
                   "Q^pi_(t+1) non-negative": setfun.decide_at_most(-float(np.nanmin(qn)), 0.0, qsc, tol=tol),
                   "Q^pi_(t+1) monotone": lattice_status(lattice_check(qn, "monotone", tol=tol, rounding=r_next)),
                   "Q^pi_(t+1) submodular": lattice_status(lattice_check(qn, "submodular", tol=tol, rounding=r_next))}
-            pok = conclusion_of(setfun.decide_at_most(rhs_loc, lhs, sc, tol=tol))
+            pok = conclusion_of(setfun.decide_at_most(rhs_loc, lhs, sc, tol=tol, n_ops=ops))
             proof.append(Record(ph, pok, lhs - rhs_loc, dict(w, eps=fl(e_loc), bound=fl(rhs_loc)), spec.family))
             off += n
         return records, proof, e

@@ -11,7 +11,8 @@ from tests.proofs_checks._claim_helpers import run_cli
 
 TIGER = Path(__file__).parents[1] / "data" / "peer-models" / "tiger.95.POMDP"
 SENSOR_CLAIMS = ["thm3-nemhauser", "thm4-greedy-bound", "thm5-submodular", "lemma-monotone", "thm6-nonnegative",
-                 "lemma-eps-submodular", "lemma9-eps-greedy", "thm7-approx-bound", "matroid-greedy", "ci-multistep"]
+                 "lemma-eps-submodular", "lemma9-eps-greedy", "thm7-approx-bound", "matroid-greedy", "ci-multistep",
+                 "lemma-eoptimal2"]
 
 
 @pytest.mark.parametrize("claim", SENSOR_CLAIMS)
@@ -28,7 +29,7 @@ def test_pomdp_claims_give_a_verdict_on_a_plain_pomdp(capsys, claim):
 
 
 @pytest.mark.parametrize("claim", ["thm3-nemhauser", "thm4-greedy-bound", "thm5-submodular", "thm6-nonnegative",
-                                   "thm7-approx-bound", "lemma-monotone", "ci-multistep"])
+                                   "thm7-approx-bound", "lemma-monotone", "ci-multistep", "lemma-eoptimal2"])
 def test_a_tree_too_large_is_inconclusive_with_the_reason(monkeypatch, claim):
     """The engine's TreeTooLarge (as solvers.tree raises it) becomes an inconclusive verdict."""
     import proofs_checks._cases as cases
