@@ -82,17 +82,20 @@ def theorem4_eps(t: int) -> float:
     return 1.0 - _RATIO ** (2 * t)
 
 
-def eps_needed(v_pi, v_star) -> tuple[float, bool]:
+def eps_needed(v_pi, v_star, rtol: float = 1e-12) -> tuple[float, bool]:
     r"""The smallest ε ∈ [0, 1] with :math:`V^\pi \ge (1-\epsilon) V^*` at every point, and whether one
-    exists: V* > 0 bounds ε below by 1 − V^π/V*, V* < 0 bounds it above, V* = 0 needs V^π ≥ 0."""
+    exists: V* > 0 bounds ε below by 1 − V^π/V*, V* < 0 bounds it above, V* = 0 needs V^π ≥ 0. Values
+    within ``rtol`` · max(1, |V|) of 0 count as 0 (rounding decides no refutation)."""
     vp, vs = np.asarray(v_pi, float), np.asarray(v_star, float)
+    tiny = rtol * max(1.0, float(np.max(np.abs(np.r_[vp, vs])))) if vp.size else 0.0
     lo, hi = 0.0, 1.0
-    pos, neg, zero = vs > 0, vs < 0, vs == 0
+    pos, neg = vs > tiny, vs < -tiny
+    zero = ~(pos | neg)
     if pos.any():
         lo = max(lo, float(np.max(1.0 - vp[pos] / vs[pos])))
     if neg.any():
         hi = min(hi, float(np.min(1.0 - vp[neg] / vs[neg])))
-    ok = lo <= hi + 1e-12 and not np.any(vp[zero] < 0)
+    ok = lo <= hi + rtol and not np.any(vp[zero] < -tiny)
     return min(max(lo, 0.0), 1.0), bool(ok)
 
 

@@ -135,3 +135,8 @@ CLAIM_HYPS = ("rho >= 0", "V^pi_t >= (1 - eps) V*_t", "Q^pi_t non-negative", "Q^
 def test_horizon_one_has_no_lemma_index():
     r = CLAIM.check(from_spec("ring:cells=3,k=1"), horizon=1, seed=0)
     assert r.verdict == "vacuous" and "Q^pi_0 is undefined" in r.hypotheses[0].reason
+
+
+def test_eps_needed_reads_rounding_around_zero_as_zero():
+    assert eps_needed([-1e-17], [0.0]) == (0.0, True)            # V* = 0, V^pi = 0 up to rounding
+    assert eps_needed([-1e-3], [0.0])[1] is False                # a real shortfall refutes every eps
