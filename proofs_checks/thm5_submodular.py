@@ -46,10 +46,11 @@ import numpy as np
 from apverify.claims import Claim, Hypothesis
 from apverify.independence import decide_multistep_ci, reading_steps
 from apverify.rewards import NegativeEntropy
+from proofs_checks._rounding import FLOOR_TEXT
 from proofs_checks._common import (beliefs_and_policies, case_witness, element_names, fl, lattice_check,
                                    q_cases, reject_options)
 
-__all__ = ["Theorem5Submodular", "lemma4_terms"]
+__all__ = ["Theorem5Submodular", "lemma4_terms", "literal_features_figure"]
 
 #: Witness preference: a violation of Q* is reported before one of Q^G, open-loop or adaptive Q^π.
 _FAMILY_ORDER = ("optimal", "greedy", "open-loop", "adaptive")
@@ -92,6 +93,22 @@ def lemma4_terms(model, belief, M, N) -> dict:
             "inequality_holds": bool(lhs >= hm + hn - 1e-12)}
 
 
+def literal_features_figure(model, specs, horizon: int, terminal=None) -> dict:
+    r"""The hypothesis under the paper's literal features (unselected readings are ∅), measured per value
+    function at the initial belief (:func:`proofs_checks._literal_features.literal_feature_dependence`): a
+    figure, not the verdict's reading (:data:`apverify.independence.READING`, docs/claims.md). Per policy,
+    the largest |Pr(f, f' | s^k) − Pr(f | s^k) Pr(f' | s^k)| over pairs of features of the reading steps."""
+    from apverify.independence import reading_steps
+    from proofs_checks._literal_features import literal_feature_dependence
+
+    steps = reading_steps(horizon, terminal)
+    by = {s.name: literal_feature_dependence(model, s, model.initial_belief, horizon, steps) for s in specs}
+    return {"reading": "literal features: a sensor's reading at a step if the policy selected it, else none; "
+                       "independence given s^k of every pair (not the verdict's reading)",
+            "belief": "b0", "reading_steps": steps, "by_policy": by,
+            "dependent_policies": [k for k, v in by.items() if (v["dependence"] or 0.0) > 1e-12]}
+
+
 class Theorem5Submodular(Claim):
     """Theorem 5: conditionally independent sensors and ρ = −H ⇒ Q^π_t(b, ·) submodular for all π."""
 
@@ -103,7 +120,7 @@ class Theorem5Submodular(Claim):
                  "Q^pi_t(b, a) is submodular in a for all pi: Q(b, a_M + e) - Q(b, a_M) >= "
                  "Q(b, a_N + e) - Q(b, a_N) for a_M ⊆ a_N, e ∉ a_N (Theorem 5, Section 6.2)")
     reference = "Section 6.2, Theorem 5 (th:submod); appendix Lemmas lem:GcondEnt, Lemma4, Lemma2"
-    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each submodularity inequality, scaled by max |Q|"}
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "each submodularity inequality, scaled by max |Q|", "floor": FLOOR_TEXT}
 
     def default_instances(self):
         return ["ring:cells=3,k=1", "ring:cells=4,k=2", "parity:k=1", "xor:states=2,k=2"]
@@ -151,7 +168,7 @@ class Theorem5Submodular(Claim):
         by_family, by_t, bad_by_t, in_budget = {}, {}, {}, -np.inf
         n_bad, n_near = 0, 0
         for c in cases:
-            r = lattice_check(c.values, "submodular", tol=tol)
+            r = lattice_check(c.values, "submodular", tol=tol, rounding=c.rounding)
             v = float(r.figures.get("max_violation", 0.0))
             by_family[c.policy.family] = max(by_family.get(c.policy.family, -np.inf), v)
             by_t[c.t] = max(by_t.get(c.t, -np.inf), v)
@@ -159,7 +176,7 @@ class Theorem5Submodular(Claim):
             if r.verdict == "violated":
                 n_bad += 1
                 bad_by_t[c.t] = bad_by_t.get(c.t, 0) + 1
-                rb = lattice_check(c.values, "submodular", tol=tol, max_size=K + 1)
+                rb = lattice_check(c.values, "submodular", tol=tol, max_size=K + 1, rounding=c.rounding)
                 in_budget = max(in_budget, float(rb.figures.get("max_violation", 0.0)))
                 # the witness: the largest violation of the most basic value function that has one
                 rank = _FAMILY_ORDER.index(c.policy.family) if c.policy.family in _FAMILY_ORDER else 9
@@ -177,6 +194,8 @@ class Theorem5Submodular(Claim):
                    "beliefs": len(B), "policies": [s.name for s in specs]}
         if model.n_sensors >= 3 and ci.holds and not getattr(model, "has_movements", False):
             figures["lemma4_at_initial_belief"] = lemma4_terms(model, model.initial_belief, (0, 1), (1, 2))
+        if not getattr(model, "has_movements", False):
+            figures["literal_features"] = literal_features_figure(model, specs, horizon, terminal)
         witness = None
         if wcase is not None:
             witness = case_witness(model, wcase, wres.witness, violation=worst)
