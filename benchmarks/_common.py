@@ -26,3 +26,20 @@ def write_json(path, data: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n")
     print(f"wrote {path}", file=sys.stderr)
+
+
+def peak_rss_bytes() -> int:
+    """Peak resident bytes of this process's own memory map: VmHWM of /proc/self/status. Not
+    ``ru_maxrss``: on Linux it survives fork and exec, so a child of a large process (pytest, a
+    benchmark driver) reports its parent's peak (825 MB under CI's pytest); ``ru_maxrss`` is only
+    the fallback where /proc is missing."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024

@@ -1,7 +1,7 @@
 """Certified value bounds and the bounded claim checks at the sizes people deploy (issue 28).
 
 Each row runs ``apverify check CLAIM ring:cells=N,k=K[,stay=1.0] --horizon h -o method=bounds`` in a
-fresh process (``--json``), and reports the whole-process time, the peak RSS (``ru_maxrss`` of the
+fresh process (``--json``), and reports the whole-process time, the peak RSS (VmHWM of the
 child, reported by the child itself), the verdict, the fraction of cases decided, the median and largest interval width, and for
 thm4 the certified lower bound of min V^G/V* next to (1 - 1/e)^(2t). Prints a table; writes JSON.
 
@@ -27,10 +27,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The command in a child process that reports its own peak RSS (ru_maxrss, KiB on Linux) on stderr.
-_WRAPPER = ("import resource, sys\nfrom apverify.cli import main\ntry:\n    rc = main(sys.argv[1:])\n"
+#: The command in a child process that reports its own peak RSS (VmHWM, KiB, by _common.peak_rss_bytes: not
+#: ru_maxrss, which carries the parent's peak across fork and exec on Linux) on stderr.
+_WRAPPER = (f"import sys\nsys.path.insert(0, {str(Path(__file__).resolve().parent)!r})\n"
+            "from _common import peak_rss_bytes\nfrom apverify.cli import main\ntry:\n    rc = main(sys.argv[1:])\n"
             "except SystemExit as e:\n    rc = e.code\n"
-            "sys.stderr.write('MAXRSS_KB %d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(rc)")
+            "sys.stderr.write('MAXRSS_KB %d\\n' % (peak_rss_bytes() // 1024))\nsys.exit(rc)")
 
 
 def run_one(claim: str, n: int, k: int, h: int, budget: float, extra=()) -> dict:

@@ -29,11 +29,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # benchmarks/_common, also when loaded by path
+from _common import peak_rss_bytes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Bytes below which measured and estimated memory both count as this (allocator and import noise).
@@ -69,20 +71,6 @@ GRIDS = {"small": SMALL, "full": FULL}
 def _rss_now() -> int:
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
-def _peak() -> int:
-    """Peak resident bytes of this process: VmHWM, the high-water mark of its own address space.
-    ``ru_maxrss`` (resource.getrusage) is the fallback where /proc is missing: on Linux it keeps the
-    parent's peak across fork + exec, so a child of a large process (pytest) reports the parent's."""
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def measure_one(solver: str, spec: str, maximizer, n_beliefs: int, horizon: int, tangents) -> dict:
@@ -136,7 +124,7 @@ def measure_one(solver: str, spec: str, maximizer, n_beliefs: int, horizon: int,
         res = ExactVISolver(horizon, terminal="zero").solve(model)
         row["time_s"] = time.perf_counter() - t0
         row.update(lps=int(sum(res.stats["lps"])), vectors=res.stats["vectors"])
-    row["measured_memory"] = max(0, _peak() - base)
+    row["measured_memory"] = max(0, peak_rss_bytes() - base)
     row.update({f"estimated_{k}": float(v) for k, v in est.items()})
     _ = np
     return row

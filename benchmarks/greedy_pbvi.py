@@ -77,7 +77,7 @@ if ARGS is not None and ARGS.threads > 0:     # must precede the first numpy imp
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # benchmarks/_common, also when loaded by path
-from _common import machine, write_json  # noqa: E402
+from _common import machine, peak_rss_bytes, write_json  # noqa: E402
 
 from apverify.problems import ring_tracking  # noqa: E402
 from solvers.backup import BackupModel, pbvi_backup  # noqa: E402
@@ -351,7 +351,6 @@ def _spec(N, K, fp) -> str:
 def worker(cfg: dict) -> dict:
     """One run of ``cfg`` in this process: an API solve (``kind="api"``) or the command line
     (``kind="cli"``: ``apverify solve ... --json``, its ``time_s``). Prints one JSON line."""
-    import resource
     import subprocess
 
     out = dict(cfg)
@@ -386,7 +385,7 @@ def worker(cfg: dict) -> dict:
                low_rank_ops=float(sum(b.get("low_rank_ops", 0.0) for b in st["backups"])),
                candidate_evaluations=float(sum(b["candidate_evaluations"] for b in st["backups"])),
                n_candidates=st["n_candidates"], n_beliefs=st["n_beliefs"],
-               peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+               peak_rss_mb=peak_rss_bytes() / 2**20)
     if cfg.get("rate"):
         nG = min(cfg["beliefs"], 3 * N)
         out["matmul_gflops"] = matmul_rate(nG, N, 4096)
