@@ -48,25 +48,32 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageExit(f"{message} (see '{self.prog} --help')")
 
 
-def _command_modules():
+def _command_modules(only: str | None = None):
+    """The command modules, by name; ``only``: that one module alone when it exists (the parser of
+    one command line then imports no other command's dependencies)."""
     from apverify import commands
 
-    mods = []
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
-        if info.name.startswith("_"):
-            continue
-        mods.append(importlib.import_module(f"apverify.commands.{info.name}"))
-    return mods
+    names = sorted(info.name for info in pkgutil.iter_modules(commands.__path__) if not info.name.startswith("_"))
+    if only is not None and only in names:
+        names = [only]
+    return [importlib.import_module(f"apverify.commands.{name}") for name in names]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or with ``command`` (a command module's name, e.g. ``argv[0]``)
+    of that command alone: ``apverify value ...`` does not import what ``check``, ``tangents`` or
+    ``suite`` need (their parsers' choices pull in sympy and the checks). Any other ``command``
+    (an option, a typo) builds them all, so that the usage and its error list every command."""
     from apverify.commands import add_limit_options
 
     parser = _Parser(prog="apverify", description="Active-perception POMDPs under test "
                      "(Satsangi, Whiteson, Oliehoek, Spaan).", epilog=EXIT_CODES)
     parser.add_argument("--version", action="version", version=f"apverify {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for mod in _command_modules():
+    mods = _command_modules(command)
+    if command is not None and [m.NAME for m in mods] != [command]:
+        mods = _command_modules()
+    for mod in mods:
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP, epilog=EXIT_CODES)
         mod.configure(p)
         add_limit_options(p)
@@ -78,7 +85,7 @@ def main(argv=None) -> int:
     """Run the command line ``argv`` (``sys.argv[1:]`` by default); return the exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        parser = build_parser()
+        parser = build_parser(argv[0] if argv else None)
         args = parser.parse_args(argv)
         if getattr(args, "_run", None) is None:
             raise _UsageExit("a COMMAND is required (see 'apverify --help')")

@@ -266,7 +266,8 @@ def _cross2(A, xa, B, xb):
     """Two states: the pieces of the envelope of A ⊕ B from those of A and B (the envelope of a
     sum of two convex piecewise-linear functions on [0, 1] changes piece only at a breakpoint of
     one of them): one vector per interval between the merged breakpoints."""
-    x = np.union1d(xa, xb)
+    x = np.sort(np.concatenate([xa, xb]))       # np.union1d's floats, without its import of numpy.ma
+    x = x[np.r_[True, x[1:] != x[:-1]]] if len(x) else x
     x = x[(x > 0) & (x < 1)]
     edges = np.r_[0.0, x, 1.0]
     mid = (edges[:-1] + edges[1:]) / 2

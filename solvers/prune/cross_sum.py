@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.prune import simplex
-from solvers.prune.lark import CHUNK_FLOATS, _lark, prune
+from solvers.prune.lark import CHUNK_FLOATS, _distinct, _lark, prune
 from solvers.prune.region_lp import CERT_SLACK, DEFAULT_EPSILON
-from solvers.prune.simplex import _batch_lp, max_excess
+from solvers.prune.simplex import _batch_lp, max_excess, sorted_unique
 
 __all__ = ["prune_cross_sum"]
 
@@ -107,7 +107,7 @@ def prune_cross_sum(A, B, epsilon: float = DEFAULT_EPSILON, stats: dict | None =
     B = np.asarray(B, float)
     nA, S = A.shape
     nB = len(B)
-    if S <= 2 or nA * nB <= 1 or len(np.unique(A, axis=0)) < nA or len(np.unique(B, axis=0)) < nB:
+    if S <= 2 or nA * nB <= 1 or len(_distinct(A)) < nA or len(_distinct(B)) < nB:
         X = (A[:, None, :] + B[None, :, :]).reshape(-1, S)
         return prune(X, epsilon, stats=stats, witnesses=witnesses, points=points)
     swap = nB > nA                               # L: the larger set, M the smaller
@@ -203,7 +203,7 @@ class _RegionPairs:
         mask = np.ones((k, nL + nM), bool)
         mask[np.arange(k), ls] = False
         mask[np.arange(k), nL + ms] = False
-        rows_ = np.unique(ls)
+        rows_ = sorted_unique(ls)
         g_ = max_excess(Ls[rows_], Ls)
         g_[np.arange(len(rows_)), rows_] = np.inf
         kl = g_.argmin(axis=1)

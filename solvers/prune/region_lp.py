@@ -20,9 +20,6 @@ import time
 
 import numpy as np
 
-import highspy
-
-from solvers import exact_lp
 from solvers.prune.two_states import _upper_hull
 
 __all__ = ["find_witness", "find_witnesses", "dominated_by_lp", "DEFAULT_EPSILON", "TIE_EPSILON", "CERT_SLACK"]
@@ -52,6 +49,8 @@ class _RegionLP:
     The belief is the duals of the state rows; the certificate is λ."""
 
     def __init__(self, S: int):
+        import highspy   # here, not at import: most prunes never need HiGHS (start-up of `apverify value`)
+
         self.S = S
         h = highspy.Highs()
         for k, v in (("output_flag", False), ("presolve", "off"), ("threads", 1), ("simplex_strategy", 1),
@@ -104,6 +103,8 @@ class _RegionLP:
 
     def solve(self, alpha):
         """(belief, LP δ in model units, certificate μ in model units) or None on failure."""
+        import highspy   # (cached in sys.modules; looked up here so that a test can patch its status)
+
         a = (np.asarray(alpha, float) - self.shift) / self.scale
         h = self.h
         h.changeRowsBounds(self.S, self.srows, a, self.up)
@@ -236,6 +237,8 @@ def _exact_verdict(alpha, Qm, epsilon, belief):
     δ, None)``, b the exact optimal belief rounded to float64, δ rounded. μ is None: λᵀQ rounded to
     float64 could make :func:`_lark`'s ``skip_by`` discard a candidate c ≤ μ + ε whose δ exceeds ε by
     a rounding error. None if the input is refused (NaN, inf)."""
+    from solvers import exact_lp   # rational arithmetic, rarely needed: imported on first use
+
     try:
         useful, res = exact_lp.decide(alpha, Qm, epsilon, start=belief)
     except (ValueError, exact_lp.ExactLPError):

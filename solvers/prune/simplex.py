@@ -10,11 +10,18 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["WORKING_COLUMNS", "max_excess"]
+__all__ = ["WORKING_COLUMNS", "max_excess", "sorted_unique"]
 
 #: λ columns per LP priced at every pivot of the batched simplex when Q is large (the rest only
 #: once an LP is optimal on them).
 WORKING_COLUMNS = 24
+
+
+def sorted_unique(x) -> np.ndarray:
+    """np.unique(x) of a 1-d array (sorted, each value once), without the first call's import of
+    numpy.ma (~12 ms of a command's start-up)."""
+    x = np.sort(np.ravel(x))
+    return x[np.r_[True, x[1:] != x[:-1]]] if x.size else x
 
 
 def max_excess(A, B, out=None) -> np.ndarray:
@@ -69,7 +76,7 @@ def _batch_lp(Q, A, mask=None, max_iter=None, weights=False, block=None, start=N
     if working:
         if near is None:
             near = np.argpartition(G, WORKING_COLUMNS - 1, axis=1)[:, :WORKING_COLUMNS]
-        cols = np.unique(np.r_[np.ravel(near), k0[k0 < n]])   # k0 (basic) among them, ties or not
+        cols = sorted_unique(np.r_[np.ravel(near), k0[k0 < n]])   # k0 (basic) among them, ties or not
     else:
         cols = np.arange(n)
     pricing = _Pricing(Q, M, C, cols, mask, basis)
@@ -205,7 +212,7 @@ class _Pricing:
         neg = dq.min(axis=1) < -1e-12
         if not neg.any():
             return False
-        add = np.unique(np.argpartition(dq[neg], min(S, n - 1), axis=1)[:, :S + 1])
+        add = sorted_unique(np.argpartition(dq[neg], min(S, n - 1), axis=1)[:, :S + 1])
         add = add[self.where[add] < 0]                 # not yet working columns
         if not add.size:
             return False

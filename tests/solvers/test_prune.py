@@ -127,11 +127,13 @@ def test_a_failing_lp_falls_back_and_never_raises(monkeypatch):
         kOptimal = object()
         kUnknown = object()
 
-    real = region_lp.highspy.HighsModelStatus
-    monkeypatch.setattr(region_lp.highspy, "HighsModelStatus", Status)   # every run looks failed
+    import highspy   # imported by region_lp where a prune needs it, not at import
+
+    real = highspy.HighsModelStatus
+    monkeypatch.setattr(highspy, "HighsModelStatus", Status)   # every run looks failed
     st: dict = {}
     assert prune(V, stats=st).tolist() == expected
-    monkeypatch.setattr(region_lp.highspy, "HighsModelStatus", real)
+    monkeypatch.setattr(highspy, "HighsModelStatus", real)
     assert st["lps"] > 0
 
 
