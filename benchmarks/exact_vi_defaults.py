@@ -7,7 +7,12 @@ model's precision — timed whole (start-up, reading, solve, output), and V_H(b0
 reference's pomdp-solve value (or, where the reference lists b0 as a vector pomdp-solve lost, with
 that independent value) to 1e-9 relative. With ``--pomdp-solve PATH`` the binary with its defaults
 (``-pomdp FILE -horizon H -method incprune``) is timed the same way (whole process, wall);
-otherwise the reference's recorded ``pomdp_solve_s`` is shown. Minimum of ``--repeats`` runs.
+otherwise the reference's recorded ``pomdp_solve_s`` is shown. Minimum of ``--repeats`` runs, wall and
+CPU (user + system of the child, ``RUSAGE_CHILDREN``: the figure to compare on a loaded machine).
+
+The children run with one BLAS thread and with Python's bytecode cache on (``PYTHONDONTWRITEBYTECODE``
+removed from their environment, one untimed warm-up run first), as an installed apverify runs: with the
+cache off every module is compiled from source at each start (~0.25 s more on ``value``).
 
     python benchmarks/exact_vi_defaults.py [--pomdp-solve PATH] [--only tiger.95.POMDP ...] [--repeats 3]
 """
@@ -17,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -28,10 +34,14 @@ REF = ROOT / "tests" / "data" / "pomdp_solve_values.json"
 PEER = ROOT / "tests" / "data" / "peer-models"
 
 
-def _timed(argv, timeout, cwd=None):
+def _timed(argv, timeout, cwd=None, env=None):
+    """(wall s, child CPU s, the completed process)."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    out = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, cwd=cwd)
-    return time.perf_counter() - t0, out
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), out
 
 
 def main(argv=None) -> int:
@@ -48,6 +58,9 @@ def main(argv=None) -> int:
     override = dict(x.split("=") for x in a.horizon)
     apverify = [sys.executable, "-m", "apverify"]
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    subprocess.run(apverify + ["value", str(PEER / "tiger.95.POMDP"), "--horizon", "2", "--solver", "exact-vi"],
+                   capture_output=True, env=env)     # warm-up: the bytecode cache written
     rows = []
     for m in ref["models"]:
         name = m["file"]
@@ -60,11 +73,11 @@ def main(argv=None) -> int:
                        and src in ("tree", "pomdp_solve_highs")), ps_v)
         row = {"file": name, "H": H, "pomdp_solve_value": ps_v, "reference_value": target,
                "pomdp_solve_recorded_s": rec["pomdp_solve_s"]}
-        best = None
+        best = best_cpu = None
         for _ in range(a.repeats):
             try:
-                t, out = _timed(apverify + ["value", str(PEER / name), "--horizon", str(H), "--solver", "exact-vi",
-                                            "--json"], a.timeout)
+                t, cpu, out = _timed(apverify + ["value", str(PEER / name), "--horizon", str(H), "--solver",
+                                                 "exact-vi", "--json"], a.timeout, env=env)
             except subprocess.TimeoutExpired:
                 row["apverify_s"] = None
                 break
@@ -74,31 +87,39 @@ def main(argv=None) -> int:
             data = json.loads(out.stdout)
             if best is None or t < best:
                 best = t
+            best_cpu = cpu if best_cpu is None else min(best_cpu, cpu)
             row.update(value=data["value"], epsilon=data["epsilon"], epsilon_source=data["epsilon_source"],
                        vectors=data["vectors"], solve_time_s=data["solve_time_s"])
         row["apverify_s"] = best
+        row["apverify_cpu_s"] = best_cpu
         if "value" in row:
             row["rel_gap"] = abs(row["value"] - target) / max(1.0, abs(target))
             row["equal_1e-9"] = row["rel_gap"] <= rtol
         if a.pomdp_solve:
-            tbest = None
+            tbest = tcpu = None
             with tempfile.TemporaryDirectory() as tmp:
                 for _ in range(a.repeats):
                     try:
-                        t, out = _timed([a.pomdp_solve, "-pomdp", str(PEER / name), "-horizon", str(H),
+                        t, cpu, out = _timed([a.pomdp_solve, "-pomdp", str(PEER / name), "-horizon", str(H),
                                          "-method", "incprune", "-o", str(Path(tmp) / "out")], a.timeout, cwd=tmp)
                     except subprocess.TimeoutExpired:
                         break
                     tbest = t if tbest is None else min(tbest, t)
+                    tcpu = cpu if tcpu is None else min(tcpu, cpu)
                     row["pomdp_solve_rc"] = out.returncode     # non-zero: it refused the file
             row["pomdp_solve_s"] = tbest
+            row["pomdp_solve_cpu_s"] = tcpu
         ps_t = row.get("pomdp_solve_s", row["pomdp_solve_recorded_s"])
         row["ratio"] = None if not best or not ps_t else best / ps_t
+        ps_c = row.get("pomdp_solve_cpu_s")
+        row["cpu_ratio"] = None if not best_cpu or not ps_c else best_cpu / ps_c
         rows.append(row)
         print(f"{name:32} H={H:2} eps={row.get('epsilon', float('nan')):8.2g} V={row.get('value', float('nan')):.12g} "
               f"gap={row.get('rel_gap', float('nan')):.1e} apverify {best if best else float('nan'):6.2f} s "
               f"(solve {row.get('solve_time_s', float('nan')):6.3f}) pomdp-solve {ps_t if ps_t else float('nan'):6.3f} s "
-              f"ratio {row['ratio'] if row['ratio'] else float('nan'):5.2f}", flush=True)
+              f"ratio {row['ratio'] if row['ratio'] else float('nan'):5.2f} "
+              f"CPU {best_cpu if best_cpu else float('nan'):6.3f} / {row.get('pomdp_solve_cpu_s') or float('nan'):6.3f} s "
+              f"ratio {row['cpu_ratio'] if row['cpu_ratio'] else float('nan'):5.2f}", flush=True)
     load = os.getloadavg()
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps({"loadavg": load, "pomdp_solve": a.pomdp_solve, "rows": rows}, indent=1) + "\n")
