@@ -67,7 +67,7 @@ __all__ = ["BLAS_THREAD_VARIABLES", "blas_threads", "Limits", "with_deadline", "
            "current", "using", "parse_bytes", "format_bytes", "require", "sensor_set_count",
            "observation_columns", "model_bytes", "pomdp_file_bytes", "spec_shape", "tree_request",
            "pbvi_request", "pbvi_estimate", "tree_estimate", "tangent_count", "simulate_request", "check_model",
-           "maximizer_sets"]
+           "maximizer_sets", "exact_vi_estimate", "exact_vi_request"]
 
 #: Default ``--max-nodes``: nodes of a belief tree (all levels before deduplication) and
 #: sensor sets a maximiser enumerates.
@@ -703,3 +703,99 @@ def subsets_request(model, what: str = "a Q table over every subset", limits: Li
 def check_request(model, horizon: int, limits: Limits | None = None) -> None:
     """A claim check at horizons 1..H: the belief tree of horizon H (:func:`tree_request`)."""
     tree_request(model, horizon, what=f"checking at horizon {horizon}: the belief tree", limits=limits)
+
+
+# -- exact value iteration ----------------------------------------------------------------------
+
+#: Multiply-add equivalents of one region LP of exact VI per (S + 1)²: the batched simplex spends
+#: ~0.1–0.3 ms a candidate at S ≈ 10 (aloha H = 4: 513k LPs in ~110 s CPU), about what numpy does in
+#: 1–3e6 multiply-adds, so that ``--max-work`` means the same seconds for exact VI as for PBVI.
+EXACT_VI_LP_COST = 1e4
+#: LPs the pilot of :func:`exact_vi_request` may spend (cumulated over its horizons, each step's
+#: predicted before it is run): at most a few tenths of a second, and not lost — the solve goes on
+#: from the pilot's last horizon.
+EXACT_VI_PILOT_LPS = 10_000
+#: Floats per α-vector entry a step holds at once (Γ_{t−1}, its projections, the cross-sums'
+#: candidates and the union's, the returned vectors) and bytes per cross-sum pair (its verdict, the
+#: pair's vector while it is a candidate).
+EXACT_VI_VECTOR_COPIES = 40
+#: How fast the predicted growth of exact VI's vector sets decays per horizon beyond the pilot.
+EXACT_VI_GROWTH_DECAY = 0.5
+
+
+def exact_vi_estimate(pilot, horizon: int, n_states: int) -> dict:
+    r"""Work (multiply-add equivalents), memory (bytes) and region LPs of exact VI to ``horizon``, from
+    the first horizons of the solve itself (``pilot``: ``(t, |Γ_t|, LPs of step t)`` for t = 0..t₀, as
+    :meth:`solvers.exact_vi.ExactVISolver.iterate` yields them; vector counts do not follow from the
+    model's sizes — they depend on how many vectors the LPs prune).
+
+    Beyond t₀, from the last growth g = |Γ_t₀| / |Γ_{t₀−1}| of the vector set:
+
+    * the growth of step t₀ + k is g_k = 1 + (g − 1)·:data:`EXACT_VI_GROWTH_DECAY`^(k−1): a
+      discounted model's value function converges and its vector sets stop growing (shuttle:
+      ×4.1 at t = 6, ×1.5 at t = 9, 463 vectors at t = 30 against 2,550 at t = 10), while a set
+      that grows by ×33 (aloha at t = 4) still grows by ×17 at the next step;
+    * |Γ_t| = |Γ_{t−1}|·g_k and LPs_t = LPs_{t−1}·g_k^p, p the pilot's own exponent of LPs against
+      vectors, p = log(LPs_t₀ / LPs_{t₀−1}) / log(|Γ_{t₀−1}| / |Γ_{t₀−2}|), clipped to [1, 1.25] (the
+      pairs of a cross-sum grow as |acc|·|Γ^{a,z}|; the peer files' steps show 1–1.5, noisy from one
+      step to the next: shuttle's 1.7 at t = 6 is 0.7 at t = 7; 1 without the history);
+    * work = Σ_t LPs_t · :data:`EXACT_VI_LP_COST` · (S + 1)²;
+    * memory = 8 · :data:`EXACT_VI_VECTOR_COPIES` · S · max_t |Γ_t| plus the union's final check (a
+      mask and a start-column table over the kept vectors: 9 bytes · max_t |Γ_t|²).
+    """
+    rows = [(int(t), int(n), int(lps)) for t, n, lps in pilot]
+    H, S = int(horizon), int(n_states)
+    ns = [max(n, 1) for _, n, _ in rows]
+    lps = [lp for _, _, lp in rows]
+    t0 = rows[-1][0] if rows else 0
+    g = max(ns[-1] / ns[-2], 1.0) if len(ns) >= 2 else 1.0
+    p = 1.0
+    if len(ns) >= 3 and lps[-1] > 0 and lps[-2] > 0 and ns[-2] > ns[-3]:
+        p = min(1.25, max(1.0, math.log(lps[-1] / lps[-2]) / math.log(ns[-2] / ns[-3])))
+    n, lp = float(ns[-1] if ns else 1), float(max(lps[-1] if lps else 1, 1))
+    n_max, total = float(max(ns, default=1)), float(sum(lps))
+    for k in range(H - t0):
+        step = 1.0 + (g - 1.0) * EXACT_VI_GROWTH_DECAY ** k
+        lp *= step ** p
+        n *= step
+        n_max = max(n_max, n)
+        total += lp
+    memory = _FLOAT * EXACT_VI_VECTOR_COPIES * S * n_max + 9 * n_max * n_max
+    return {"work": total * EXACT_VI_LP_COST * (S + 1) ** 2, "memory": float(memory), "lps": total,
+            "vectors": n_max, "pilot_horizon": t0}
+
+
+def exact_vi_request(model, horizon: int, steps, *, limits: Limits | None = None) -> dict | None:
+    """Refuse an exact-VI solve whose :func:`exact_vi_estimate` exceeds the limits, before the solve
+    goes past its first horizons.
+
+    ``steps`` yields ``(t, V_t, stats_t)`` for t = 0, 1, ... (``ExactVISolver.start(model)()``: the
+    solve's own first horizons, which ``solve`` then continues rather than repeats); the pilot takes
+    them while its LPs stay within :data:`EXACT_VI_PILOT_LPS`, the next step's predicted before it is
+    run. Returns the estimate; None when the solver refuses the model itself (its own error is then
+    raised by the solve, where the command reports it) or when a Ctrl-C ended the pilot (``steps``'
+    ``interrupted``: the solve reports the completed horizons)."""
+    H = int(horizon)
+    check_model(model, "exact VI", limits)
+    pilot: list = []
+    spent = 0
+    try:
+        for t, pol, st in steps:
+            pilot.append((t, len(pol), int(st.get("lps", 0))))
+            spent += pilot[-1][2]
+            if t >= H:
+                break
+            nxt = exact_vi_estimate(pilot, t + 1, model.n_states)["lps"] - spent
+            if spent + nxt > EXACT_VI_PILOT_LPS:
+                break
+    except ResourceLimitExceeded:
+        raise
+    except ValueError:
+        return None
+    if getattr(steps, "interrupted", False):     # a Ctrl-C ended the pilot: the solve reports it
+        return None
+    est = exact_vi_estimate(pilot, H, model.n_states)
+    what = f"exact VI to horizon {H} (estimate from its first {est['pilot_horizon']} horizons)"
+    require(what, memory=est["memory"], limits=limits)
+    require(what, work=est["work"], limits=limits)
+    return est

@@ -20,8 +20,11 @@ import noise are of that order).
 
     python benchmarks/estimates.py [--grid small|full] [--out benchmarks/results/estimates.json]
 
-Exact VI has no a priori estimate (its vector counts are not predictable from the sizes; each
-backup is bounded by ``max_vectors`` while it runs): its rows report the measured figures only.
+Exact VI's vector counts do not follow from the sizes, so its estimate
+(:func:`apverify.resources.exact_vi_estimate`) extrapolates the solve's own first horizons (the
+pilot the command runs, at most ``EXACT_VI_PILOT_LPS`` LPs, which the solve then continues): its
+work is region LPs × ``EXACT_VI_LP_COST`` · (S + 1)², measured as the solve's counted LPs times the
+same factor (the ratio is that of the LP counts), its memory against the peak as for the others.
 """
 
 from __future__ import annotations
@@ -52,6 +55,10 @@ SMALL = [
     ("tree", "ring:cells=6,k=2", "exhaustive", 0, 3, None),
     ("tree", "ring:cells=8,k=2", "exhaustive", 0, 4, None),
     ("tree", "tests/data/peer-models/tiger.95.POMDP", "exhaustive", 0, 6, None),
+    # exact VI: the pilot (the solve's first horizons, <= EXACT_VI_PILOT_LPS LPs) stops at H9 and H8;
+    # the rest is predicted
+    ("exact-vi", "tests/data/peer-models/4x3.95.POMDP", None, 0, 10, None),
+    ("exact-vi", "tests/data/peer-models/shuttle.95.POMDP", None, 0, 10, None),
 ]
 FULL = SMALL + [
     ("pbvi", "ring:cells=20,k=4", "exhaustive", 200, 4, "per-state:3"),
@@ -62,8 +69,10 @@ FULL = SMALL + [
     ("pbvi", "ring:cells=1280,k=3", "lazy", 200, 4, "per-state:3"),
     ("tree", "ring:cells=10,k=3", "exhaustive", 0, 3, None),
     ("exact-vi", "tests/data/peer-models/tiger.95.POMDP", None, 0, 10, None),
-    ("exact-vi", "tests/data/peer-models/4x3.95.POMDP", None, 0, 6, None),
-    ("exact-vi", "tests/data/peer-models/shuttle.95.POMDP", None, 0, 6, None),
+    ("exact-vi", "tests/data/peer-models/4x3.95.POMDP", None, 0, 11, None),
+    ("exact-vi", "tests/data/peer-models/shuttle.95.POMDP", None, 0, 14, None),
+    ("exact-vi", "tests/data/peer-models/shuttle.95.POMDP", None, 0, 30, None),
+    ("exact-vi", "tests/data/peer-models/aloha-10max.POMDP", None, 0, 4, None),
 ]
 GRIDS = {"small": SMALL, "full": FULL}
 
@@ -118,12 +127,21 @@ def measure_one(solver: str, spec: str, maximizer, n_beliefs: int, horizon: int,
     else:
         from solvers.exact_vi import ExactVISolver
 
-        est = {}
         base = _rss_now()
         t0 = time.perf_counter()
-        res = ExactVISolver(horizon, terminal="zero").solve(model)
+        solver = ExactVISolver(horizon, terminal="zero")
+        # the estimate as the command makes it: its pilot is the solve's first horizons, which the
+        # solve continues (no limit here: the row measures the estimate, it does not apply it)
+        est = resources.exact_vi_request(model, horizon, solver.start(model)(),
+                                         limits=resources.Limits(max_memory=1 << 60, max_work=1e30))
+        row["pilot_horizon"] = est.pop("pilot_horizon")
+        est.pop("vectors")
+        est_lps = est.pop("lps")
+        res = solver.solve(model)
         row["time_s"] = time.perf_counter() - t0
-        row.update(lps=int(sum(res.stats["lps"])), vectors=res.stats["vectors"])
+        lps = int(sum(res.stats["lps"]))
+        row.update(lps=lps, estimated_lps=est_lps, vectors=res.stats["vectors"],
+                   measured_work=float(lps * resources.EXACT_VI_LP_COST * (model.n_states + 1) ** 2))
     row["measured_memory"] = max(0, peak_rss_bytes() - base)
     row.update({f"estimated_{k}": float(v) for k, v in est.items()})
     _ = np

@@ -296,6 +296,22 @@ def _backup2(Gamma, T, O, R, discount, base0, epsilon, stats):
     return np.concatenate(out_vecs), np.concatenate(out_acts)
 
 
+class _Pilot:
+    """The first items of an ``iterate`` generator, kept (``done``) for the solve that follows;
+    ``interrupted`` once a Ctrl-C ended them."""
+
+    def __init__(self, gen):
+        self.gen, self.done, self.interrupted = gen, [], False
+
+    def __iter__(self):
+        try:
+            for item in self.gen:
+                self.done.append(item)
+                yield item
+        except KeyboardInterrupt:
+            self.interrupted = True
+
+
 class ExactVISolver:
     """Exact finite-horizon value iteration with incremental pruning (restricted-region LPs on the
     cross-sums; LPs by a batched simplex, certified in float64, HiGHS (highspy) behind it).
@@ -396,6 +412,31 @@ class ExactVISolver:
             yield t, AlphaVectorPolicy(full(Gamma) if expand is not None else Gamma,
                                        [labels[int(a)] for a in acts], horizon=t), st
 
+    def start(self, model):
+        """``iterate(model)`` begun ahead of :meth:`solve`, for an estimate that runs the first
+        horizons (the pilot of :func:`apverify.resources.exact_vi_request`): returns a callable whose
+        iterable yields those items and keeps them, so that the next ``solve(model)`` of this same
+        model continues where the pilot stopped instead of solving its horizons again. A Ctrl-C
+        during the pilot ends it (its ``interrupted`` is then True) and is raised again by ``solve``
+        once the completed horizons are in, as in a solve without a pilot."""
+        pilot = _Pilot(self.iterate(model))
+        self._begun = (model, pilot)
+        return lambda: pilot
+
+    def _steps(self, model):
+        """The items of ``iterate(model)``: those a pilot took (:meth:`start`), then the rest."""
+        begun, self._begun = getattr(self, "_begun", None), None
+        self._pilot_s = 0.0
+        if begun is None or begun[0] is not model:
+            yield from self.iterate(model)
+            return
+        pilot = begun[1]
+        self._pilot_s = float(sum(st["time_s"] for _, _, st in pilot.done))
+        yield from pilot.done
+        if pilot.interrupted:
+            raise KeyboardInterrupt
+        yield from pilot.gen
+
     def solve(self, model) -> SolveResult:
         """V_0..V_h. A Ctrl-C raises :class:`apverify.errors.Interrupted` (a KeyboardInterrupt)
         whose ``partial`` holds V_0..V_t of the horizons completed."""
@@ -406,7 +447,7 @@ class ExactVISolver:
         policies, stats = [], {"vectors": [], "lps": [], "lp_fallbacks": [], "lp_failures": [], "lp_exact": [],
                                "time_s": []}
         try:
-            for t, pol, st in self.iterate(model):
+            for t, pol, st in self._steps(model):
                 row = {"vectors": len(pol), "lps": st["lps"], "lp_fallbacks": st.get("lp_fallbacks", 0),
                        "lp_failures": st.get("lp_failures", 0), "lp_exact": st.get("lp_exact", 0),
                        "time_s": st["time_s"]}
@@ -418,10 +459,13 @@ class ExactVISolver:
             if n == 0:
                 raise
             stats = {k: v[:n] for k, v in stats.items()}
-            stats.update(total_time_s=time.perf_counter() - start, interrupted=True)
+            stats.update(total_time_s=time.perf_counter() - start + self._pilot_s, pilot_time_s=self._pilot_s,
+                         interrupted=True)
             partial = self._result(policies[:n], stats, terminal, n - 1, margin)
             raise Interrupted(partial, int(self.horizon)) from None
-        stats["total_time_s"] = time.perf_counter() - start
+        # the horizons a pilot solved (start) are counted: they are part of this solve
+        stats["total_time_s"] = time.perf_counter() - start + self._pilot_s
+        stats["pilot_time_s"] = self._pilot_s
         return self._result(policies, stats, terminal, int(self.horizon), margin)
 
     def _result(self, policies, stats, terminal, horizon: int, margin) -> SolveResult:

@@ -165,6 +165,9 @@ def solver_request(model, args, solver) -> None:
         n = int(raw) if raw is not None and str(raw).strip().isdigit() else int(getattr(solver, "n_beliefs", 100) or 100)
         resources.pbvi_request(model, h, n, getattr(solver, "maximizer", None) or "exhaustive",
                                reward_vectors=resources.tangent_count(getattr(args, "tangents", None), model.n_states))
+    elif name == "exact-vi" and hasattr(solver, "start") and not getattr(args, "tangents", None):
+        # the solve's first horizons as the estimate's pilot (the solve goes on from them)
+        resources.exact_vi_request(model, h, solver.start(model)())
     else:
         resources.check_model(model, f"{name}")
 
@@ -297,7 +300,8 @@ def run(args) -> int:
         raise UsageError(f"{args.solver}: {exc}") from None
     except Interrupted as exc:  # Ctrl-C: the horizons completed are not lost
         return _interrupted(args, exc, model)
-    elapsed = time.perf_counter() - start
+    elapsed = time.perf_counter() - start + float((result.stats or {}).get("pilot_time_s", 0.0))  # exact VI's
+    # horizons solved by its estimate's pilot (solver_request) are part of the solve
     values = [float(v) for v in _values_at_b0(result, model)]
     if not all(math.isfinite(v) for v in values):
         raise UsageError(f"{args.solver}: the computed values {values} are not finite (overflow: a reward "

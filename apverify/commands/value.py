@@ -59,7 +59,8 @@ def run(args) -> int:
     try:
         t0 = time.perf_counter()
         result = solver.solve(model)
-        solve_time = time.perf_counter() - t0
+        solve_time = time.perf_counter() - t0 + float((result.stats or {}).get("pilot_time_s", 0.0))  # exact VI's
+        # horizons solved by its estimate's pilot (solver_request) are part of the solve
         raw = result.value_fn(b, args.horizon) if result.value_fn is not None else result.value(b, args.horizon)
     except ValueError as exc:
         raise UsageError(f"{args.solver}: {exc}") from None
@@ -141,7 +142,8 @@ def _run_policy(args, model, b) -> int:
     try:
         t0 = time.perf_counter()
         raw = tree.evaluate(model, policy, b, args.horizon)[0]
-        solve_time = time.perf_counter() - t0
+        solve_time = time.perf_counter() - t0 + float((result.stats or {}).get("pilot_time_s", 0.0))  # exact VI's
+        # horizons solved by its estimate's pilot (solver_request) are part of the solve
     except ValueError as exc:
         raise UsageError(f"--policy: {exc}") from None
     data = {"horizon": args.horizon, "solver": "tree", "policy": args.policy,

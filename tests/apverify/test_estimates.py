@@ -26,7 +26,9 @@ def rows():
 
 
 def test_every_estimate_is_within_10x_of_what_is_measured(rows):
-    assert {r["solver"] for r in rows} == {"pbvi", "tree"}
+    assert {r["solver"] for r in rows} == {"pbvi", "tree", "exact-vi"}
+    # the exact-VI rows predict horizons past their pilot (not only what the pilot solved)
+    assert all(r["pilot_horizon"] < r["horizon"] for r in rows if r["solver"] == "exact-vi")
     assert {r["maximizer"] for r in rows if r["solver"] == "pbvi"} == {"exhaustive", "greedy", "lazy"}
     off = []
     for r in rows:
@@ -78,3 +80,55 @@ def test_a_refusal_through_the_command_names_the_estimate_the_limit_and_the_flag
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "1.12e+12 multiply-adds" in err and "--max-work 1e+09" in err
+
+
+def _exact_vi_request(name, horizon, limits):
+    import warnings
+
+    from solvers.exact_vi import ExactVISolver
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")             # aloha's rows sum to 1 within 1e-5
+        model = load_cli_model(str(ROOT / "tests" / "data" / "peer-models" / name))
+    solver = ExactVISolver(horizon)
+    return resources.exact_vi_request(model, horizon, solver.start(model)(), limits=limits)
+
+
+@pytest.mark.parametrize("name, horizon", [
+    ("aloha-10max.POMDP", 4),      # ~2 min at ε = 1e-6 (its default)
+    ("shuttle.95.POMDP", 30),      # ~20-60 s
+    ("4x3.95.POMDP", 11),          # ~45 s
+])
+def test_exact_vi_solves_of_minutes_pass_the_default_limits(name, horizon):
+    est = _exact_vi_request(name, horizon, resources.default_limits())
+    assert est["pilot_horizon"] < horizon and est["work"] < resources.default_limits().max_work
+
+
+def test_exact_vi_refusal_names_the_estimate_the_limit_and_the_flag():
+    """aloha H = 5 (its H = 4 set has 9,932 vectors from 304, and a step's LPs grow faster than its
+    vectors): refused from a pilot of three horizons, on work (and on memory below ~24 GB)."""
+    lim = resources.Limits(max_memory=1 << 60, max_work=resources.default_limits().max_work)
+    with pytest.raises(ResourceLimitExceeded) as info:
+        _exact_vi_request("aloha-10max.POMDP", 5, lim)
+    msg = str(info.value)
+    assert "exact VI to horizon 5" in msg and "multiply-adds" in msg and "--max-work" in msg and "\n" not in msg
+
+
+def test_the_exact_vi_pilot_is_not_solved_twice():
+    """The pilot's horizons are the solve's own: ``solve`` continues from them, with the same
+    vector sets as a solve without the pilot (and its LP counts)."""
+    import warnings
+
+    from solvers.exact_vi import ExactVISolver
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = load_cli_model(str(ROOT / "tests" / "data" / "peer-models" / "shuttle.95.POMDP"))
+    plain = ExactVISolver(9).solve(model)
+    solver = ExactVISolver(9)
+    est = resources.exact_vi_request(model, 9, solver.start(model)(), limits=resources.default_limits())
+    assert 0 < est["pilot_horizon"] < 9
+    piloted = solver.solve(model)
+    assert piloted.stats["lps"] == plain.stats["lps"] and piloted.stats["pilot_time_s"] > 0
+    for a, b in zip(plain.policies, piloted.policies):
+        assert (a.vectors == b.vectors).all() and list(a.actions) == list(b.actions)
