@@ -29,7 +29,12 @@ submodular Q it returns exactly greedy's set, ties included (an element left sta
 hence a value, below best − tol, so it is not in greedy's tie set either). Where Q(b, ·) is **not**
 submodular a stale bound can be too low: lazy greedy may then stop on an element that plain
 greedy would not pick; its vector is still an exact backup of the set it picked (so PBVI stays a
-lower bound of V*), only the choice — and so the value — may differ from greedy's.
+lower bound of V*), only the choice — and so the value — may differ from greedy's. To narrow that,
+the second round also takes the candidates whose stale bound is within :data:`LAZY_BAND` (5 %) of
+the best fresh marginal gain below the best fresh value (a heuristic, not a certificate: it cannot
+be one without valid upper bounds; on submodular Q it changes nothing). On the grid of
+``benchmarks/greedy_pbvi.py`` it took lazy's largest gap below exhaustive from 1.14 % to 0.72 %
+(ring (20, 4), |B| = 1000, h = 10: 0.57 % → 0.44 %, greedy 0.44 %), at the same cost.
 
 The maximizers are the objects :class:`Greedy` and :class:`LazyGreedy` (``select(ctx)``, the
 protocol of :mod:`solvers.backup_context`); feasibility is decided element by element (the
@@ -51,6 +56,14 @@ from apverify.conventions import TieRule, admissible_elements, greedy_rank
 from solvers.backup_context import BackupContext, Selection
 from solvers.backup_kernels import grid_rows, pair_rows, row_values
 from solvers.backup_model import _BLOCK_FLOATS
+
+#: Lazy greedy also re-evaluates the candidates whose stale bound is within this fraction of the best
+#: fresh marginal gain below the best fresh value. Where Q(b, ·) is not submodular (the tangent form:
+#: the max over a finite Γ) a marginal gain can grow with the set, so a stale bound is not an upper
+#: bound: replayed at ring (20, 4), 398 of 400 of lazy's differing choices were such a gain, e.g.
+#: Δ(4 | {3}) = 0.49839 against its stale 0.48629 (2.5 % low). 0 is Minoux's rule. On submodular Q
+#: the set is greedy's either way (a re-evaluated value is at most its bound).
+LAZY_BAND = 0.05
 
 _LOW_RANK_CHUNK = 1 << 15      # entries of one (pairs × |Γ|) array of the low-rank evaluation (256 KB)
 
@@ -560,7 +573,8 @@ def greedy_select(bm, post, q_fn, units, lazy: bool, ties, stats, q_all=None) ->
             ee = top[uu]
             evaluate(uu, ee)
             top = Qf.max(axis=1, keepdims=True)
-            take = feas & (key >= top - ties.tolerance(top))
+            band = np.maximum(ties.tolerance(top), LAZY_BAND * np.abs(top - Qc[:, None]))
+            take = feas & (key >= top - band)
             take[uu, ee] = False
             u2, e2 = take.nonzero()
             if u2.size:
