@@ -142,8 +142,7 @@ def _run_policy(args, model, b) -> int:
     try:
         t0 = time.perf_counter()
         raw = tree.evaluate(model, policy, b, args.horizon)[0]
-        solve_time = time.perf_counter() - t0 + float((result.stats or {}).get("pilot_time_s", 0.0))  # exact VI's
-        # horizons solved by its estimate's pilot (solver_request) are part of the solve
+        solve_time = time.perf_counter() - t0
     except ValueError as exc:
         raise UsageError(f"--policy: {exc}") from None
     data = {"horizon": args.horizon, "solver": "tree", "policy": args.policy,
