@@ -17,9 +17,11 @@ force with :func:`current`; a command sets them with :func:`using`.
 The estimates are deliberately simple (stated per function): the arrays a request must hold at
 once, times a small factor for the temporaries of validation (:data:`COPIES`). They are
 estimates of *need*, not bounds on what numpy may do, so a request just under a limit can still
-fail; a request over it is never started. :func:`pbvi_estimate` and :func:`tree_estimate` are
-checked against the solvers' own counts and peak memory, within 10x on a grid of sizes
-(``benchmarks/estimates.py``, ``tests/apverify/test_estimates.py``).
+fail; a request over it is never started. :func:`pbvi_estimate`, :func:`tree_estimate` and
+:func:`exact_vi_estimate` (from a pilot of the solve's own first horizons, which the solve then
+continues: exact VI's vector counts do not follow from the sizes) are checked against the solvers'
+own counts and peak memory, within 10x on a grid of sizes (``benchmarks/estimates.py``,
+``tests/apverify/test_estimates.py``).
 """
 
 from __future__ import annotations
