@@ -66,22 +66,7 @@ class SensorSymmetry:
         self.always = [(int(e), int(f)) for e, f in always]
         self.unit = [(int(e), int(f), int(u), int(v)) for e, f, u, v in unit]
         self.n_states = int(n_states)
-        parent = list(range(self.n_states))
-
-        def find(x):
-            while parent[x] != x:
-                parent[x] = parent[parent[x]]
-                x = parent[x]
-            return x
-
-        for _, _, u, v in self.unit:
-            ru, rv = find(u), find(v)
-            if ru != rv:
-                parent[max(ru, rv)] = min(ru, rv)
-        groups: dict = {}
-        for s in range(self.n_states):
-            groups.setdefault(find(s), []).append(s)
-        self.state_components = [np.asarray(g, dtype=np.intp) for g in groups.values() if len(g) > 1]
+        self.state_components = _components(self.n_states, [(u, v) for _, _, u, v in self.unit])
         self._E = np.asarray([p[:2] for p in self.always] + [p[:2] for p in self.unit], dtype=np.intp).reshape(-1, 2)
         self._UV = np.asarray([p[2:] for p in self.unit], dtype=np.intp).reshape(-1, 2)
         self._n_always = len(self.always)
@@ -98,21 +83,7 @@ class SensorSymmetry:
             for x, w in ((e, u), (f, v)):
                 if state.setdefault(x, w) != w:
                     return None, None
-        parent = list(range(self.n_sensors))
-
-        def find(x):
-            while parent[x] != x:
-                x = parent[x]
-            return x
-
-        for e, f, _, _ in self.unit:
-            re, rf = find(e), find(f)
-            if re != rf:
-                parent[max(re, rf)] = min(re, rf)
-        comps: dict = {}
-        for i in range(self.n_sensors):
-            comps.setdefault(find(i), []).append(i)
-        comps = [c for c in comps.values() if len(c) > 1]
+        comps = [c.tolist() for c in _components(self.n_sensors, [(e, f) for e, f, _, _ in self.unit])]
         pairs = {(e, f) for e, f, _, _ in self.unit}
         if any((c[a], c[b]) not in pairs for c in comps for a in range(len(c)) for b in range(a + 1, len(c))):
             return None, None
@@ -227,6 +198,19 @@ class SensorSymmetry:
         cnt = cnt.reshape(P, N)
         keep = pos[rows] < np.take_along_axis(cnt, L, axis=1)
         return (keep.astype(np.int64) << np.arange(N, dtype=np.int64)[None, :]).sum(axis=1)
+
+
+def _components(n: int, edges) -> list:
+    """The connected components with at least two vertices of a graph on 0..n-1 (sorted arrays)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if not edges:
+        return []
+    e = np.asarray(edges, dtype=np.intp)
+    _, label = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)
+    groups = [np.nonzero(label == c)[0] for c in np.unique(label)]
+    return sorted((g for g in groups if len(g) > 1), key=lambda g: int(g[0]))
 
 
 def masks_of(sets) -> np.ndarray:
