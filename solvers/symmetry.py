@@ -135,6 +135,8 @@ class SensorSymmetry:
                     unit.append((e, f, u, v))
         if not always and not unit:
             return None
+        if not _factored(k, Os, always + [p[:2] for p in unit]):
+            return None
         return cls(len(Os), always, unit, S)
 
     # ----------------------------------------------------------------------------- beliefs
@@ -198,6 +200,29 @@ class SensorSymmetry:
         cnt = cnt.reshape(P, N)
         keep = pos[rows] < np.take_along_axis(cnt, L, axis=1)
         return (keep.astype(np.int64) << np.arange(N, dtype=np.int64)[None, :]).sum(axis=1)
+
+
+def _factored(kernel, Os, pairs, max_checks: int = 256) -> bool:
+    """Whether the model's joint observation of a set is the product of its sensors' (the conditional
+    independence the argument uses, and what ``joint_observation`` None declares): checked on the
+    paired sets and a triple per pair when K ≥ 3 (at most ``max_checks`` sets)."""
+    sizes = set(kernel.sizes)
+    N = len(Os)
+    tests = []
+    for e, f in pairs[:max_checks]:
+        if 2 in sizes or max(sizes) >= 2:
+            tests.append((e, f))
+        if max(sizes) >= 3 and N >= 3:
+            g = next(x for x in range(N) if x not in (e, f))
+            tests.append(tuple(sorted((e, f, g))))
+    for a in tests[:max_checks]:
+        joint = Os[a[0]]
+        for i in a[1:]:
+            joint = (joint[:, :, None] * Os[i][:, None, :]).reshape(joint.shape[0], -1)
+        O = np.asarray(kernel.observation(a), float)
+        if O.shape != joint.shape or not np.allclose(O, joint, rtol=1e-12, atol=1e-15):
+            return False
+    return True
 
 
 def _components(n: int, edges) -> list:

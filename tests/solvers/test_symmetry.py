@@ -214,3 +214,16 @@ def test_a_greedy_hull_over_a_genuine_tie_is_not_complete():
     assert not bd.complete and float(bd.upper[0] - bd.lower[0]) > 1e-4
     # V* has no tie rule: complete, rounding widths only
     assert eng.values(b, 1, "optimal").complete
+
+
+def test_a_model_whose_joint_readings_are_not_the_product_gets_no_symmetry():
+    base = ring_tracking(cells=4, k=2, stay=1.0)
+
+    class Correlated(ActivePerceptionPOMDP):
+        def observation(self, action):
+            O = np.asarray(super().observation(action), float)
+            return O[:, ::-1].copy() if len(action) == 2 else O     # readings of pairs not the product
+
+    m = Correlated(base.transition(()), base.sensors, budget=2, discount=0.99, belief_reward=NegativeEntropy())
+    assert SensorSymmetry.of(compile_model(base)) is not None
+    assert SensorSymmetry.of(compile_model(m)) is None
