@@ -227,3 +227,15 @@ def test_a_model_whose_joint_readings_are_not_the_product_gets_no_symmetry():
     m = Correlated(base.transition(()), base.sensors, budget=2, discount=0.99, belief_reward=NegativeEntropy())
     assert SensorSymmetry.of(compile_model(base)) is not None
     assert SensorSymmetry.of(compile_model(m)) is None
+
+
+@pytest.mark.parametrize("spec,h", [(dict(cells=8, k=3, stay=1.0), 3), (dict(cells=7, k=2, stay=1.0, false_positive=0.1), 3)])
+def test_bounds_with_symmetry_contain_the_tree_at_the_largest_static_rings_it_reaches(spec, h):
+    m = ring_tracking(**spec)
+    B = np.vstack([np.asarray(m.initial_belief)[None], sample_reachable(m, 4, 2, seed=11)])
+    eng = BoundsEngine(m)
+    assert eng.symmetry is not None
+    for kind in ("optimal", "greedy"):
+        exact = np.asarray(values(m, B, h, kind), float)
+        bd = eng.values(B, h, kind)
+        assert contains(bd.lower, exact, bd.upper), (kind, bd.lower, exact, bd.upper)
