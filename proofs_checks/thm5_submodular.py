@@ -244,13 +244,19 @@ def bounded_check(claim, model, B, specs, hyps, *, horizon, seed, tol, terminal,
         f["cases"] += 1
         f["violated"] += r["status"] == "fails"
         f["undecided"] += r["status"] == "undecided"
+    undecided_by_t: dict = {}
+    for _, c in und:
+        undecided_by_t[str(c.t)] = undecided_by_t.get(str(c.t), 0) + 1
+    for t, _, _ in missing:
+        undecided_by_t[str(t)] = undecided_by_t.get(str(t), 0) + 1
     conclusion = False if bad else (None if (und or missing) else True)
     widest = max((r.get("widest_undecided_width", 0.0) for r, _ in und), default=None)
     figures = {"method": "bounded", "n_cases": n_total, "n_violating_cases": len(bad), "n_undecided_cases": len(und),
                "n_cases_not_bounded": len(missing),
                "fraction_decided": fl((len(cases) - len(und)) / n_total) if n_total else None,
                "widest_undecided_interval": None if widest is None else fl(widest),
-               "by_family": by_family, "checked_sets": f"every set of at most {kp} sensors ({len(sets)} sets)",
+               "by_family": by_family, "undecided_or_missing_by_t": dict(sorted(undecided_by_t.items(), key=lambda x: int(x[0]))),
+               "checked_sets": f"every set of at most {kp} sensors ({len(sets)} sets)",
                "k_prime": kp, "bounds": meta, "beliefs": len(B), "policies": [s.name for s in specs]}
     witness = None
     if bad:
