@@ -6,18 +6,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from apverify import setfun
 from apverify.beliefs import as_rng, update
 from apverify.claims import Hypothesis
 from apverify.rewards import NegativeEntropy, PWLCReward
 from proofs_checks._cases import policy_values
 from proofs_checks._format import element_names, fl
+from apverify.setfun import UNIT_ROUNDOFF, gamma_n
+from proofs_checks._rounding import (at_most, difference_error, mixture_rounding, tree_rounding, value_error,
+                                     worst_status)
 from solvers.tree import q_table
 
 
 # --------------------------------------------------------------------------- convexity
 
-def jensen_chord(model, belief, X, e: int, value_fn, movement: int | None = None, tol: float = 1e-9) -> dict:
+def jensen_chord(model, belief, X, e: int, value_fn, movement: int | None = None, tol: float = 1e-9,
+                 rounding=None) -> dict:
     r"""The chord the proof of Lemma ``lem:mono`` uses: for each reading :math:`\mathbf z_X` of the
     sensors X, the posterior :math:`b^{X,\mathbf z_X}` is the average of the posteriors
     :math:`b^{X+e,(\mathbf z_X, z_e)}` weighted by :math:`\Pr(z_e \mid \mathbf z_X)`; convexity of
@@ -25,6 +28,12 @@ def jensen_chord(model, belief, X, e: int, value_fn, movement: int | None = None
 
     ``value_fn(B)`` evaluates V at beliefs ``B``. Returns ``holds`` and the largest gap (a positive
     gap refutes convexity of V exactly where a failure of monotonicity of Q at (b, X, X+e) needs it).
+    ``rounding`` (:class:`~proofs_checks._rounding.TreeRounding` of V at the posteriors, e.g.
+    :func:`~proofs_checks._rounding.mixture_rounding`: one update more than V's decisions): each gap's
+    floor is at least its proven rounding — V's errors at the mixture and at the points, the weights'
+    (:math:`\Pr(z_e|\mathbf z_X)`, a quotient of two sums: :math:`\gamma_{2|S|+N+Z+3}` relative, within one
+    decision's count) and the dot product's (:math:`\gamma_m`, m points) relative errors times
+    :math:`\sum w|V|`, and the subtraction; without it setfun's default.
     """
     extra = () if movement is None else (model.n_sensors + movement,)
     aX, aN = tuple(sorted(X)) + extra, tuple(sorted(set(X) | {e})) + extra
@@ -51,18 +60,24 @@ def jensen_chord(model, belief, X, e: int, value_fn, movement: int | None = None
         return {"holds": True, "status": "holds", "max_gap": 0.0}
     allp = np.vstack(pts + [np.array(mix)])
     V = np.asarray(value_fn(allp), float)
-    off, gaps = 0, []
+    off, gaps, errs = 0, [], []
+    n_dec = 2 * model.n_states + model.n_sensors + 3 + int(np.asarray(model.observation_matrix(aN)).shape[1])
     for k, P in enumerate(pts):
-        gaps.append(float(V[len(allp) - len(mix) + k] - wts[k] @ V[off:off + len(P)]))
+        vm, vp = V[len(allp) - len(mix) + k], V[off:off + len(P)]
+        chord = float(wts[k] @ vp)
+        gaps.append(float(vm - chord))
+        if rounding is not None:
+            e_p = value_error(rounding, vp)
+            e_chord = float(wts[k] @ e_p) + gamma_n(n_dec + len(P)) * float(wts[k] @ np.abs(vp))
+            errs.append(float(difference_error(value_error(rounding, vm), e_chord, vm, chord)))
         off += len(P)
-    k = int(np.argmax(gaps))
-    status = setfun.decide_at_most(gaps[k], 0.0, float(np.max(np.abs(V))), tol=tol)
+    status, k = worst_status(gaps, float(np.max(np.abs(V))), errs if rounding is not None else None, tol=tol)
     return {"holds": status != "fails", "status": status, "max_gap": fl(gaps[k]), "points": int(len(pts[k])),
             "mixture": [fl(x) for x in mix[k]], "weights": [fl(x) for x in wts[k]],
             "V(mixture)": fl(V[len(allp) - len(mix) + k]), "chord": fl(V[len(allp) - len(mix) + k] - gaps[k])}
 
 
-def midpoint_convexity(value_fn, pool, n_pairs: int, seed=0, tol: float = 1e-9) -> dict:
+def midpoint_convexity(value_fn, pool, n_pairs: int, seed=0, tol: float = 1e-9, rounding=None) -> dict:
     r"""Sampled test of convexity: :math:`V(\lambda b_1 + (1-\lambda) b_2) \le \lambda V(b_1) +
     (1-\lambda) V(b_2)` on ``n_pairs`` random pairs of ``pool`` ∪ Dirichlet(1) beliefs.
 
@@ -70,7 +85,10 @@ def midpoint_convexity(value_fn, pool, n_pairs: int, seed=0, tol: float = 1e-9) 
     ``status`` (``fails`` when the largest gap exceeds the band above ``tol`` of
     :func:`apverify.setfun.decide_at_most`, ``undecided`` within it, ``holds`` below it — a sample
     never proves convexity, callers record at most ``undecided``), the largest gap (positive =
-    non-convex) and the worst pair.
+    non-convex) and the worst pair. ``rounding`` (:class:`~proofs_checks._rounding.TreeRounding` of V at
+    a float mixture of beliefs, :func:`~proofs_checks._rounding.mixture_rounding`): each pair's floor is
+    at least its proven rounding — V's errors at the three beliefs, λ's and 1 − λ's products, the sum and
+    the subtraction; without it setfun's default.
     """
     rng = as_rng(seed)
     pool = np.asarray(pool, float)
@@ -83,9 +101,14 @@ def midpoint_convexity(value_fn, pool, n_pairs: int, seed=0, tol: float = 1e-9) 
     M = lam[:, None] * B1 + (1 - lam[:, None]) * B2
     V = np.asarray(value_fn(np.vstack([B1, B2, M])), float)
     v1, v2, vm = V[:n_pairs], V[n_pairs:2 * n_pairs], V[2 * n_pairs:]
-    gap = vm - (lam * v1 + (1 - lam) * v2)
-    k = int(np.argmax(gap))
-    status = setfun.decide_at_most(gap[k], 0.0, float(np.max(np.abs(V))), tol=tol)
+    chord = lam * v1 + (1 - lam) * v2
+    gap = vm - chord
+    errs = None
+    if rounding is not None:
+        e_chord = (lam * value_error(rounding, v1) + (1 - lam) * value_error(rounding, v2)
+                   + 2 * UNIT_ROUNDOFF * (np.abs(lam * v1) + np.abs((1 - lam) * v2)) + UNIT_ROUNDOFF * np.abs(chord))
+        errs = difference_error(value_error(rounding, vm), e_chord, vm, chord)
+    status, k = worst_status(gap, float(np.max(np.abs(V))), errs, tol=tol)
     return {"holds": status != "fails", "status": status, "max_gap": fl(gap[k]), "pairs": int(n_pairs),
             "worst": {"b1": [fl(x) for x in B1[k]], "b2": [fl(x) for x in B2[k]], "lambda": fl(lam[k]),
                       "V(b1)": fl(v1[k]), "V(b2)": fl(v2[k]), "V(mix)": fl(vm[k]),
@@ -118,7 +141,8 @@ def convexity_for_all_policies(model, beliefs, horizon: int, *, terminal=None, t
       :math:`\tfrac12[\min_a Q^*_t(b_1, a) + \min_a Q^*_t(b_2, a)]`; for nearby beliefs the gap tends to
       :math:`\max_a Q^*_t - \min_a Q^*_t > 0`. The three values come from the exhaustive tree: **fails,
       exact** when the gap exceeds the band above ``tol`` (relative to the largest |Q|,
-      :func:`apverify.setfun.decide_at_most`); a gap within the band is **undecided**. A policy is any map from beliefs to feasible
+      :func:`apverify.setfun.decide_at_most`, never finer than the gap's proven rounding: Q_t at beliefs that are
+      float mixtures, :func:`~proofs_checks._rounding.mixture_rounding`, and the chord's one addition); a gap within the band is **undecided**. A policy is any map from beliefs to feasible
       sensor sets, as in the paper's "for all π"; the value functions its proofs use (V*, V^G) are
       reported separately.
     * If every feasible set ties at every belief tried: **undecided**.
@@ -139,6 +163,7 @@ def convexity_for_all_policies(model, beliefs, horizon: int, *, terminal=None, t
     u = np.full(S, 1.0 / S)
     best, near = None, -np.inf
     for t in steps:
+        rq = mixture_rounding(model, t, terminal=terminal)   # c and b_m: 5 roundings per component <= 2|S|+N+Z+3
         for i, b in enumerate(B):
             for eps in (0.5, 0.1, 0.01):
                 for target in (u, *np.eye(S)):
@@ -153,7 +178,12 @@ def convexity_for_all_policies(model, beliefs, horizon: int, *, terminal=None, t
                     hi = float(np.nanmax(vals[2]))
                     chord = 0.5 * (float(np.nanmin(vals[0])) + float(np.nanmin(vals[1])))
                     gap = hi - chord
-                    st = setfun.decide_at_most(gap, 0.0, float(np.nanmax(np.abs(vals))), tol=tol)
+                    # its floor: Q_t at float mixtures (mixture_rounding), the chord's sum; 0.5 is exact
+                    e_q = rq.error + UNIT_ROUNDOFF * abs(hi) if rq is not None else None
+                    err = None if rq is None else float(difference_error(
+                        e_q, rq.error + UNIT_ROUNDOFF * 0.5 * (abs(float(np.nanmin(vals[0]))) + abs(float(np.nanmin(vals[1]))))
+                        + UNIT_ROUNDOFF * abs(chord), hi, chord))
+                    st = at_most(gap, 0.0, float(np.nanmax(np.abs(vals))), err, tol=tol)
                     if st == "undecided":
                         near = max(near, gap)
                     if st == "fails" and (best is None or gap > best[0]):
@@ -197,7 +227,9 @@ def switching_policy_monotonicity(model, beliefs, horizon: int, *, terminal=None
               \Pr(\mathbf z'|b, X+e) \min_{\mathfrak a} Q^*_{t-1}(b^{X+e,\mathbf z'}, \mathfrak a)\Big],
 
     and a positive difference (beyond the band of :func:`apverify.setfun.decide_at_most`) is a failure of
-    monotonicity: **fails, exact** (values from the exhaustive tree). ``None`` when no pair refutes it
+    monotonicity: **fails, exact** (values from the exhaustive tree; the floor is at least the proven rounding
+    of the two terms, each the tree's backup of t decisions from b without ρ, so within
+    :func:`~proofs_checks._rounding.tree_rounding`'s :math:`E_t`). ``None`` when no pair refutes it
     (t = 1, where Q^π_1 does not depend on π, is never refuted this way), or for a mobile-robot model.
     """
     if getattr(model, "has_movements", False) or horizon < 2:
@@ -208,6 +240,7 @@ def switching_policy_monotonicity(model, beliefs, horizon: int, *, terminal=None
     g = float(model.discount)
     best = None
     for t in range(2, horizon + 1):
+        r_t = tree_rounding(model, t, terminal=terminal)
         for i, b in enumerate(B):
             post = {}
             for a in acts:
@@ -234,9 +267,12 @@ def switching_policy_monotonicity(model, beliefs, horizon: int, *, terminal=None
                     if np.any(np.all(np.abs(PX[:, None, :] - PY[None, :, :]) <= 1e-12, axis=2)):
                         continue  # a shared posterior: no policy can take both the best and the worst there
                     (x0, x1), (y0, y1) = rows[X], rows[Y]
-                    gap = g * (float(post[X][1] @ hi[x0:x1]) - float(post[Y][1] @ lo[y0:y1]))
+                    gx, gy = g * float(post[X][1] @ hi[x0:x1]), g * float(post[Y][1] @ lo[y0:y1])
+                    gap = gx - gy
                     scale = float(np.nanmax(np.abs(vals)))
-                    if setfun.decide_at_most(gap, 0.0, scale, tol=tol) == "fails" and (best is None or gap > best[0]):
+                    # each term is the tree's backup of t decisions from b without rho: E_t bounds its error
+                    err = None if r_t is None else float(difference_error(r_t.error, r_t.error, gx, gy))
+                    if at_most(gap, 0.0, scale, err, tol=tol) == "fails" and (best is None or gap > best[0]):
                         best = (gap, t, i, X, e)
         if best is not None:
             break
@@ -307,7 +343,8 @@ def proof_class_convexity(model, beliefs, horizon: int, specs, *, n_pairs: int, 
                                                             else "perspective argument (open-loop)")}
                 continue
             r = midpoint_convexity(lambda X, t=t, spec=spec: policy_values(model, X, t, spec, terminal=terminal),
-                                   beliefs, n_pairs, seed=(seed or 0) + 7919 * t)
+                                   beliefs, n_pairs, seed=(seed or 0) + 7919 * t,
+                                   rounding=mixture_rounding(model, t, terminal=terminal))
             out[key] = {"status": "fails" if r["status"] == "fails" else "undecided", "method": "sampled",
                         "max_gap": r["max_gap"], "pairs": r["pairs"]}
     return out

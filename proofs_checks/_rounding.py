@@ -42,9 +42,32 @@ shift a check adds is one more rounding of at most uM per value). :meth:`TreeRou
 operation count that makes :func:`~apverify.setfun.rounding_floor` at least that bound for a table of
 magnitude M, so the lattice checks of :mod:`apverify.setfun` use it unchanged.
 
+**Scalar comparisons of values** (Theorems 4, 6, 7's conclusions, the convexity gaps, Q's sign).
+A comparison :math:`x \le y` of two computed quantities is decided on the float difference
+:math:`\hat x - \hat y`, whose error is at most :math:`e_x + e_y + u(|\hat x| + |\hat y|)` (each
+operand's error and the subtraction's rounding; :func:`difference_error`). For a tree value with t
+decisions plus a shift c (the check's constant times :math:`W_t`, formed by t + 1 powers within one ulp,
+t additions and one product: :math:`\gamma_{3t+3}|c|W_t`) the operand error is
+:math:`E_t + \gamma_{3t+3}|c|W_t + u|\hat v|` (:func:`value_error`); a multiple :math:`r\hat v` of it
+adds :math:`r` times that, the constant's own relative error times :math:`r|\hat v|` and one rounding
+(:func:`scaled_error`). :func:`ops_for` turns that absolute bound into the operation count n with
+``rounding_floor(max(1, |scale|), n, 2)`` at least the bound, which :func:`apverify.setfun.decide_at_most`
+takes as ``n_ops``; :func:`at_most` does both. A value at a belief formed as a float mixture of beliefs
+(:math:`\lambda b_1 + (1-\lambda)b_2`: three roundings per component, a relative perturbation of the
+input) is covered by the count of t + 1 decisions (:math:`2|S|+N+Z+3 \ge 3` more factors, and the
+larger :math:`W_{t+1}`): :func:`mixture_rounding`.
+
 Assumptions stated: beliefs merged by the tree at 12 decimals are the same belief (the merge is exact
-when they are mathematically equal, as in every model here); a ρ other than −H, a PWLC ρ or a state
-reward gets no derived count (:func:`tree_rounding` returns ``None``, and the default 256 applies).
+when they are mathematically equal, as in every model here). A ρ other than −H or a PWLC ρ (a
+:class:`~apverify.rewards.ExpressionReward` (a sympy ρ), :class:`~apverify.variants.MarginalNegativeEntropy`, ...) gets no
+derived count: :func:`tree_rounding` returns ``None`` and setfun's default n = 256 applies. That default
+is **not** a proven bound there: a user's ρ may take any number of operations, and its error is not
+relative (an expression with cancellation has none), so no count from its expression tree alone bounds
+it (e.g. ``log(sum(b**q))`` near q = 1 loses digits no operation count shows, and ``max(b)`` or a
+piecewise ρ has no smooth chain at all). Bounding it would need a forward error analysis of the
+lambdified expression at each belief (running error bounds or interval arithmetic), not a count. Those
+models keep the fixed floor, and their verdicts rely on ``tol``'s band (1e-12 relative by default,
+above the 256-operation floor) as before.
 """
 
 from __future__ import annotations
@@ -57,7 +80,8 @@ import numpy as np
 from apverify.rewards import NegativeEntropy, PWLCReward
 from apverify.setfun import UNIT_ROUNDOFF, gamma_n
 
-__all__ = ["TreeRounding", "tree_rounding", "FLOOR_TEXT"]
+__all__ = ["TreeRounding", "tree_rounding", "FLOOR_TEXT", "value_error", "scaled_error", "difference_error",
+           "ops_for", "at_most", "mixture_rounding", "worst_status"]
 
 #: The ``floor`` line of a result's tolerance where the lattice checks use :func:`tree_rounding`.
 FLOOR_TEXT = ("rounding floor of each lattice inequality derived from the computation (proofs_checks._rounding): "
@@ -116,3 +140,76 @@ def tree_rounding(model, t: int, *, terminal=None) -> TreeRounding | None:
     g = float(model.discount)
     W = float(sum(g ** k for k in range(t if terminal == "zero" else t + 1)))
     return TreeRounding(n, gamma_n(n) * W * (R + 1.0))
+
+
+def mixture_rounding(model, t: int, *, terminal=None) -> TreeRounding | None:
+    """The rounding of the tree's value with t decisions at a belief computed as a float mixture of two
+    beliefs (module docstring): :func:`tree_rounding` with t + 1 decisions."""
+    return tree_rounding(model, int(t) + 1, terminal=terminal)
+
+
+def value_error(rounding: TreeRounding | None, values, *, shift: float = 0.0, t: int = 0):
+    r"""Per value, a bound on the error of a computed tree value plus a computed shift ``shift``
+    (:math:`c W_t`, already multiplied): :math:`E_t + \gamma_{3t+3}|c W_t| + u|\hat v|`; ``None`` when
+    ``rounding`` is ``None`` (no derived count)."""
+    if rounding is None:
+        return None
+    v = np.abs(np.asarray(values, float))
+    return rounding.error + gamma_n(3 * max(int(t), 0) + 3) * abs(float(shift)) + UNIT_ROUNDOFF * v
+
+
+def scaled_error(error, values, ratio: float, rel: float = 0.0):
+    r"""The error of :math:`\mathrm{fl}(r\hat v)` for operands ``values`` with errors ``error``:
+    :math:`r e + (\mathrm{rel} + u)\,r|\hat v|` (``rel``: the computed r's relative error); ``None`` passes."""
+    if error is None:
+        return None
+    r = abs(float(ratio))
+    return r * np.asarray(error, float) + (float(rel) + UNIT_ROUNDOFF) * r * np.abs(np.asarray(values, float))
+
+
+def difference_error(e_x, e_y, x, y):
+    r"""A bound on the error of :math:`\mathrm{fl}(\hat x - \hat y)`: :math:`(e_x + e_y + u(|\hat x| + |\hat y|))`
+    times :math:`1 + 10^{-6}` for the second-order terms the first-order sum leaves out; ``None`` passes."""
+    if e_x is None or e_y is None:
+        return None
+    tot = (np.asarray(e_x, float) + np.asarray(e_y, float)
+           + UNIT_ROUNDOFF * (np.abs(np.asarray(x, float)) + np.abs(np.asarray(y, float))))
+    return tot * (1.0 + 1e-6)
+
+
+def ops_for(error, scale) -> int | None:
+    r"""The smallest n (power of two above the ceiling) with
+    ``rounding_floor(max(1, |scale|), n, 2)`` :math:`= (2\gamma_n + \gamma_1)\,2\,s \ge` ``error``,
+    the operation count that makes :func:`apverify.setfun.decide_at_most`'s floor at least a proven
+    bound on the compared difference's error; ``None`` passes (setfun's default)."""
+    if error is None:
+        return None
+    s, e = max(1.0, abs(float(scale))), float(error)
+    need = e / (4.0 * s)
+    n = max(1, int(math.ceil(need / UNIT_ROUNDOFF)) + 1)
+    while gamma_n(n) < need:   # pragma: no cover - the ceil above already suffices for nu << 1
+        n *= 2
+    return n
+
+
+def at_most(x, y, scale, error, *, tol=None) -> str:
+    """:func:`apverify.setfun.decide_at_most` of ``x <= y`` whose floor is at least ``error`` (an absolute
+    bound on the rounding of x − y, e.g. from :func:`difference_error`; ``None``: setfun's default)."""
+    from apverify import setfun
+
+    return setfun.decide_at_most(x, y, scale, tol=tol, n_ops=ops_for(error, scale))
+
+
+def worst_status(gaps, scales, errors, *, tol=None) -> tuple[str, int]:
+    """Decide ``gap <= 0`` for each gap (floor at least its ``errors`` entry, ``None``: setfun's default) and
+    return ``(status, index)``: ``fails`` at the largest failing gap if any fails, else ``undecided`` at the
+    largest undecided one, else ``holds`` at the largest gap."""
+    gaps = np.asarray(gaps, float)
+    errs = [None] * len(gaps) if errors is None else list(np.broadcast_to(np.asarray(errors, float), gaps.shape))
+    sc = np.broadcast_to(np.asarray(scales, float), gaps.shape)
+    st = [at_most(float(g), 0.0, float(s), e, tol=tol) for g, s, e in zip(gaps, sc, errs)]
+    for word in ("fails", "undecided"):
+        idx = [i for i, w in enumerate(st) if w == word]
+        if idx:
+            return word, max(idx, key=lambda i: gaps[i])
+    return "holds", int(np.argmax(gaps))

@@ -32,6 +32,7 @@ import numpy as np
 from apverify import setfun
 from apverify.claims import Claim
 from proofs_checks._rounding import FLOOR_TEXT
+from proofs_checks._rounding import mixture_rounding
 from proofs_checks._common import (Record, beliefs_and_policies, case_witness, fl, jensen_chord,
                                    lattice_check, midpoint_convexity, per_case_verdict, policy_values,
                                    q_cases, reject_options, rho_convex)
@@ -85,7 +86,7 @@ class LemmaMonotone(Claim):
             for t in range(1, horizon + 1):
                 conv = midpoint_convexity(
                     lambda X, t=t, spec=spec: policy_values(model, X, t - 1, spec, terminal=terminal),
-                    B, n_pairs, seed=seed + 7919 * t)
+                    B, n_pairs, seed=seed + 7919 * t, rounding=mixture_rounding(model, t - 1, terminal=terminal))
                 cases = q_cases(model, B, horizon, [spec], terminal=terminal, inject=inject, t_values=[t])
                 worst, wcase, wres, chords, near = -np.inf, None, None, [], 0
                 value_fn = lambda X, t=t, spec=spec: policy_values(model, X, t - 1, spec, terminal=terminal)
@@ -95,7 +96,8 @@ class LemmaMonotone(Claim):
                     near += r.verdict == "undecided"
                     if r.verdict == "violated":
                         # the chord the proof's Jensen step needs, at this very failure
-                        chords.append(jensen_chord(model, c.belief, r.witness.X, r.witness.e, value_fn, c.movement))
+                        chords.append(jensen_chord(model, c.belief, r.witness.X, r.witness.e, value_fn, c.movement,
+                                                   rounding=mixture_rounding(model, t - 1, terminal=terminal)))
                         if v > worst:
                             worst, wcase, wres = v, c, r
                 # monotone at every belief: False beyond the band, None if within it somewhere

@@ -42,12 +42,15 @@ from apverify import setfun
 from apverify.bounds import conjectured_greedy_bellman_ratio, greedy_bellman_ratio
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
+from apverify.setfun import gamma_n
+from proofs_checks._rounding import at_most, difference_error, scaled_error, tree_rounding, value_error
 from proofs_checks._common import (PolicySpec, SHIFTS, assumed, beliefs_and_policies, fl, lattice_check,
                                    policy_values, q_cases, reject_options, reward_floor, shift_amount,
                                    shift_weight, refute_by_construction, switching_policy_monotonicity,
                                    decide_by_structure, lemma4_structure)
 
-__all__ = ["Theorem4GreedyBound", "greedy_bound_table", "shifted_comparison", "q_hypotheses", "plot_ratios"]
+__all__ = ["Theorem4GreedyBound", "greedy_bound_table", "shifted_comparison", "q_hypotheses", "plot_ratios",
+           "bound_errors", "ratio_error"]
 
 _OPT = PolicySpec("optimal", "optimal", "optimal", "V*: exhaustive max in every backup")
 _GRD = PolicySpec("greedy", "greedy", "greedy", "VG: greedy-argmax (Algorithm 1) in every backup")
@@ -66,12 +69,32 @@ def greedy_bound_table(model, beliefs, horizon: int, *, terminal=None, inject=No
     return out
 
 
-def _all_at_most(lhs, rhs, scale):
+def _all_at_most(lhs, rhs, scale, error=None):
     """``lhs <= rhs`` at every belief, three-valued (:func:`apverify.setfun.decide_at_most`, tolerance
     1e-10 relative to max(1, |V*_t(b)|)): ``False`` if it fails beyond the band at some belief, ``None``
-    if it is undecided at some belief and fails at none, else ``True``."""
-    st = {setfun.decide_at_most(float(x), float(y), float(s)) for x, y, s in zip(lhs, rhs, scale)}
+    if it is undecided at some belief and fails at none, else ``True``. ``error`` (per belief): a proven
+    bound on the rounding of lhs − rhs (:mod:`proofs_checks._rounding`), below which no failure counts;
+    ``None``: setfun's default floor."""
+    err = [None] * len(lhs) if error is None else np.broadcast_to(np.asarray(error, float), np.shape(lhs))
+    st = {at_most(float(x), float(y), float(s), e) for x, y, s, e in zip(lhs, rhs, scale, err)}
     return False if "fails" in st else (None if "undecided" in st else True)
+
+
+def ratio_error(t: int) -> float:
+    r"""Relative error of the computed :math:`(1-e^{-1})^{2t}` and :math:`(1-e^{-1})^{t}` of
+    :mod:`apverify.bounds`: :math:`1 - e^{-1}` within 4 roundings, a power within one ulp (2u) times
+    the exponent's growth, so at most :math:`\gamma_{8t+4}`."""
+    return gamma_n(8 * int(t) + 4)
+
+
+def bound_errors(model, t: int, a, g, shift: float, ratio: float, *, terminal=None):
+    r"""Per belief, a proven bound on the rounding of :math:`r\hat a - \hat g` for shifted tree values
+    a = V*_t + c W_t, g = V^G_t + c W_t with t decisions (both computed values' errors, the product by the
+    computed r and the subtraction; :mod:`proofs_checks._rounding`), or ``None`` where the reward's
+    rounding is not derived."""
+    r_t = tree_rounding(model, t, terminal=terminal)
+    ea, eg = value_error(r_t, a, shift=shift, t=t), value_error(r_t, g, shift=shift, t=t)
+    return difference_error(scaled_error(ea, a, ratio, ratio_error(t)), eg, ratio * np.asarray(a, float), g)
 
 
 def _all_of(values):
@@ -94,8 +117,8 @@ def shifted_comparison(model, beliefs, table: dict, shift: float, *, terminal=No
         min_value = min(min_value, float(a.min()), float(g.min()))
         bound, tight = greedy_bellman_ratio(t), conjectured_greedy_bellman_ratio(t)
         margin = g - bound * a
-        held_by_t[str(t)] = _all_at_most(bound * a, g, a)
-        tight_by_t[str(t)] = _all_at_most(tight * a, g, a)
+        held_by_t[str(t)] = _all_at_most(bound * a, g, a, bound_errors(model, t, a, g, s, bound, terminal=terminal))
+        tight_by_t[str(t)] = _all_at_most(tight * a, g, a, bound_errors(model, t, a, g, s, tight, terminal=terminal))
         with np.errstate(divide="ignore", invalid="ignore"):
             r = np.where(a != 0, g / np.where(a != 0, a, 1.0), np.nan)
         ratio_by_t[str(t)] = fl(np.min(r[a > 0])) if np.any(a > 0) else None
@@ -123,10 +146,14 @@ def q_hypotheses(model, beliefs, horizon, specs, *, shift, tol=None, terminal=No
     cases = q_cases(model, beliefs, horizon, specs, terminal=terminal, inject=inject)
     bad = {"monotone": [], "submodular": []}
     near = {"monotone": 0, "submodular": 0}
-    min_q, max_q = math.inf, -math.inf
+    min_q, max_q, min_err = math.inf, -math.inf, 0.0
     for c in cases:
         s = shift * shift_weight(model, c.t, terminal)
-        min_q = min(min_q, float(np.nanmin(c.values)) + s)
+        q = float(np.nanmin(c.values)) + s
+        if q < min_q:
+            # its rounding: a tree value with c.t decisions plus the shift (proofs_checks._rounding)
+            e = value_error(c.rounding, q, shift=s, t=c.t)
+            min_q, min_err = q, (None if e is None else float(e) * (1.0 + 1e-6))
         max_q = max(max_q, float(np.nanmax(c.values)) + s)
         for prop in bad:
             r = lattice_check(c.values, prop, tol=tol, rounding=c.rounding)
@@ -140,9 +167,13 @@ def q_hypotheses(model, beliefs, horizon, specs, *, shift, tol=None, terminal=No
     if floor >= -1e-12:
         nonneg = Hypothesis("non-negative", True, f"min_b rho(b) + shift = {floor:.6g} >= 0, so Q^pi >= 0 for every pi",
                             "exact", {"policies": "every policy", "beliefs": "every belief"})
-    elif min_q < 0:
+    elif (sign := at_most(-min_q, 0.0, abs(min_q), min_err, tol=tol)) == "fails":
         nonneg = Hypothesis("non-negative", False, f"min_b rho(b) + shift = {floor:.6g} < 0; smallest Q over {where}: "
                                                    f"{min_q:.6g}", "exact", scope)
+    elif sign == "undecided":
+        nonneg = Hypothesis("non-negative", "undecided", f"min_b rho(b) + shift = {floor:.6g} < 0; smallest Q over "
+                                                         f"{where}: {min_q:.6g}, within the band around the tolerance "
+                                                         "above its rounding", "exact", scope)
     else:
         nonneg = Hypothesis("non-negative", True, f"min_b rho(b) + shift = {floor:.6g} < 0, yet Q >= 0 on {where}",
                             "sampled", scope)

@@ -30,6 +30,8 @@ from apverify.bounds import eps_prime, theorem7_bound
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy
+from apverify.setfun import UNIT_ROUNDOFF, gamma_n
+from proofs_checks._rounding import difference_error, scaled_error, tree_rounding, value_error
 from proofs_checks._approx import approximate, eta_for
 from proofs_checks._common import (assumed, belief_set, beliefs_and_policies, fl, lattice_check, policy_set, q_cases,
                                    reject_options, reward_floor, shift_amount, shift_weight)
@@ -40,6 +42,24 @@ from proofs_checks._common import convexity_for_all_policies, held_word, proof_c
 __all__ = ["Theorem7ApproxBound", "EPS_MODES"]
 
 EPS_MODES = ("lemma", "measured")
+
+
+def _lower_errors(model, t, a, gr, s, bnd, K, terminal):
+    r"""Per belief, a proven bound on the rounding of :math:`(c_t\hat a - d_t) - \hat g` for shifted tree
+    values with t decisions (:mod:`proofs_checks._rounding`): both values' errors, the computed c_t's and
+    d_t's relative errors (:func:`apverify.bounds.theorem7_bound`'s recursion: c_t within
+    :math:`\gamma_{11t}`, one power of a constant within 4 roundings and one product per step; d_t, a sum
+    of non-negative terms with at most 3K + 11t + 17 factors added per step, within
+    :math:`\gamma_{t(3K+11t+17)}`), the product, the subtraction of d_t and the comparison's subtraction.
+    ε is taken as given (the bound is a function of it). ``None`` where the rounding is not derived."""
+    r_t = tree_rounding(model, t, terminal=terminal)
+    ea, eg = value_error(r_t, a, shift=s, t=t), value_error(r_t, gr, shift=s, t=t)
+    if ea is None:
+        return None
+    ca = bnd.ratio * np.asarray(a, float)
+    e_lower = (scaled_error(ea, a, bnd.ratio, gamma_n(11 * t)) + gamma_n(t * (3 * K + 11 * t + 17)) * abs(bnd.offset)
+               + UNIT_ROUNDOFF * np.abs(ca - bnd.offset))
+    return difference_error(e_lower, eg, ca - bnd.offset, gr)
 
 
 def _compare(model, B, table, shift, eps_by_t, K, terminal):
@@ -53,7 +73,7 @@ def _compare(model, B, table, shift, eps_by_t, K, terminal):
         lower = bnd(a)
         margin = gr - lower
         i = int(np.argmin(margin))
-        ok = _all_at_most(lower, gr, a)
+        ok = _all_at_most(lower, gr, a, _lower_errors(model, t, a, gr, s, bnd, K, terminal))
         held = _all_of([held, ok])
         out[str(t)] = {"c": fl(bnd.ratio), "d": fl(bnd.offset), "eps": fl(eps_by_t[t]), "held": ok,
                        "min_margin": fl(margin[i]), "worst_ratio": fl(np.min(gr[a > 0] / a[a > 0]))
