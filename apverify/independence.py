@@ -44,7 +44,8 @@ import numpy as np
 
 from apverify.claims import Hypothesis
 
-__all__ = ["NAME", "decide_multistep_ci", "per_step_ci_exact", "reading_steps"]
+__all__ = ["NAME", "decide_multistep_ci", "per_step_ci_exact", "reading_steps", "frac", "pair_dependence",
+           "transitions"]
 
 #: The hypothesis' name in every check that uses it.
 NAME = "z^{t:k} conditionally independent given s^k"
@@ -60,7 +61,7 @@ def reading_steps(horizon: int, terminal=None) -> int:
     return max(1, int(horizon) - (1 if terminal == "zero" else 0))
 
 
-def _frac(A) -> np.ndarray:
+def frac(A) -> np.ndarray:
     """An object array of :class:`Fraction` by apverify's one exactness rule
     (:func:`apverify.dynamics_view.to_fraction_array`: a float is the decimal it prints as, ``0.7`` is 7/10;
     a ``Fraction`` stays itself)."""
@@ -77,7 +78,7 @@ def per_step_ci_exact(model) -> tuple[bool, str]:
     """Eq. 16 in rational arithmetic: a factored model, or a joint table equal to the product of
     its marginals.
 
-    The table and the marginals are read by the one exactness rule (:func:`_frac`). The marginals of a
+    The table and the marginals are read by the one exactness rule (:func:`frac`). The marginals of a
     float joint table were *summed in floats* by the model (:class:`~apverify.model.ActivePerceptionPOMDP`),
     so they carry that rounding: a difference within the model's tolerance ``atol`` (the one
     :meth:`~apverify.model.ActivePerceptionPOMDP.is_conditionally_independent` uses) is equality, as there;
@@ -86,10 +87,10 @@ def per_step_ci_exact(model) -> tuple[bool, str]:
         return True, "observation model is factored: one matrix per sensor"
     S = model.n_states
     raw = np.asarray(model.joint_observation)
-    J = _frac(raw.reshape(S, -1))
+    J = frac(raw.reshape(S, -1))
     indep = np.full((S, 1), Fraction(1), dtype=object)
     for o in model.sensors:
-        Of = _frac(o)
+        Of = frac(o)
         indep = (indep[:, :, None] * Of[:, None, :]).reshape(S, -1)
     diff = J - indep
     nz = [(s, c) for s in range(S) for c in range(J.shape[1]) if diff[s, c] != 0]
@@ -107,7 +108,9 @@ def per_step_ci_exact(model) -> tuple[bool, str]:
                    + (f", beyond the model's tolerance {float(atol):g})" if summed else ")"))
 
 
-def _transitions(model) -> list[tuple[str | None, np.ndarray]]:
+def transitions(model) -> list[tuple[str | None, np.ndarray]]:
+    """The model's transition matrices as ``(movement name, T)``: one per movement of a mobile-robot model,
+    else the one sensing transition with name ``None`` (sensing does not change the state)."""
     if getattr(model, "has_movements", False):
         N = model.n_sensors
         return [(model.movement_names[m], np.asarray(model.transition((N + m,)))) for m in range(model.n_movements)]
@@ -115,7 +118,7 @@ def _transitions(model) -> list[tuple[str | None, np.ndarray]]:
 
 
 def _is_permutation(T) -> bool:
-    T = _frac(T)
+    T = frac(T)
     ones = T == 1
     zeros = T == 0
     return bool(np.all(ones | zeros) and np.all(ones.sum(axis=0) == 1) and np.all(ones.sum(axis=1) == 1))
@@ -127,7 +130,7 @@ def _determined(p_j, Tdist) -> bool:
     return bool(np.all(((joint != 0).sum(axis=0)) <= 1))
 
 
-#: Reading pairs (x, y) of two sensors up to which :func:`_pair_dependence` loops over them one by one
+#: Reading pairs (x, y) of two sensors up to which :func:`pair_dependence` loops over them one by one
 #: (the numbers it has always reported); larger tables (a sensor with 3000 readings: 9·10^6 pairs, a
 #: hang) are evaluated in blocks of products, and their exact confirmation at the float winner only.
 PAIR_LOOP_MAX = 4096
@@ -135,8 +138,13 @@ PAIR_LOOP_MAX = 4096
 PAIR_BLOCK_FLOATS = 1 << 22
 
 
-def _pair_dependence(b, T, Oa, ja, Ob, jb, m, exact: bool, only=None):
+def pair_dependence(b, T, Oa, ja, Ob, jb, m, exact: bool, only=None):
     """Largest |Pr(z,z',s_m)Pr(s_m) - Pr(z,s_m)Pr(z',s_m)| over values, with its arguments.
+
+    From belief ``b`` under transition ``T``: sensor table ``Oa`` read at step ``ja``, ``Ob`` at step ``jb``
+    (ja <= jb <= m), conditioned on the state at step ``m``; ``exact`` evaluates in the arrays' own
+    (``Fraction``, :func:`frac`) arithmetic, else floats. Returns ``(d, (x, y, k, Pr(z,z'|s_m=k), Pr(z|s_m=k),
+    Pr(z'|s_m=k)))`` for the largest |d|, or ``(0, None)`` when every difference is 0.
 
     ``only=(x, y)`` evaluates that pair alone (the exact confirmation of a float winner found
     among more than :data:`PAIR_LOOP_MAX` pairs)."""
@@ -166,7 +174,7 @@ def _pair_dependence(b, T, Oa, ja, Ob, jb, m, exact: bool, only=None):
 
 
 def _pair_dependence_blocks(b, T, Oa, ja, Ob, jb, m):
-    """:func:`_pair_dependence` in floats over every (x, y) at once, in blocks of rows x: the
+    """:func:`pair_dependence` in floats over every (x, y) at once, in blocks of rows x: the
     first largest |d| in (x, y, s) order, as the loop finds it."""
     from apverify import resources
 
@@ -217,9 +225,9 @@ def decide_multistep_ci(model, beliefs, horizon: int, *, tol: float = 1e-12) -> 
     if not per_step:
         return Hypothesis(NAME, "fails", why + "; the readings of one step are already dependent given its state",
                           "exact", {"reading": READING, "policies": "every policy that reads those sensors together", "t": "1"})
-    trans = _transitions(model)
+    trans = transitions(model)
     if all(_is_permutation(T) for _, T in trans):
-        kind = "the identity (a static world)" if all(np.array_equal(_frac(T), _mpow(_frac(T), 0)) for _, T in trans) \
+        kind = "the identity (a static world)" if all(np.array_equal(frac(T), _mpow(frac(T), 0)) for _, T in trans) \
             else "a permutation"
         return Hypothesis(NAME, "holds",
                           f"{why}, and every transition matrix is {kind}: the states s^t..s^k are functions of s^k, "
@@ -236,9 +244,9 @@ def decide_multistep_ci(model, beliefs, horizon: int, *, tol: float = 1e-12) -> 
     undetermined = 0
     for m in range(2, horizon + 1):  # the shortest span that fails is reported
         for mv, T in trans:
-            Tf, Tx = np.asarray(T, float), _frac(T)
+            Tf, Tx = np.asarray(T, float), frac(T)
             for bi, b in enumerate(B):
-                bx = _frac(b)
+                bx = frac(b)
                 if all(_determined(bx @ _mpow(Tx, j), _mpow(Tx, m - j)) for j in range(1, m)):
                     continue
                 undetermined += 1
@@ -246,17 +254,17 @@ def decide_multistep_ci(model, beliefs, horizon: int, *, tol: float = 1e-12) -> 
                 for (i, ja), (k, jb) in combinations(feats, 2):
                     if ja == jb and ja > 1 and not pair_ok(i, k):
                         continue
-                    d, arg = _pair_dependence(b, Tf, sensors[i], ja, sensors[k], jb, m, False)
+                    d, arg = pair_dependence(b, Tf, sensors[i], ja, sensors[k], jb, m, False)
                     if arg is not None and abs(d) > tol and (worst is None or abs(d) > abs(worst[0])):
                         worst = (d, arg, (mv, m, bi, i, ja, k, jb))
         if worst is not None:
             break
     if worst is not None:
         d, _, (mv, m, bi, i, ja, k, jb) = worst
-        Tx = _frac(dict(trans)[mv])
+        Tx = frac(dict(trans)[mv])
         big = model.sensors[i].shape[1] * model.sensors[k].shape[1] > PAIR_LOOP_MAX
-        dx, (x, y, s, pj, pa, pb) = _pair_dependence(_frac(B[bi]), Tx, _frac(model.sensors[i]), ja,
-                                                     _frac(model.sensors[k]), jb, m, True,
+        dx, (x, y, s, pj, pa, pb) = pair_dependence(frac(B[bi]), Tx, frac(model.sensors[i]), ja,
+                                                     frac(model.sensors[k]), jb, m, True,
                                                      only=worst[1][:2] if big else None)
         if dx != 0:
             where = "" if mv is None else f" with movement {mv} held fixed"

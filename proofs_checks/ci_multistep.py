@@ -50,7 +50,7 @@ def cross_step_witness(model, beliefs, steps: int) -> dict:
     l = m (the later reading observes :math:`s_m` itself, the earlier one only through :math:`s_j`), so a
     cross-step dependence needs m ≥ 3 reading steps: ``None`` below that. The shortest span with a
     dependence is reported; the float winner is confirmed in rational arithmetic (``exact``)."""
-    from apverify.independence import _frac, _pair_dependence, _transitions
+    from apverify.independence import frac, pair_dependence, transitions
 
     names, sensors = list(model.sensor_names), [np.asarray(o, float) for o in model.sensors]
     if steps < 3:
@@ -59,20 +59,20 @@ def cross_step_witness(model, beliefs, steps: int) -> dict:
     B = np.asarray(beliefs, float)
     for m in range(3, steps + 1):
         best = None
-        for mv, T in _transitions(model):
+        for mv, T in transitions(model):
             for bi, b in enumerate(B):
                 feats = [(i, j) for j in range(1, m) for i in range(len(sensors))]
                 for (i, ja), (k, jb) in combinations(feats, 2):
                     if ja == jb:
                         continue
-                    d, arg = _pair_dependence(b, np.asarray(T, float), sensors[i], ja, sensors[k], jb, m, False)
+                    d, arg = pair_dependence(b, np.asarray(T, float), sensors[i], ja, sensors[k], jb, m, False)
                     if arg is not None and abs(d) > 1e-12 and (best is None or abs(d) > abs(best[0])):
                         best = (d, arg, mv, T, bi, i, ja, k, jb)
         if best is None:
             continue
         d, arg, mv, T, bi, i, ja, k, jb = best
-        dx, (x, y, s, pj, pa, pb) = _pair_dependence(_frac(B[bi]), _frac(T), _frac(model.sensors[i]), ja,
-                                                     _frac(model.sensors[k]), jb, m, True, only=arg[:2])
+        dx, (x, y, s, pj, pa, pb) = pair_dependence(frac(B[bi]), frac(T), frac(model.sensors[i]), ja,
+                                                     frac(model.sensors[k]), jb, m, True, only=arg[:2])
         if dx == 0:
             continue
         return {"status": "dependent", "span": m, "belief_index": bi, "belief": [fl(v) for v in B[bi]],

@@ -247,7 +247,7 @@ def _loop_pair(b, T, Oa, ja, Ob, jb, m):
     keep = independence.PAIR_LOOP_MAX
     independence.PAIR_LOOP_MAX = 10**9            # force the one-by-one loop
     try:
-        return independence._pair_dependence(b, T, Oa, ja, Ob, jb, m, False)
+        return independence.pair_dependence(b, T, Oa, ja, Ob, jb, m, False)
     finally:
         independence.PAIR_LOOP_MAX = keep
 
