@@ -81,7 +81,7 @@ from apverify.rewards import NegativeEntropy, PWLCReward
 from apverify.setfun import UNIT_ROUNDOFF, gamma_n
 
 __all__ = ["TreeRounding", "tree_rounding", "FLOOR_TEXT", "value_error", "scaled_error", "difference_error",
-           "ops_for", "at_most", "mixture_rounding", "worst_status"]
+           "ops_for", "at_most", "mixture_rounding", "worst_status", "ratio_error", "sign_status"]
 
 #: The ``floor`` line of a result's tolerance where the lattice checks use :func:`tree_rounding`.
 FLOOR_TEXT = ("rounding floor of each lattice inequality derived from the computation (proofs_checks._rounding): "
@@ -213,3 +213,27 @@ def worst_status(gaps, scales, errors, *, tol=None) -> tuple[str, int]:
         if idx:
             return word, max(idx, key=lambda i: gaps[i])
     return "holds", int(np.argmax(gaps))
+
+
+def ratio_error(rounding: TreeRounding | None, t: int, a, g, shift: float, ratio: float, rel: float,
+                offset: float = 0.0, offset_rel: float = 0.0):
+    r"""Per value, a proven bound on the rounding of :math:`(r\hat a - d) - \hat g` for shifted tree values
+    a, g with t decisions (``shift`` = the added :math:`cW_t`): both values' errors (:func:`value_error`),
+    the product by the computed r (relative error ``rel``), the computed d = ``offset`` (relative error
+    ``offset_rel``) and its subtraction, and the comparison's subtraction; ``None`` where the rounding is
+    not derived."""
+    ea, eg = value_error(rounding, a, shift=shift, t=t), value_error(rounding, g, shift=shift, t=t)
+    if ea is None:
+        return None
+    ra = ratio * np.asarray(a, float)
+    lower = ra - offset
+    e_lower = (scaled_error(ea, a, ratio, rel) + float(offset_rel) * abs(float(offset))
+               + (UNIT_ROUNDOFF * np.abs(lower) if offset else 0.0))
+    return difference_error(e_lower, eg, lower, g)
+
+
+def sign_status(rounding: TreeRounding | None, t: int, vmin: float, shift: float, scale, *, tol=None) -> str:
+    """``vmin >= 0`` (``-vmin <= 0``) for a shifted tree value with t decisions, never finer than its proven
+    rounding (:func:`value_error`)."""
+    e = value_error(rounding, vmin, shift=shift, t=t)
+    return at_most(-float(vmin), 0.0, scale, None if e is None else float(e) * (1.0 + 1e-6), tol=tol)

@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from apverify.bounds import chi, eps_greedy_bound, eps_greedy_bound_derived, eps_prime
+from apverify.bounds import chi, eps_greedy_bound, eps_greedy_bound_derived, eps_prime, nemhauser_ratio
+from apverify.setfun import gamma_n
+from proofs_checks._rounding import at_most, ratio_error, sign_status
 from apverify.claims import Claim
 from apverify.errors import UsageError
 from proofs_checks._approx import approximate, eta_for
@@ -105,10 +107,15 @@ class Lemma9EpsGreedy(Claim):
                              optimal_value=oval, eps=e, eps_found=found, bound=bound, derived_bound=derived,
                              chi_K=chi(K), shift=c)
             sc = float(np.max(np.abs(vals)))
-            hyp = {"non-negative": setfun.decide_at_most(-float(vals.min()), 0.0, sc, tol=tol),
+            # floors from the case's derived rounding (proofs_checks._rounding): Q's sign and
+            # (1-1/e) Q(a*) - 4 chi_K eps - Q(a^G): 1 - 1/e within 4 roundings, 4 chi_K eps within 3K + 4
+            s_t = c * shift_weight(model, case.t, terminal)
+            err = ratio_error(case.rounding, case.t, oval, gval, s_t, nemhauser_ratio(), gamma_n(4),
+                              4.0 * chi(K) * e, gamma_n(3 * K + 4))
+            hyp = {"non-negative": sign_status(case.rounding, case.t, float(vals.min()), s_t, sc, tol=tol),
                    "monotone": lattice_status(mono),
                    "eps-submodular": "holds" if eps == "measured" else setfun.decide_at_most(found, e, sc, tol=tol)}
-            ok = conclusion_of(setfun.decide_at_most(bound, gval, sc, tol=tol))
+            ok = conclusion_of(at_most(bound, gval, sc, err, tol=tol))
             records.append(Record(hyp, ok, gval - bound, w, case.policy.family))
         hyps, conclusion, witness, figs = per_case_verdict(records, HYPOTHESES, assume=assume)
         judged = [r for r in records if all(r.hypotheses[k] == "holds" or k in assume for k in HYPOTHESES)]

@@ -27,7 +27,7 @@ from apverify import maximize, setfun
 from apverify.conventions import within_budget
 from apverify.bounds import partition_matroid_ratio
 from apverify.claims import Claim
-from proofs_checks._rounding import tree_rounding
+from proofs_checks._rounding import at_most, ratio_error, sign_status, tree_rounding
 from proofs_checks._common import (Record, beliefs_and_policies, conclusion_of, element_names, fl, lattice_check,
                                    lattice_status, per_case_verdict, q_rows, reject_options, shift_amount, shift_weight)
 
@@ -108,9 +108,12 @@ class MatroidGreedy(Claim):
                     if mono.witness is not None:
                         w["monotone_witness"] = {"X": [names[e] for e in mono.witness.X], "e": names[mono.witness.e],
                                                  **{k: fl(v) for k, v in mono.witness.numbers.items()}}
-                    hyp = {HYPOTHESES[0]: setfun.decide_at_most(-float(np.nanmin(vals[fam])), 0.0, scale, tol=tol),
+                    # floors from the derived rounding (proofs_checks._rounding): Q's sign, r Q(a*) - Q(a^G), r = 1/2 exact
+                    s_t = c * shift_weight(model, t, terminal)
+                    hyp = {HYPOTHESES[0]: sign_status(rounding, t, float(np.nanmin(vals[fam])), s_t, scale, tol=tol),
                            HYPOTHESES[1]: lattice_status(mono), HYPOTHESES[2]: lattice_status(sub)}
-                    ok = conclusion_of(setfun.decide_at_most(ratio * oval, gval, scale, tol=tol))
+                    err = ratio_error(rounding, t, oval, gval, s_t, ratio, 0.0)
+                    ok = conclusion_of(at_most(ratio * oval, gval, scale, err, tol=tol))
                     records.append(Record(hyp, ok, margin, w, spec.family))
         hyps, conclusion, witness, figs = per_case_verdict(records, HYPOTHESES, assume=assume)
         figures = {"worst_ratio_all_cases": fl(min(ratios)) if ratios else None, "bound": ratio,

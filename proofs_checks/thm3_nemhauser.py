@@ -21,6 +21,8 @@ import numpy as np
 
 from apverify import maximize, setfun
 from apverify.bounds import nemhauser_ratio
+from apverify.setfun import gamma_n
+from proofs_checks._rounding import at_most, ratio_error, sign_status
 from apverify.claims import Claim
 from proofs_checks._common import (Record, beliefs_and_policies, case_witness, conclusion_of, fl, lattice_check,
                                    lattice_status, per_case_verdict, q_cases, reject_options, shift_amount,
@@ -49,10 +51,12 @@ def lattice_records(model, cases, *, shift, tol, ratio, terminal=None):
         mono = lattice_check(vals, "monotone", tol=tol, rounding=c.rounding)
         sub = lattice_check(vals, "submodular", tol=tol, rounding=c.rounding)
         scale = float(np.max(np.abs(vals)))
-        nonneg = setfun.decide_at_most(-float(vals.min()), 0.0, scale, tol=tol)
+        # floors from the case's derived rounding (proofs_checks._rounding): Q's sign, r Q(a*) - Q(a^G)
+        nonneg = sign_status(c.rounding, c.t, float(vals.min()), s, scale, tol=tol)
         gset, gval, oset, oval = greedy_vs_optimum(vals, K, model.budget_mode)
         margin = gval - ratio * oval
-        ok = conclusion_of(setfun.decide_at_most(ratio * oval, gval, scale, tol=tol))
+        err = ratio_error(c.rounding, c.t, oval, gval, s, ratio, gamma_n(4))   # 1 - 1/e within 4 roundings
+        ok = conclusion_of(at_most(ratio * oval, gval, scale, err, tol=tol))
         if oval > 0:
             ratios.append(gval / oval)
         gaps.append(oval - gval)

@@ -43,7 +43,8 @@ from apverify.bounds import conjectured_greedy_bellman_ratio, greedy_bellman_rat
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.setfun import gamma_n
-from proofs_checks._rounding import at_most, difference_error, scaled_error, tree_rounding, value_error
+from proofs_checks._rounding import at_most, tree_rounding, value_error
+from proofs_checks._rounding import ratio_error as rounding_ratio_error
 from proofs_checks._common import (PolicySpec, SHIFTS, assumed, beliefs_and_policies, fl, lattice_check,
                                    policy_values, q_cases, reject_options, reward_floor, shift_amount,
                                    shift_weight, refute_by_construction, switching_policy_monotonicity,
@@ -90,11 +91,9 @@ def ratio_error(t: int) -> float:
 def bound_errors(model, t: int, a, g, shift: float, ratio: float, *, terminal=None):
     r"""Per belief, a proven bound on the rounding of :math:`r\hat a - \hat g` for shifted tree values
     a = V*_t + c W_t, g = V^G_t + c W_t with t decisions (both computed values' errors, the product by the
-    computed r and the subtraction; :mod:`proofs_checks._rounding`), or ``None`` where the reward's
-    rounding is not derived."""
-    r_t = tree_rounding(model, t, terminal=terminal)
-    ea, eg = value_error(r_t, a, shift=shift, t=t), value_error(r_t, g, shift=shift, t=t)
-    return difference_error(scaled_error(ea, a, ratio, ratio_error(t)), eg, ratio * np.asarray(a, float), g)
+    computed r and the subtraction; :func:`proofs_checks._rounding.ratio_error`), or ``None`` where the
+    reward's rounding is not derived."""
+    return rounding_ratio_error(tree_rounding(model, t, terminal=terminal), t, a, g, shift, ratio, ratio_error(t))
 
 
 def _all_of(values):

@@ -30,8 +30,8 @@ from apverify.bounds import eps_prime, theorem7_bound
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy
-from apverify.setfun import UNIT_ROUNDOFF, gamma_n
-from proofs_checks._rounding import difference_error, scaled_error, tree_rounding, value_error
+from apverify.setfun import gamma_n
+from proofs_checks._rounding import ratio_error, tree_rounding
 from proofs_checks._approx import approximate, eta_for
 from proofs_checks._common import (assumed, belief_set, beliefs_and_policies, fl, lattice_check, policy_set, q_cases,
                                    reject_options, reward_floor, shift_amount, shift_weight)
@@ -52,14 +52,8 @@ def _lower_errors(model, t, a, gr, s, bnd, K, terminal):
     of non-negative terms with at most 3K + 11t + 17 factors added per step, within
     :math:`\gamma_{t(3K+11t+17)}`), the product, the subtraction of d_t and the comparison's subtraction.
     ε is taken as given (the bound is a function of it). ``None`` where the rounding is not derived."""
-    r_t = tree_rounding(model, t, terminal=terminal)
-    ea, eg = value_error(r_t, a, shift=s, t=t), value_error(r_t, gr, shift=s, t=t)
-    if ea is None:
-        return None
-    ca = bnd.ratio * np.asarray(a, float)
-    e_lower = (scaled_error(ea, a, bnd.ratio, gamma_n(11 * t)) + gamma_n(t * (3 * K + 11 * t + 17)) * abs(bnd.offset)
-               + UNIT_ROUNDOFF * np.abs(ca - bnd.offset))
-    return difference_error(e_lower, eg, ca - bnd.offset, gr)
+    return ratio_error(tree_rounding(model, t, terminal=terminal), t, a, gr, s, bnd.ratio, gamma_n(11 * t),
+                       bnd.offset, gamma_n(t * (3 * K + 11 * t + 17)))
 
 
 def _compare(model, B, table, shift, eps_by_t, K, terminal):
