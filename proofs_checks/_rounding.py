@@ -181,9 +181,12 @@ def ops_for(error, scale) -> int | None:
     r"""The smallest n (power of two above the ceiling) with
     ``rounding_floor(max(1, |scale|), n, 2)`` :math:`= (2\gamma_n + \gamma_1)\,2\,s \ge` ``error``,
     the operation count that makes :func:`apverify.setfun.decide_at_most`'s floor at least a proven
-    bound on the compared difference's error; ``None`` passes (setfun's default)."""
-    if error is None:
+    bound on the compared difference's error; ``None`` or NaN passes (setfun's default), an infinite
+    error gives an infinite floor."""
+    if error is None or math.isnan(float(error)):
         return None
+    if math.isinf(float(error)):
+        return int(1 / UNIT_ROUNDOFF)          # gamma_n = inf: nothing is finer than an unbounded error
     s, e = max(1.0, abs(float(scale))), float(error)
     need = e / (4.0 * s)
     n = max(1, int(math.ceil(need / UNIT_ROUNDOFF)) + 1)

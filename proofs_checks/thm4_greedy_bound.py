@@ -70,14 +70,14 @@ def greedy_bound_table(model, beliefs, horizon: int, *, terminal=None, inject=No
     return out
 
 
-def _all_at_most(lhs, rhs, scale, error=None):
+def _all_at_most(lhs, rhs, scale, error=None, tol=None):
     """``lhs <= rhs`` at every belief, three-valued (:func:`apverify.setfun.decide_at_most`, tolerance
     1e-10 relative to max(1, |V*_t(b)|)): ``False`` if it fails beyond the band at some belief, ``None``
     if it is undecided at some belief and fails at none, else ``True``. ``error`` (per belief): a proven
     bound on the rounding of lhs − rhs (:mod:`proofs_checks._rounding`), below which no failure counts;
     ``None``: setfun's default floor."""
     err = [None] * len(lhs) if error is None else np.broadcast_to(np.asarray(error, float), np.shape(lhs))
-    st = {at_most(float(x), float(y), float(s), e) for x, y, s, e in zip(lhs, rhs, scale, err)}
+    st = {at_most(float(x), float(y), float(s), e, tol=tol) for x, y, s, e in zip(lhs, rhs, scale, err)}
     return False if "fails" in st else (None if "undecided" in st else True)
 
 
@@ -102,12 +102,14 @@ def _all_of(values):
     return False if any(v is False for v in values) else (None if any(v is None for v in values) else True)
 
 
-def shifted_comparison(model, beliefs, table: dict, shift: float, *, terminal=None) -> dict:
+def shifted_comparison(model, beliefs, table: dict, shift: float, *, terminal=None, tol=None) -> dict:
     r"""Eq. ``bound`` for ρ + ``shift``: per t the smallest ratio :math:`V^G/V^*` over beliefs with
     :math:`V^* > 0` (``ratio_by_t``), the largest over beliefs with :math:`V^* < 0`
     (``loss_factor_negative_by_t``, ≥ 1: there the loss shows as a ratio above 1), whether
     :math:`V^G \ge (1-e^{-1})^{2t} V^*` (and :math:`(1-e^{-1})^t`) held at every belief, and the worst
-    belief (smallest margin :math:`V^G - (1-e^{-1})^{2t}V^*`)."""
+    belief (smallest margin :math:`V^G - (1-e^{-1})^{2t}V^*`). Each comparison's floor is at least its proven
+    rounding (:func:`bound_errors`); ``tol`` (default 1e-10, the claim's ``tolerance``) is not the check's
+    ``-o tol``, which applies to the hypotheses' lattice checks."""
     ratio_by_t, neg_by_t, held_by_t, tight_by_t, worst = {}, {}, {}, {}, None
     min_value = math.inf
     for t, (vs, vg) in table.items():
@@ -116,8 +118,9 @@ def shifted_comparison(model, beliefs, table: dict, shift: float, *, terminal=No
         min_value = min(min_value, float(a.min()), float(g.min()))
         bound, tight = greedy_bellman_ratio(t), conjectured_greedy_bellman_ratio(t)
         margin = g - bound * a
-        held_by_t[str(t)] = _all_at_most(bound * a, g, a, bound_errors(model, t, a, g, s, bound, terminal=terminal))
-        tight_by_t[str(t)] = _all_at_most(tight * a, g, a, bound_errors(model, t, a, g, s, tight, terminal=terminal))
+        held_by_t[str(t)] = _all_at_most(bound * a, g, a, bound_errors(model, t, a, g, s, bound, terminal=terminal), tol)
+        tight_by_t[str(t)] = _all_at_most(tight * a, g, a, bound_errors(model, t, a, g, s, tight, terminal=terminal),
+                                          tol)
         with np.errstate(divide="ignore", invalid="ignore"):
             r = np.where(a != 0, g / np.where(a != 0, a, 1.0), np.nan)
         ratio_by_t[str(t)] = fl(np.min(r[a > 0])) if np.any(a > 0) else None

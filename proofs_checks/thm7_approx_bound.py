@@ -56,7 +56,7 @@ def _lower_errors(model, t, a, gr, s, bnd, K, terminal):
                        bnd.offset, gamma_n(t * (3 * K + 11 * t + 17)))
 
 
-def _compare(model, B, table, shift, eps_by_t, K, terminal):
+def _compare(model, B, table, shift, eps_by_t, K, terminal, tol=None):
     """Per t: the affine bound, the margin Ṽ^G − (c_t Ṽ* − d_t) and the worst belief."""
     g = float(model.discount)
     out, worst, held = {}, None, True
@@ -67,7 +67,7 @@ def _compare(model, B, table, shift, eps_by_t, K, terminal):
         lower = bnd(a)
         margin = gr - lower
         i = int(np.argmin(margin))
-        ok = _all_at_most(lower, gr, a, _lower_errors(model, t, a, gr, s, bnd, K, terminal))
+        ok = _all_at_most(lower, gr, a, _lower_errors(model, t, a, gr, s, bnd, K, terminal), tol)
         held = _all_of([held, ok])
         out[str(t)] = {"c": fl(bnd.ratio), "d": fl(bnd.offset), "eps": fl(eps_by_t[t]), "held": ok,
                        "min_margin": fl(margin[i]), "worst_ratio": fl(np.min(gr[a > 0] / a[a > 0]))
