@@ -63,7 +63,8 @@ from proofs_checks._common import (PolicySpec, Record, beliefs_and_policies, cas
                                    lattice_check, lattice_status, lemma4_structure, per_case_verdict,
                                    policy_values, q_rows, reject_options, reward_floor, shift_amount, shift_weight)
 from proofs_checks._cases import Case
-from proofs_checks._rounding import tree_rounding
+from apverify.setfun import UNIT_ROUNDOFF, gamma_n
+from proofs_checks._rounding import at_most, mixture_rounding, ratio_error, sign_status, tree_rounding
 from proofs_checks.thm3_nemhauser import greedy_vs_optimum
 
 __all__ = ["LemmaEOptimal2", "HYPOTHESES", "greedy_backups", "eps_needed", "theorem4_eps"]
@@ -129,6 +130,14 @@ def greedy_backups(model, beliefs, t: int, spec: PolicySpec, *, shift: float = 0
     for k in ("bg_pi", "bg_star", "opt_pi"):
         out[k] = np.asarray(out[k], float)
     return out
+
+
+def _one_minus_rel(e: float, t: int) -> float:
+    r"""Relative error of the computed 1 − ε: ε = 1 − y with y = (1 − 1/e)^{2t} (Theorem 4's ε) is within
+    :math:`\gamma_{8t+4}y + u` of its value, and 1 − ε adds one rounding, so relative to 1 − ε ≈ y at most
+    :math:`\gamma_{8t+4} + 3u/(1-\varepsilon)` (a measured ε, taken as given, needs only u/(1 − ε)). At ε = 1 the
+    factor is 0 and so is the product."""
+    return gamma_n(8 * int(t) + 4) + 3 * UNIT_ROUNDOFF / max(1.0 - float(e), 1e-300)
 
 
 def _values_at(model, points, t, spec, shift, terminal):
@@ -244,7 +253,13 @@ class LemmaEOptimal2(Claim):
         scale_v = max(1.0, float(np.max(np.abs(np.r_[vp, vs]))))
         if eps_mode == "theorem4":
             e = theorem4_eps(t)
-            st = {setfun.decide_at_most((1 - e) * float(y), float(x), scale_v, tol=tol) for x, y in zip(vp, vs)}
+            # floor: values with t decisions at the beliefs and their posteriors (one update more: mixture_rounding),
+            # shifted; 1 - eps, y = (1 - 1/e)^(2t) within gamma_(8t+4) relative, then 1 - (1 - y): two roundings of
+            # at most u each, relative 2u/y more, 3u/y with the second order (proofs_checks._rounding)
+            r_pts, s_t = mixture_rounding(model, t, terminal=terminal), c * shift_weight(model, t, terminal)
+            errs = ratio_error(r_pts, t, vs, vp, s_t, 1 - e, _one_minus_rel(e, t))
+            errs = [None] * len(vp) if errs is None else errs
+            st = {at_most((1 - e) * float(y), float(x), scale_v, er, tol=tol) for x, y, er in zip(vp, vs, errs)}
             v_status = "fails" if "fails" in st else "undecided"
         else:
             e, fits = eps_needed(vp, vs)
@@ -257,8 +272,8 @@ class LemmaEOptimal2(Claim):
         sub_rows = [lattice_status(lattice_check(q_stmt[i], "submodular", tol=tol, rounding=r_t))
                     for i in range(len(B))]
         q_scale = max(1.0, float(np.nanmax(np.abs(q_stmt))))
-        nonneg = ("holds" if rho_status == "holds" else
-                  setfun.decide_at_most(-float(np.nanmin(q_stmt)), 0.0, q_scale, tol=tol))
+        nonneg = ("holds" if rho_status == "holds" else   # floor: Q_t's derived rounding, shifted
+                  sign_status(r_t, t, float(np.nanmin(q_stmt)), c * shift_weight(model, t, terminal), q_scale, tol=tol))
         if nonneg == "holds" and rho_status != "holds":
             nonneg = "undecided"   # non-negative at the checked beliefs only
 
@@ -278,8 +293,11 @@ class LemmaEOptimal2(Claim):
             n = len(posts[i])
             lhs, rhs = float(bg["bg_pi"][i]), _RATIO * (1 - e) * float(bg["bg_star"][i])
             sc = max(1.0, float(np.nanmax(np.abs(bg["Qpi"][i]))), float(np.nanmax(np.abs(bg["Qstar"][i]))))
-            ops = r_next.n_ops(sc, 2) if r_next is not None else None   # both backups have t + 1 decisions
-            ok = conclusion_of(setfun.decide_at_most(rhs, lhs, sc, tol=tol, n_ops=ops))
+            # both backups have t + 1 decisions, shifted; r = (1 - 1/e)(1 - eps): 1 - 1/e within 4 roundings
+            s1 = c * shift_weight(model, t + 1, terminal)
+            err = ratio_error(r_next, t + 1, float(bg["bg_star"][i]), lhs, s1, _RATIO * (1 - e),
+                              gamma_n(5) + _one_minus_rel(e, t))
+            ok = conclusion_of(at_most(rhs, lhs, sc, err, tol=tol))
             case = Case(t, i, np.asarray(b, float), spec, bg["Qpi"][i])
             w = case_witness(model, case, greedy_set_pi=list(mask_to_set(bg["mask_pi"][i])),
                              greedy_set_star=list(mask_to_set(bg["mask_star"][i])), BG_V_pi=lhs,
@@ -293,10 +311,13 @@ class LemmaEOptimal2(Claim):
             rhs_loc = _RATIO * (1 - e_loc) * float(bg["bg_star"][i])
             qsc = max(1.0, float(np.nanmax(np.abs(qn))))
             ph = {"rho >= 0": hyp["rho >= 0"], "eq. assum at the posteriors of a^G_*": "holds" if fits else "fails",
-                  "Q^pi_(t+1) non-negative": setfun.decide_at_most(-float(np.nanmin(qn)), 0.0, qsc, tol=tol),
+                  "Q^pi_(t+1) non-negative": sign_status(r_next, t + 1, float(np.nanmin(qn)),
+                                                         c * shift_weight(model, t + 1, terminal), qsc, tol=tol),
                   "Q^pi_(t+1) monotone": lattice_status(lattice_check(qn, "monotone", tol=tol, rounding=r_next)),
                   "Q^pi_(t+1) submodular": lattice_status(lattice_check(qn, "submodular", tol=tol, rounding=r_next))}
-            pok = conclusion_of(setfun.decide_at_most(rhs_loc, lhs, sc, tol=tol, n_ops=ops))
+            err_loc = ratio_error(r_next, t + 1, float(bg["bg_star"][i]), lhs, s1, _RATIO * (1 - e_loc),
+                                  gamma_n(5) + _one_minus_rel(e_loc, t))
+            pok = conclusion_of(at_most(rhs_loc, lhs, sc, err_loc, tol=tol))
             proof.append(Record(ph, pok, lhs - rhs_loc, dict(w, eps=fl(e_loc), bound=fl(rhs_loc)), spec.family))
             off += n
         return records, proof, e
