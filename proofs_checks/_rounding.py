@@ -80,12 +80,18 @@ import numpy as np
 from apverify.rewards import NegativeEntropy, PWLCReward
 from apverify.setfun import UNIT_ROUNDOFF, gamma_n
 
-__all__ = ["TreeRounding", "tree_rounding", "FLOOR_TEXT", "value_error", "scaled_error", "difference_error",
+__all__ = ["TreeRounding", "tree_rounding", "FLOOR_TEXT", "VALUES_FLOOR_TEXT", "value_error", "scaled_error", "difference_error",
            "ops_for", "at_most", "mixture_rounding", "worst_status", "ratio_error", "sign_status"]
 
 #: The ``floor`` line of a result's tolerance where the lattice checks use :func:`tree_rounding`.
 FLOOR_TEXT = ("rounding floor of each lattice inequality derived from the computation (proofs_checks._rounding): "
               "n_t = t(2|S| + N + Z + 3) + |S| + 2 operations per value, E_t = gamma_(n_t) W_t (R + 1) per value")
+#: The ``floor`` line where the comparisons of values and bounds (:func:`at_most`) also use it.
+VALUES_FLOOR_TEXT = ("rounding floor of each lattice inequality and each comparison of values or bounds derived from "
+                     "the computation (proofs_checks._rounding): E_t = gamma_(n_t) W_t (R + 1) per tree value with t "
+                     "decisions, n_t = t(2|S| + N + Z + 3) + |S| + 2, plus the shift's, the constants' and the "
+                     "comparison's own roundings; n = 256 operations per value where the reward's rounding is not "
+                     "derived (a rho other than -H or PWLC)")
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from apverify.bounds import chi, eps_greedy_bound, eps_greedy_bound_derived, eps_prime, nemhauser_ratio
-from apverify.setfun import gamma_n
-from proofs_checks._rounding import at_most, ratio_error, sign_status
+from apverify.setfun import UNIT_ROUNDOFF, gamma_n
+from proofs_checks._rounding import at_most, difference_error, ratio_error, sign_status
 from apverify.claims import Claim
 from apverify.errors import UsageError
 from proofs_checks._approx import approximate, eta_for
@@ -112,9 +112,13 @@ class Lemma9EpsGreedy(Claim):
             s_t = c * shift_weight(model, case.t, terminal)
             err = ratio_error(case.rounding, case.t, oval, gval, s_t, nemhauser_ratio(), gamma_n(4),
                               4.0 * chi(K) * e, gamma_n(3 * K + 4))
+            # the measured eps is a largest 4-term difference of table values: 4 (E_t + u M) + gamma_3 4 M
+            M = float(np.nanmax(np.abs(vals)))
+            e_found = (None if case.rounding is None else difference_error(
+                4 * (case.rounding.error + UNIT_ROUNDOFF * M) + gamma_n(3) * 4 * M, 0.0, found, e))
             hyp = {"non-negative": sign_status(case.rounding, case.t, float(vals.min()), s_t, sc, tol=tol),
                    "monotone": lattice_status(mono),
-                   "eps-submodular": "holds" if eps == "measured" else setfun.decide_at_most(found, e, sc, tol=tol)}
+                   "eps-submodular": "holds" if eps == "measured" else at_most(found, e, sc, e_found, tol=tol)}
             ok = conclusion_of(at_most(bound, gval, sc, err, tol=tol))
             records.append(Record(hyp, ok, gval - bound, w, case.policy.family))
         hyps, conclusion, witness, figs = per_case_verdict(records, HYPOTHESES, assume=assume)

@@ -56,6 +56,7 @@ import numpy as np
 
 from apverify import setfun
 from apverify.beliefs import update
+from proofs_checks._rounding import VALUES_FLOOR_TEXT
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.setfun import mask_to_set
@@ -159,7 +160,8 @@ class LemmaEOptimal2(Claim):
                  "(B^G V*_t)(b) (Lemma eoptimal2)")
     reference = "Appendix, results from subsection 6.1, Lemma eoptimal2 (used in the proof of Theorem 4)"
     tolerance = {"value": 1e-10, "kind": "relative",
-                 "applies_to": "B^G V^pi_t(b) - (1-1/e)(1-eps) B^G V*_t(b) and eq. assum, scaled by max(1, |Q|)"}
+                 "applies_to": "B^G V^pi_t(b) - (1-1/e)(1-eps) B^G V*_t(b) and eq. assum, scaled by max(1, |Q|)",
+                 "floor": VALUES_FLOOR_TEXT}
 
     def default_instances(self):
         return ["ring:cells=3,k=1", "ring:cells=4,k=2", "ring:cells=4,k=1,p=0.9,stay=1.0"]

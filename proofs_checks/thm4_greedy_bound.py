@@ -40,6 +40,7 @@ import numpy as np
 
 from apverify import setfun
 from apverify.bounds import conjectured_greedy_bellman_ratio, greedy_bellman_ratio
+from proofs_checks._rounding import VALUES_FLOOR_TEXT
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.setfun import gamma_n
@@ -206,7 +207,8 @@ class Theorem4GreedyBound(Claim):
                  "then for all b V^G_t(b) >= (1 - e^-1)^{2t} V*_t(b) (Theorem 4, eq. bound)")
     reference = "Section 6.1, Theorem 4 (th:bound); appendix Lemma eoptimal2 and Corollary Lemma1"
     tolerance = {"value": 1e-10, "kind": "relative",
-                 "applies_to": "V^G_t(b) - (1-1/e)^{2t} V*_t(b) >= -1e-10 max(1, |V*_t(b)|)"}
+                 "applies_to": "V^G_t(b) - (1-1/e)^{2t} V*_t(b) >= -1e-10 max(1, |V*_t(b)|)",
+                 "floor": VALUES_FLOOR_TEXT}
 
     def default_instances(self):
         return [f"ring:cells={n},k={k}" for n in (3, 4, 5) for k in (1, 2, 3) if k <= n]

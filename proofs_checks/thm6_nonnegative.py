@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from apverify.bounds import entropy_shift, nonnegativity_shift
+from proofs_checks._rounding import VALUES_FLOOR_TEXT
 from apverify.claims import Claim
 from apverify.errors import UsageError
 from apverify.independence import decide_multistep_ci, reading_steps
@@ -141,7 +142,8 @@ class Theorem6Nonnegative(Claim):
                            witness=witness, notes=notes, conclusion_text=text, beliefs=len(B), belief_set=B)
 
     tolerance = {"value": 1e-10, "kind": "relative",
-                 "applies_to": "V^G_t(b) - (1-1/e)^{2t} V*_t(b) >= -1e-10 max(1, |V*_t(b)|)"}
+                 "applies_to": "V^G_t(b) - (1-1/e)^{2t} V*_t(b) >= -1e-10 max(1, |V*_t(b)|)",
+                 "floor": VALUES_FLOOR_TEXT}
 
 
 def bounded_check(claim, model, B, *, horizon, seed, shift, terminal, assume, budget_seconds, quiet):

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from apverify.bounds import eps_prime, theorem7_bound
+from proofs_checks._rounding import VALUES_FLOOR_TEXT
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy
@@ -89,7 +90,8 @@ class Theorem7ApproxBound(Claim):
                  "V^pi_t is convex for all pi, t, and z^{t:k} is conditionally independent given s^k "
                  "(Theorem 7); measured as V~G_t >= (1-1/e)^{2t} V~*_t - d_t (apverify.bounds.theorem7_bound)")
     reference = "Section 6.3, Theorem 7 (th:approx-bound); appendix Lemmas etasubmod and oneappG"
-    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "V~G_t - (c_t V~*_t - d_t), scaled by max(1, |V~*_t|)"}
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "V~G_t - (c_t V~*_t - d_t), scaled by max(1, |V~*_t|)",
+                 "floor": VALUES_FLOOR_TEXT}
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eps="lemma", eta="paper",
               shift="corrected", policies="proof", n_open_loop=2, n_adaptive=2, n_pairs=40, tol=None,
