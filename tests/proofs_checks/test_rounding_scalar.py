@@ -194,3 +194,18 @@ def test_other_rho_keeps_the_documented_default():
     m = with_reward(from_spec("ring:cells=3,k=1"), ExpressionReward("-sum(b*(1-b))", 3), " [quadratic]")
     assert tree_rounding(m, 2) is None and _rounding.value_error(None, 1.0) is None
     assert "ExpressionReward" in _rounding.__doc__
+
+
+def test_without_the_derived_count_the_fixed_floor_hides_a_real_failure(monkeypatch):
+    """Negative control: with setfun's fixed n = 256 (ops_for mutated to None), a failure of twice the derived
+    floor at ring:cells=3,k=1, t = 2 lies below the fixed floor (about 1.1e-13) and is not reported — the
+    derivation, not the tolerance, is what reports it."""
+    m, t, shift = from_spec("ring:cells=3,k=1"), 2, np.log(3)
+    B, _, s, r = _bound_table(m, t, 0.0, shift)
+    a = np.asarray(tree_values(m, B, t, "optimal"), float) + s
+    floor = float(bound_errors(m, t, a, r * a, s, r)[0])
+    assert 2 * floor < rounding_floor(max(1.0, float(a[0])), 256, 2)
+    _, table, _, _ = _bound_table(m, t, 2 * floor, shift)
+    assert shifted_comparison(m, B, table, shift, tol=TINY_TOL)["held"] is False
+    monkeypatch.setattr(_rounding, "ops_for", lambda error, scale: None)
+    assert shifted_comparison(m, B, table, shift, tol=TINY_TOL)["held"] is True
