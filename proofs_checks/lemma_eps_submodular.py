@@ -41,7 +41,8 @@ from apverify.claims import Claim
 from apverify.errors import UsageError
 from proofs_checks._approx import ETA_MODES, approximate, eta_for
 from apverify import setfun
-from proofs_checks._rounding import tree_rounding
+from apverify.setfun import UNIT_ROUNDOFF
+from proofs_checks._rounding import at_most, tree_rounding
 from proofs_checks._common import (Case, Record, beliefs_and_policies, case_witness, conclusion_of, fl, lattice_check,
                                    lattice_status, per_case_verdict, q_rows, reject_options, sensor_lattices)
 
@@ -53,8 +54,22 @@ __all__ = ["LemmaEpsSubmodular", "HYPOTHESES", "paired_cases"]
 HYPOTHESES = ("Q^pi_t submodular", "|V^pi_{t-1} - V~^pi_{t-1}| <= eta")
 
 
+def _post_error(model, approx, t, terminal, big, drho, g):
+    r"""A proven bound on the rounding of :math:`|(Q_t - \tilde Q_t) - \Delta\rho|/\gamma` (the posterior value
+    error) from the tree values' derived errors (:mod:`proofs_checks._rounding`): E_t of both models, E_0 (ρ's
+    own rounding) of both, the three subtractions, the division; ``None`` where either is not derived."""
+    r_q, r_qt = tree_rounding(model, t, terminal=terminal), tree_rounding(approx, t, terminal=terminal)
+    r_0, r_0t = tree_rounding(model, 0), tree_rounding(approx, 0)
+    if None in (r_q, r_qt, r_0, r_0t):
+        return None
+    u = UNIT_ROUNDOFF
+    num = r_q.error + r_qt.error + r_0.error + r_0t.error + u * (4 * big + 3 * abs(drho))
+    return num * (1 + 1e-6) / g + u * (2 * big + abs(drho)) / g
+
+
 def paired_cases(model, approx, beliefs, horizon, specs, *, terminal=None, inject=None):
-    """Yield (spec, t, i, movement, Q row, Q~ row, posterior value error) over the sensor lattice."""
+    """Yield (spec, t, i, movement, Q row, Q~ row, posterior value error, Δρ(b_i), largest |Q|, |Q~| of the
+    belief's row) over the sensor lattice."""
     g = float(model.discount)
     drho = (np.asarray(model.belief_reward.value(beliefs), float)
             - np.asarray(approx.belief_reward.value(beliefs), float))
@@ -64,8 +79,9 @@ def paired_cases(model, approx, beliefs, horizon, specs, *, terminal=None, injec
             Qt, _ = q_rows(approx, beliefs, t, spec, terminal=terminal, inject=inject, name="Qtilde")
             for i in range(len(beliefs)):
                 post_err = np.abs((Q[i] - Qt[i]) - drho[i]) / g
+                big = float(np.nanmax(np.abs(np.r_[Q[i], Qt[i]])))
                 for (m, q), (_, qt) in zip(sensor_lattices(model, Q[i]), sensor_lattices(model, Qt[i])):
-                    yield spec, t, i, m, q, qt, float(np.nanmax(post_err)), float(drho[i])
+                    yield spec, t, i, m, q, qt, float(np.nanmax(post_err)), float(drho[i]), big
 
 
 class LemmaEpsSubmodular(Claim):
@@ -115,7 +131,7 @@ class LemmaEpsSubmodular(Claim):
         reward_ok = True
         records, by_t, by_mode, greedy_err = [], {}, {m: {"violations": 0, "value_hypothesis_refuted": 0}
                                                       for m in ETA_MODES}, {}
-        for spec, t, i, m, q, qt, post_err, drho in paired_cases(model, approx, B, horizon, specs,
+        for spec, t, i, m, q, qt, post_err, drho, big in paired_cases(model, approx, B, horizon, specs,
                                                                   terminal=terminal, inject=inject):
             e = eta_for(eta, eta_rho, g, t)
             allowed = eps_prime(g, e)
@@ -127,7 +143,7 @@ class LemmaEpsSubmodular(Claim):
             proven = spec.kind != "greedy" and e >= eta_for("horizon", eta_rho, g, t) * (1 - 1e-12)
             # the error at the posteriors is a lower bound on the sup norm: above eta (beyond the
             # tolerance band) it refutes the hypothesis; the certificate proves it for a fixed policy or V*
-            measured = setfun.decide_at_most(post_err, e, max(abs(e), 1.0))
+            measured = at_most(post_err, e, max(abs(e), 1.0), _post_error(model, approx, t, terminal, big, drho, g))
             value_status = "fails" if measured == "fails" else ("holds" if proven else "undecided")
             reward_ok &= bool(eta_rho <= e * (1 + 1e-12))
             hyp = {HYPOTHESES[0]: lattice_status(sub), HYPOTHESES[1]: value_status}

@@ -209,3 +209,18 @@ def test_without_the_derived_count_the_fixed_floor_hides_a_real_failure(monkeypa
     assert shifted_comparison(m, B, table, shift, tol=TINY_TOL)["held"] is False
     monkeypatch.setattr(_rounding, "ops_for", lambda error, scale: None)
     assert shifted_comparison(m, B, table, shift, tol=TINY_TOL)["held"] is True
+
+
+def test_lemma8_posterior_error_floor_grows_and_decides():
+    """Lemma 8's measured posterior error |(Q - Q~) - drho| / gamma against eta: its floor grows with t, and a
+    measured error of eta plus twice the floor is a refutation while eta plus half of it is not."""
+    from proofs_checks._approx import approximate
+    from proofs_checks.lemma_eps_submodular import _post_error
+
+    m = from_spec("ring:cells=3,k=1")
+    approx, _, _ = approximate(m, "per-state:2", 0)
+    errs = [_post_error(m, approx, t, None, 2.0, 0.1, float(m.discount)) for t in (1, 2, 3)]
+    assert errs[0] < errs[1] < errs[2]
+    eta = 0.05
+    assert at_most(eta + 2 * errs[1], eta, 1.0, errs[1], tol=TINY_TOL) == "fails"
+    assert at_most(eta + 0.5 * errs[1], eta, 1.0, errs[1], tol=TINY_TOL) == "holds"
