@@ -42,7 +42,7 @@ shift a check adds is one more rounding of at most uM per value). :meth:`TreeRou
 operation count that makes :func:`~apverify.setfun.rounding_floor` at least that bound for a table of
 magnitude M, so the lattice checks of :mod:`apverify.setfun` use it unchanged.
 
-**Scalar comparisons of values** (Theorems 3, 4, 6, 7, matroid-greedy, Lemma 9 and Lemma eoptimal2: their
+**Scalar comparisons of values** (Theorems 3, 4, 6, 7, matroid-greedy, Lemmas 8, 9 and eoptimal2: their
 conclusions and Q's sign; the convexity gaps).
 A comparison :math:`x \le y` of two computed quantities is decided on the float difference
 :math:`\hat x - \hat y`, whose error is at most :math:`e_x + e_y + u(|\hat x| + |\hat y|)` (each
