@@ -181,9 +181,10 @@ def test_tree_and_naive_tree_differ_by_at_most_the_derived_bound(states, sensors
     r = greedy_bellman_ratio(t)
     err = ratio_error(r_t, t, a, a, 0.0, r, gamma_n(8 * t + 4))
     assert np.all(np.abs((r * a - a) - (r * b - b)) <= 2 * err)
-    # the at_most decisions of the two agree wherever the gap is beyond both floors
-    for x, y, e in zip(r * a, a, err):
-        assert at_most(x, y, abs(y), e) in ("holds", "fails", "undecided")
+    # so a decision taken on either computation agrees where the gap is beyond twice the floor
+    for x, y, e, xn, yn in zip(r * a, a, err, r * b, b):
+        if abs(x - y) > 2 * e and abs(x - y) > 1e-8 * max(1.0, abs(y)):
+            assert at_most(x, y, abs(y), e) == at_most(xn, yn, abs(yn), e)
 
 
 def test_other_rho_keeps_the_documented_default():
