@@ -27,9 +27,12 @@ from __future__ import annotations
 import numpy as np
 
 from apverify.bounds import eps_prime, theorem7_bound
+from proofs_checks._rounding import VALUES_FLOOR_TEXT
 from apverify.claims import Claim, Hypothesis
 from apverify.errors import UsageError
 from apverify.rewards import NegativeEntropy
+from apverify.setfun import gamma_n
+from proofs_checks._rounding import ratio_error, tree_rounding
 from proofs_checks._approx import approximate, eta_for
 from proofs_checks._common import (assumed, belief_set, beliefs_and_policies, fl, lattice_check, policy_set, q_cases,
                                    reject_options, reward_floor, shift_amount, shift_weight)
@@ -42,7 +45,19 @@ __all__ = ["Theorem7ApproxBound", "EPS_MODES"]
 EPS_MODES = ("lemma", "measured")
 
 
-def _compare(model, B, table, shift, eps_by_t, K, terminal):
+def _lower_errors(model, t, a, gr, s, bnd, K, terminal):
+    r"""Per belief, a proven bound on the rounding of :math:`(c_t\hat a - d_t) - \hat g` for shifted tree
+    values with t decisions (:mod:`proofs_checks._rounding`): both values' errors, the computed c_t's and
+    d_t's relative errors (:func:`apverify.bounds.theorem7_bound`'s recursion: c_t within
+    :math:`\gamma_{11t}`, one power of a constant within 4 roundings and one product per step; d_t, a sum
+    of non-negative terms with at most 3K + 11t + 17 factors added per step, within
+    :math:`\gamma_{t(3K+11t+17)}`), the product, the subtraction of d_t and the comparison's subtraction.
+    ε is taken as given (the bound is a function of it). ``None`` where the rounding is not derived."""
+    return ratio_error(tree_rounding(model, t, terminal=terminal), t, a, gr, s, bnd.ratio, gamma_n(11 * t),
+                       bnd.offset, gamma_n(t * (3 * K + 11 * t + 17)))
+
+
+def _compare(model, B, table, shift, eps_by_t, K, terminal, tol=None):
     """Per t: the affine bound, the margin Ṽ^G − (c_t Ṽ* − d_t) and the worst belief."""
     g = float(model.discount)
     out, worst, held = {}, None, True
@@ -53,7 +68,7 @@ def _compare(model, B, table, shift, eps_by_t, K, terminal):
         lower = bnd(a)
         margin = gr - lower
         i = int(np.argmin(margin))
-        ok = _all_at_most(lower, gr, a)
+        ok = _all_at_most(lower, gr, a, _lower_errors(model, t, a, gr, s, bnd, K, terminal), tol)
         held = _all_of([held, ok])
         out[str(t)] = {"c": fl(bnd.ratio), "d": fl(bnd.offset), "eps": fl(eps_by_t[t]), "held": ok,
                        "min_margin": fl(margin[i]), "worst_ratio": fl(np.min(gr[a > 0] / a[a > 0]))
@@ -75,7 +90,8 @@ class Theorem7ApproxBound(Claim):
                  "V^pi_t is convex for all pi, t, and z^{t:k} is conditionally independent given s^k "
                  "(Theorem 7); measured as V~G_t >= (1-1/e)^{2t} V~*_t - d_t (apverify.bounds.theorem7_bound)")
     reference = "Section 6.3, Theorem 7 (th:approx-bound); appendix Lemmas etasubmod and oneappG"
-    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "V~G_t - (c_t V~*_t - d_t), scaled by max(1, |V~*_t|)"}
+    tolerance = {"value": 1e-10, "kind": "relative", "applies_to": "V~G_t - (c_t V~*_t - d_t), scaled by max(1, |V~*_t|)",
+                 "floor": VALUES_FLOOR_TEXT}
 
     def check(self, model, *, horizon=2, seed=0, beliefs=3, tangents="per-state:2", eps="lemma", eta="paper",
               shift="corrected", policies="proof", n_open_loop=2, n_adaptive=2, n_pairs=40, tol=None,
