@@ -103,7 +103,6 @@ def literal_feature_dependence(model, spec, belief, horizon: int, steps: int) ->
     H = _histories(model, spec, belief, horizon, steps, cache)
     names = element_names(model)
     keys = sorted(H[0][1]) if H else []
-    S = model.n_states
     ps = np.sum([a for a, _, _ in H], axis=0)
     best = {"dependence": 0.0}
     for fa, fb in combinations(keys, 2):
