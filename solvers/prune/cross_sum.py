@@ -16,6 +16,12 @@ __all__ = ["prune_cross_sum"]
 RR_BATCH = 64
 #: Reuse each certificate of r ≤ 0 for the other open pairs of its row and column.
 RR_SKIP = True
+#: How: "batch" — the certificates of a batch of LPs tested together after the batch's verdicts,
+#: one vectorised pass over every (certificate, open pair of its row or column); "each" — one
+#: certificate at a time as its verdict comes, narrowed state by state (session 9). The same
+#: pairs are dropped either way (a mark only ever drops an open pair, and a pair of the batch
+#: itself gets its own verdict first); only the count of skips can differ.
+RR_REUSE = "batch"
 
 
 def _gaps(P: np.ndarray, V: np.ndarray):
@@ -222,6 +228,7 @@ class _RegionPairs:
         ok = done & (tot > 0) & np.isfinite(tot)
         bs = bs / np.where(ok, tot, 1.0)[:, None]
         rgap = np.minimum(_own_gaps(bs, L, ls), _own_gaps(bs, M, ms))
+        certs: list = []
         for t, (ell, m) in enumerate(zip(ls.tolist(), ms.tolist())):
             if ok[t]:
                 if rgap[t] > eps:
@@ -233,7 +240,10 @@ class _RegionPairs:
                     decided[ell, m] = -1
                     if RR_SKIP:
                         c = sup[t]
-                        self._reuse(ell, m, c[c >= 0], lams[t][c >= 0])
+                        if RR_REUSE == "batch":
+                            certs.append(self._certificate(ell, m, c[c >= 0], lams[t][c >= 0]))
+                        else:
+                            self._reuse(ell, m, c[c >= 0], lams[t][c >= 0])
                     continue
                 if bound <= eps + CERT_SLACK * scale:
                     # the pairs of the certificate's support: L_k ↔ (k, m), block row q ↔ (ℓ, l)
@@ -242,13 +252,13 @@ class _RegionPairs:
                     continue
             self.fallbacks += 1          # not finished, or its answer does not certify
             self.rest.append((int(ell), m))
+        if certs:
+            self._reuse_all(certs)
 
-    def _reuse(self, ell, m, c, lam) -> None:
-        """A certificate of r ≤ 0 for (ℓ, m) — λ on L ∖ {ℓ} (weight t, Σ λ_k L_k = u) and on the
-        block (Σ λ_l (β_l − β_m) = v) with t L_ℓ − u − v ≤ 0 — is one for every open (ℓ', m)
-        with ℓ' outside its support and t L_ℓ' ≤ u + v, and for every open (ℓ, m') with m' outside
-        its support and (1 − t) β_m' ≤ u + Σ λ_l β_l − t L_ℓ (the same λ, componentwise)."""
-        L, M, S, nL, decided = self.L, self.M, self.S, self.nL, self.decided
+    def _certificate(self, ell, m, c, lam):
+        """(ℓ, m, t, u + v, u + Σ λ_l β_l − t L_ℓ, L support, block support) of a certificate of
+        r ≤ 0 for (ℓ, m), in :meth:`_reuse`'s notation."""
+        L, M, S, nL = self.L, self.M, self.S, self.nL
         lam = lam / lam.sum()
         isL = c < nL                              # columns: L (ℓ masked out), then the block M + (L_ℓ − β_m)
         cL, lamL = c[isL], lam[isL]
@@ -258,8 +268,53 @@ class _RegionPairs:
         u = lamL @ L[cL] if len(cL) else np.zeros(S)
         wB = lamB @ M[ql] if len(ql) else np.zeros(S)
         v = wB - lamB.sum() * M[m]
-        for col, coef, VT_, rhs, axis in ((True, tw, self.LT, u + v, cL),
-                                           (False, 1.0 - tw, self.MT, u + wB - tw * L[ell], ql)):
+        return ell, m, tw, u + v, u + wB - tw * L[ell], cL, ql
+
+    def _reuse_all(self, certs) -> None:
+        """:meth:`_reuse` for the certificates of one batch at once: every (certificate, open pair
+        of its column outside its L support) and (certificate, open pair of its row outside its
+        block support), tested together with :meth:`_reuse`'s inequalities and floats."""
+        decided, S = self.decided, self.S
+        ells = np.array([c[0] for c in certs], dtype=np.intp)
+        ms = np.array([c[1] for c in certs], dtype=np.intp)
+        tw = np.array([c[2] for c in certs])
+        rc = np.array([c[3] for c in certs])
+        rr = np.array([c[4] for c in certs])
+        open_c = decided[:, ms].T == 0                       # (k, nL): open pairs (ℓ', m_t)
+        open_r = decided[ells, :] == 0                       # (k, nM): open pairs (ℓ_t, m')
+        for t, c in enumerate(certs):
+            open_c[t, c[5]] = False                          # the certificate's own support
+            open_r[t, c[6]] = False
+        hits = []
+        for op, coef, VT_, rhs, col in ((open_c, tw, self.LT, rc, True), (open_r, 1.0 - tw, self.MT, rr, False)):
+            ti, j = np.nonzero(op)
+            order = np.argsort(rhs, axis=1)                  # each certificate's tightest states first
+            for step in range(S):
+                if not ti.size:
+                    break
+                st = order[ti, step]
+                ok = coef[ti] * VT_[st, j] <= rhs[ti, st]
+                ti, j = ti[ok], j[ok]
+            if ti.size:
+                hits.append((j, ms[ti]) if col else (ells[ti], j))
+        if not hits:
+            return
+        hl = np.concatenate([h[0] for h in hits])
+        hm = np.concatenate([h[1] for h in hits])
+        flat = sorted_unique(hl * self.nM + hm)
+        hl, hm = flat // self.nM, flat % self.nM
+        new = decided[hl, hm] == 0
+        decided[hl[new], hm[new]] = -1
+        self.skipped += int(new.sum())
+
+    def _reuse(self, ell, m, c, lam) -> None:
+        """A certificate of r ≤ 0 for (ℓ, m) — λ on L ∖ {ℓ} (weight t, Σ λ_k L_k = u) and on the
+        block (Σ λ_l (β_l − β_m) = v) with t L_ℓ − u − v ≤ 0 — is one for every open (ℓ', m)
+        with ℓ' outside its support and t L_ℓ' ≤ u + v, and for every open (ℓ, m') with m' outside
+        its support and (1 − t) β_m' ≤ u + Σ λ_l β_l − t L_ℓ (the same λ, componentwise)."""
+        decided = self.decided
+        _, _, tw, rc, rr, cL, ql = self._certificate(ell, m, c, lam)
+        for col, coef, VT_, rhs, axis in ((True, tw, self.LT, rc, cL), (False, 1.0 - tw, self.MT, rr, ql)):
             open_ = (decided[:, m] if col else decided[ell, :]) == 0
             if axis.size:
                 open_[axis] = False                  # the certificate's own support
