@@ -287,9 +287,13 @@ class _RegionPairs:
             open_r[t, c[6]] = False
         hits = []
         for op, coef, VT_, rhs, col in ((open_c, tw, self.LT, rc, True), (open_r, 1.0 - tw, self.MT, rr, False)):
-            ti, j = np.nonzero(op)
             order = np.argsort(rhs, axis=1)                  # each certificate's tightest states first
-            for step in range(S):
+            kk = np.arange(len(certs))
+            for step in range(min(2, S)):                    # the first two states on the dense (k, n) table
+                st = order[:, step]
+                op &= coef[:, None] * VT_[st] <= rhs[kk, st][:, None]
+            ti, j = np.nonzero(op)
+            for step in range(min(2, S), S):
                 if not ti.size:
                     break
                 st = order[ti, step]
