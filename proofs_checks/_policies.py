@@ -140,7 +140,9 @@ class MyopicPolicy:
         from solvers.symmetry import masks_of, set_of
 
         n, m, N = len(B), len(self.actions), sym.n_sensors
-        masks = masks_of(self.actions)
+        if getattr(self, "_masks", None) is None:
+            self._masks = masks_of(self.actions)
+        masks = self._masks
         P = predict(B, np.asarray(self.model.transition(()), float))
         lab, pos = sym.classes(B)
         V = np.empty((n, m))

@@ -563,20 +563,22 @@ class BoundsEngine:
         groups = [(set_of(m, N), uniq[a:b, 1].astype(np.intp)) for m, a, b in zip(um.tolist(), first, ends)]
         return groups, inv.reshape(-1)
 
+    def _feasible_masks(self) -> np.ndarray:
+        """Bit masks of every feasible sensor set (computed once; symmetry needs N ≤ 62)."""
+        if getattr(self, "_fmasks", None) is None:
+            self._fmasks = np.concatenate([masks_of(b) for b in self.kernel.feasible_blocks(block=4096)])
+        return self._fmasks
+
     def _optimal_orbits(self, B, t, depth, L, U):
         """V* over one set per orbit of the automorphisms that fix each belief (part 5)."""
         n, k = len(B), self.kernel
-        n_sets = sum(math.comb(k.n_sensors, j) for j in k.sizes)
-        chunk = max(1, 2 ** 22 // max(1, n_sets * k.n_sensors))
+        chunk = max(1, 2 ** 22 // max(1, len(self._feasible_masks()) * k.n_sensors))
         for lo in range(0, n, chunk):
             rows_c = np.arange(lo, min(n, lo + chunk))
             lab, pos = self.symmetry.classes(B[rows_c])
-            rs, ms = [], []
-            for block in k.feasible_blocks(block=4096):
-                mk = masks_of(block)
-                rs.append(np.repeat(np.arange(len(rows_c)), len(mk)))
-                ms.append(np.tile(mk, len(rows_c)))
-            groups, _ = self._orbit_groups(lab, pos, np.concatenate(rs), np.concatenate(ms))
+            mk = self._feasible_masks()
+            groups, _ = self._orbit_groups(lab, pos, np.repeat(np.arange(len(rows_c)), len(mk)),
+                                           np.tile(mk, len(rows_c)))
             groups = [(a, rows_c[r]) for a, r in groups]
             for (a, rows), (lq, uq) in zip(groups, self._q_groups(B, groups, t, "optimal", depth)):
                 L[rows] = np.maximum(L[rows], lq)

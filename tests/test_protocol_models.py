@@ -90,14 +90,20 @@ def _vi(model, h=4):
     return ExactVISolver(h).solve(model)
 
 
+def _assert_same_policies(a, b):
+    """Both results hold the same α-vectors with the same actions, step by step, bit for bit."""
+    assert len(a.policies) == len(b.policies)
+    for p, q in zip(a.policies, b.policies):
+        np.testing.assert_array_equal(q.vectors, p.vectors)
+        assert q.actions == p.actions
+
+
 @pytest.mark.parametrize("name", ["tiger.95.POMDP", "ring"])
 def test_exact_vi_vectors_are_the_built_in_models(name, tiger):
     m = tiger if name != "ring" else exact_ring(3, 1)      # a sensor model with a PWLC ρ, flattened
     a, b = _vi(m), _vi(ProtocolCopy(m))
     assert a.params["terminal"] == b.params["terminal"]
-    for p, q in zip(a.policies, b.policies):
-        np.testing.assert_array_equal(q.vectors, p.vectors)
-        assert q.actions == p.actions
+    _assert_same_policies(a, b)
     bad = _vi(ProtocolCopy(m, perturb=0.1))
     assert not all(np.array_equal(p.vectors, q.vectors) for p, q in zip(a.policies, bad.policies))
 
@@ -109,9 +115,7 @@ def test_pbvi_is_the_built_in_models(ring, maximizer):
 
     a, b = run(ring), run(ProtocolCopy(ring))
     assert b.stats["value_b0"] == a.stats["value_b0"]
-    for p, q in zip(a.policies, b.policies):
-        np.testing.assert_array_equal(q.vectors, p.vectors)
-        assert q.actions == p.actions
+    _assert_same_policies(a, b)
     bad = run(ProtocolCopy(ring, perturb=0.05))
     assert bad.stats["value_b0"] != a.stats["value_b0"]
 
